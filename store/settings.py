@@ -1,0 +1,211 @@
+"""gripdesign.toml: the project's settings, validated into frozen dataclasses.
+
+Units follow DESIGN.md: lengths in mm, angles in degrees in the TOML (radians
+in code), mass in kg, force in N. Unknown keys and wrong types are refused
+with one line naming the file, the key and the problem.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from gripdesign.engine.errors import GripError
+
+TOML_NAME = "gripdesign.toml"
+MAX_CONTACTS = 5000  # C(5000, 3) = 2.1e10 triplets: beyond that nothing finishes
+MIN_CONTACTS = 3
+
+
+def default_eps_angle(mu: float) -> float:
+    """Default phi/theta tolerance in radians: 0.8 atan(mu) / sqrt(2) (DESIGN.md)."""
+    return 0.8 * math.atan(mu) / math.sqrt(2.0)
+
+
+@dataclass(frozen=True)
+class GraspSettings:
+    mu: float = 0.6
+    cone_sides: int = 5
+    q_min: float = 0.1
+    contacts_per_part: int = 400
+    seed: int = 0
+    finger_force_n: float = 100.0
+    gravity: float = 9.81
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Matching tolerances in code units: eps_d relative, angles in radians."""
+
+    eps_d: float
+    eps_gamma: float
+    eps_phi: float
+    eps_theta: float
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class GripperLimits:
+    template: str = "centric3"
+    max_span_mm: float = 0.0  # 0 = off
+    min_finger_spacing_mm: float = 0.0  # 0 = off
+
+
+@dataclass(frozen=True)
+class Settings:
+    grasp: GraspSettings = field(default_factory=GraspSettings)
+    tolerances: Tolerances = field(
+        default_factory=lambda: Tolerances(0.04, math.radians(4.0), default_eps_angle(0.6), default_eps_angle(0.6))
+    )
+    label_margin: float = 0.10  # labelings admissible within this relative edge tolerance are stored
+    gripper: GripperLimits = field(default_factory=GripperLimits)
+    template_overrides: dict = field(default_factory=dict)  # {template name: {param: value}}
+
+    def fcgs_shaping(self) -> dict:
+        """The settings that shape a part's FCGS (its stored grasps and keys)."""
+        g = self.grasp
+        return {
+            "mu": g.mu, "cone_sides": g.cone_sides, "q_min": g.q_min, "seed": g.seed,
+            "finger_force_n": g.finger_force_n, "gravity": g.gravity,
+            "tolerances": self.tolerances.as_dict(), "label_margin": self.label_margin,
+            "max_span_mm": self.gripper.max_span_mm,
+            "min_finger_spacing_mm": self.gripper.min_finger_spacing_mm,
+        }
+
+
+DEFAULT_TOML = """\
+# gripdesign project settings (DESIGN.md). Lengths in mm, angles in degrees,
+# mass in kg, force in N. Every key is optional; these are the defaults.
+
+[grasp]
+mu = 0.6                  # Coulomb friction coefficient at the fingertips
+cone_sides = 5            # sides s of the friction pyramid (paper: 5)
+q_min = 0.1               # keep grasps with Ferrari-Canny Q > q_min (paper: 0.1)
+contacts_per_part = 400   # contact candidates sampled per part (paper: 400)
+seed = 0                  # seed of the contact sampling (same seed, same contacts)
+finger_force_n = 100.0    # total finger force F: q_part = max(q_min, m a / F)
+gravity = 9.81            # m/s^2, added to add-part --accel when --mass is given
+
+[tolerances]
+# A configuration covers a part when some grasp of it is within these of it.
+eps_d_pct = 4.0           # longest edge d, relative (|ln v - ln d| <= ln(1 + eps))
+eps_gamma_deg = 4.0       # triangle angles gamma1, gamma2, absolute
+eps_phi_deg = "auto"      # normal-to-plane angles; "auto" = 0.8 atan(mu)/sqrt(2) (17.5 deg at mu 0.6)
+eps_theta_deg = "auto"    # in-plane normal angles, circular; "auto" as above
+label_margin_pct = 10.0   # store every labeling admissible within this edge tolerance (>= eps_d_pct)
+
+[gripper]
+template = "centric3"     # see `gripdesign templates`
+max_span_mm = 0.0         # longest contact-triangle edge the gripper reaches; 0 = off
+min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
+
+# Template parameters can be overridden per template, e.g.
+# [template.centric3]
+# pad_radius_mm = 6.0
+"""
+
+_SCHEMA = {
+    "grasp": {
+        "mu": (float, 0.0, 5.0), "cone_sides": (int, 3, 64), "q_min": (float, 0.0, 10.0),
+        "contacts_per_part": (int, MIN_CONTACTS, MAX_CONTACTS), "seed": (int, 0, 2**63 - 1),
+        "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4),
+    },
+    "tolerances": {
+        "eps_d_pct": (float, 1e-9, 100.0), "eps_gamma_deg": (float, 1e-9, 90.0),
+        "eps_phi_deg": (float, 1e-9, 90.0), "eps_theta_deg": (float, 1e-9, 90.0),
+        "label_margin_pct": (float, 0.0, 100.0),
+    },
+    "gripper": {
+        "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
+        "min_finger_spacing_mm": (float, 0.0, 1e7),
+    },
+}
+
+
+def _check_value(path: Path, key: str, value, spec):
+    kind, lo, hi = spec
+    if kind is str:
+        if not isinstance(value, str) or not value:
+            raise GripError(f"setting {key} must be a non-empty string, got {value!r}", path)
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise GripError(f"setting {key} must be a number, got {value!r}", path)
+    if kind is int and (not isinstance(value, int)):
+        raise GripError(f"setting {key} must be an integer, got {value!r}", path)
+    if not math.isfinite(value) or value < lo or value > hi:
+        raise GripError(f"setting {key} = {value!r} is out of range [{lo}, {hi}]", path)
+    return kind(value)
+
+
+def _section(path: Path, data: dict, name: str) -> dict:
+    raw = data.get(name, {})
+    if not isinstance(raw, dict):
+        raise GripError(f"[{name}] must be a table", path)
+    out = {}
+    for key, value in raw.items():
+        spec = _SCHEMA[name].get(key)
+        if spec is None:
+            raise GripError(f"unknown setting {name}.{key}", path)
+        if value == "auto" and key in ("eps_phi_deg", "eps_theta_deg"):
+            out[key] = "auto"
+            continue
+        out[key] = _check_value(path, f"{name}.{key}", value, spec)
+    return out
+
+
+def parse_settings(path: Path, text: str) -> Settings:
+    """Validate the TOML text of ``path`` into :class:`Settings` (GripError on any problem)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise GripError(f"not valid TOML ({exc})", path) from None
+    for key in data:
+        if key not in _SCHEMA and key != "template":
+            raise GripError(f"unknown section [{key}]", path)
+    grasp = GraspSettings(**_section(path, data, "grasp"))
+    tol = _section(path, data, "tolerances")
+    auto = default_eps_angle(grasp.mu)
+
+    def angle(key: str, default: float) -> float:
+        v = tol.get(key, "auto" if default is None else default)
+        return auto if v == "auto" else math.radians(v)
+
+    tolerances = Tolerances(
+        eps_d=tol.get("eps_d_pct", 4.0) / 100.0,
+        eps_gamma=math.radians(tol.get("eps_gamma_deg", 4.0)),
+        eps_phi=angle("eps_phi_deg", None),
+        eps_theta=angle("eps_theta_deg", None),
+    )
+    margin = tol.get("label_margin_pct", 10.0) / 100.0
+    if margin < tolerances.eps_d:
+        raise GripError(
+            f"tolerances.label_margin_pct ({margin * 100:g}) must be >= eps_d_pct ({tolerances.eps_d * 100:g})", path
+        )
+    gripper = GripperLimits(**_section(path, data, "gripper"))
+    overrides = data.get("template", {})
+    if not isinstance(overrides, dict) or not all(isinstance(v, dict) for v in overrides.values()):
+        raise GripError("[template.NAME] sections must be tables of parameters", path)
+    return Settings(grasp=grasp, tolerances=tolerances, label_margin=margin, gripper=gripper,
+                    template_overrides=overrides)
+
+
+def load_settings(project_dir: Path) -> Settings:
+    path = Path(project_dir) / TOML_NAME
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise GripError("not a gripdesign project (no gripdesign.toml); run `gripdesign init`", project_dir) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GripError(f"cannot read settings ({exc.__class__.__name__})", path) from None
+    return parse_settings(path, text)
+
+
+def settings_digest(obj: dict) -> str:
+    """A stable sha256 of a JSON-able dict (sorted keys, repr-exact floats)."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
