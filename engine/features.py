@@ -1,0 +1,125 @@
+"""The paper's 9-D feature vector of a contact triplet, its canonical and admissible labelings.
+
+DESIGN.md, "Feature vector" (Sintov & Shapiro, section III): for a labeling
+(p1, p2, p3) of the three contacts,
+``e = (gamma1, gamma2, d, phi1, phi2, phi3, theta1, theta2, theta3)`` with
+gamma1 the angle at p1 between p2-p1 and p3-p1, gamma2 the angle at p2 between
+p1-p2 and p3-p2, d = |p2-p1|, n_f = unit((p2-p1) x (p3-p1)),
+phi_i = arccos(u_i . n_f) in [0, pi], a_1 = unit(p2-p1), a_2 = unit(p3-p2),
+a_3 = unit(p1-p3), theta_i = atan2(n_f . (a_i x u_i), a_i . u_i) in (-pi, pi]
+(0 when u_i is perpendicular to the plane), u_i = -n_i the inward normal.
+
+Canonical labeling: |p1p2| >= |p2p3| >= |p3p1|, ties within a relative 1e-9
+(x (1 + 1e-9) >= y counts as x >= y) going to the lexicographically smallest
+feature vector, and exact ties of the vector to the smallest (c1, c2, c3).
+Admissible labelings (eps): |p1p2| (1 + eps) >= |p2p3| and |p2p3| (1 + eps) >= |p3p1|.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+TIE_EPS = 1e-9
+# The six labelings of a triplet (a, b, c) as index orders; PERMS[0] is the identity.
+PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], dtype=np.int64)
+_PERP_EPS = 1e-12  # |u x n_f| below this: u is perpendicular to the plane, theta = 0
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between vectors a and b (..., 3), radians in [0, pi], via atan2 for accuracy."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.einsum("...j,...j->...", a, b))
+
+
+def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Feature vectors of labeled triplets.
+
+    p: (..., 3, 3) contact points (p1, p2, p3), mm, any common frame;
+    u: (..., 3, 3) inward unit normals u_i = -n_i in the same frame.
+    Returns (..., 9) float64: gamma1, gamma2 (rad), d (mm), phi1..3 (rad), theta1..3 (rad).
+    """
+    p1, p2, p3 = p[..., 0, :], p[..., 1, :], p[..., 2, :]
+    e12, e23, e31 = p2 - p1, p3 - p2, p1 - p3
+    gamma1 = _angle(e12, -e31)
+    gamma2 = _angle(-e12, e23)
+    d = np.linalg.norm(e12, axis=-1)
+    nf = _unit(np.cross(e12, -e31))
+    a = np.stack([_unit(e12), _unit(e23), _unit(e31)], axis=-2)  # (..., 3, 3)
+    nfb = nf[..., None, :]
+    un = np.einsum("...ij,...ij->...i", u, np.broadcast_to(nfb, u.shape))
+    perp = np.linalg.norm(np.cross(u, nfb), axis=-1)
+    phi = np.arctan2(perp, un)
+    b = np.cross(np.broadcast_to(nfb, a.shape), a)  # n_f x a_i, so n_f . (a_i x u_i) = u_i . b_i
+    theta = np.arctan2(np.einsum("...ij,...ij->...i", u, b), np.einsum("...ij,...ij->...i", u, a))
+    theta = np.where(perp < _PERP_EPS, 0.0, theta)
+    theta = np.where(theta <= -np.pi, np.pi, theta)
+    return np.concatenate([gamma1[..., None], gamma2[..., None], d[..., None], phi, theta], axis=-1)
+
+
+def _all_labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray):
+    """Features (k, 6, 9), edge lengths (k, 6, 3) = |p1p2|, |p2p3|, |p3p1| and ids (k, 6, 3) per PERMS."""
+    ids = np.asarray(triplets, dtype=np.int64)[:, PERMS]  # (k, 6, 3)
+    p = np.asarray(points, dtype=np.float64)[ids]
+    u = -np.asarray(normals, dtype=np.float64)[ids]
+    lengths = np.linalg.norm(p[..., [1, 2, 0], :] - p, axis=-1)
+    return features_of(p, u), lengths, ids
+
+
+def _edge_order_ok(lengths: np.ndarray, eps: float) -> np.ndarray:
+    """|p1p2| (1 + eps) >= |p2p3| and |p2p3| (1 + eps) >= |p3p1|, for lengths (..., 3)."""
+    l12, l23, l31 = lengths[..., 0], lengths[..., 1], lengths[..., 2]
+    return (l12 * (1.0 + eps) >= l23) & (l23 * (1.0 + eps) >= l31)
+
+
+def _lex_first(feat: np.ndarray, ids: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Index (k,) of the lexicographically smallest valid labeling (features, then ids)."""
+    k = feat.shape[0]
+    best = np.argmax(valid, axis=1)
+    for c in range(1, 6):
+        cand = valid[:, c]
+        fb, fc = feat[np.arange(k), best], feat[:, c]
+        ib, ic = ids[np.arange(k), best], ids[:, c]
+        keys_b = np.concatenate([fb, ib.astype(np.float64)], axis=1)
+        keys_c = np.concatenate([fc, ic.astype(np.float64)], axis=1)
+        diff = keys_c != keys_b
+        first = np.argmax(diff, axis=1)
+        smaller = diff.any(axis=1) & (keys_c[np.arange(k), first] < keys_b[np.arange(k), first])
+        best = np.where(cand & smaller, c, best)
+    return best
+
+
+def canonical_features(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray):
+    """Canonical labeling and feature vector of each triplet.
+
+    points: (n, 3) contact points, mm; normals: (n, 3) outward unit normals;
+    triplets: (k, 3) contact ids. Returns labels (k, 3) int32 (contact ids as
+    c1, c2, c3) and features (k, 9) float64 (FEATURE_NAMES order).
+    """
+    if len(triplets) == 0:
+        return np.empty((0, 3), dtype=np.int32), np.empty((0, 9))
+    feat, lengths, ids = _all_labelings(points, normals, triplets)
+    best = _lex_first(feat, ids, _edge_order_ok(lengths, TIE_EPS))
+    rows = np.arange(len(triplets))
+    return ids[rows, best].astype(np.int32), feat[rows, best]
+
+
+def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, margin: float):
+    """Every labeling admissible within the relative edge tolerance ``margin``.
+
+    Returns (grasp (r,) int64 row index into triplets, perm (r,) int8 index into
+    PERMS applied to the canonical labels, labels (r, 3) int32, features (r, 9),
+    lengths (r, 3) = |p1p2|, |p2p3|, |p3p1| mm); rows ordered by grasp then perm;
+    perm 0 (the canonical labeling) is always present.
+    """
+    labels, _ = canonical_features(points, normals, triplets)
+    if len(labels) == 0:
+        z = np.empty(0, dtype=np.int64)
+        return z, z.astype(np.int8), np.empty((0, 3), np.int32), np.empty((0, 9)), np.empty((0, 3))
+    feat, lengths, ids = _all_labelings(points, normals, labels)
+    ok = _edge_order_ok(lengths, margin)
+    ok[:, 0] = True
+    grasp, perm = np.nonzero(ok)
+    return grasp, perm.astype(np.int8), ids[grasp, perm].astype(np.int32), feat[grasp, perm], lengths[grasp, perm]

@@ -1,0 +1,146 @@
+"""The `gripdesign` command line (typer). Each command is a few lines over store/ and engine/."""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, err_console, out_console, print_json, user_errors
+
+app = typer.Typer(
+    name="gripdesign",
+    help="Design ONE 3-finger gripper that grasps a whole family of parts.\n\n"
+         "Example:  gripdesign init line-7 && cd line-7 && gripdesign add-part bracket.stl",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+@app.command()
+@user_errors
+def init(directory: Path = typer.Argument(Path("."), help="Project folder to create (default: here).")):
+    """Create a project: gripdesign.toml (every setting, commented) and the store.
+
+    Example:  gripdesign init line-7
+    """
+    from gripdesign.store.catalog import Project
+
+    pr = Project.init(directory)
+    pr.close()
+    out_console.print(f"created project {pr.path}  (settings: {pr.path / 'gripdesign.toml'})", markup=False)
+
+
+@app.command("add-part")
+@user_errors
+def add_part(
+    file: Path = typer.Argument(..., help="Part file: STL, OBJ, PLY, OFF, GLB/GLTF, STEP/STP."),
+    name: Optional[str] = typer.Option(None, "--name", "-n", help="Part name (default: the file name)."),
+    units: str = typer.Option("mm", "--units", "-u", help="Length unit of the file: mm, cm, m or in (STEP carries "
+                                                          "its own)."),
+    contacts: Optional[int] = typer.Option(None, "--contacts", "-c", help="Contact candidates (default: the "
+                                                                          "project's contacts_per_part)."),
+    mass: Optional[float] = typer.Option(None, "--mass", help="Part mass in kg: raises the bound to m a / F."),
+    accel: float = typer.Option(0.0, "--accel", help="Extra acceleration in m/s^2, added to gravity (with --mass)."),
+    replace: bool = typer.Option(False, "--replace", help="Replace a part of the same name."),
+    allow_open: bool = typer.Option(False, "--allow-open", help="Accept an open mesh; its centre of mass and volume "
+                                                                "then come from its convex hull."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Threads for the enumeration (default: all cores)."),
+    project: Optional[Path] = ProjectOpt,
+    as_json: bool = JsonOpt,
+):
+    """Load a part, decide every contact triplet exactly and store its FCGS.
+
+    Example:  gripdesign add-part housing.stl --units mm --mass 0.4
+    """
+    from gripdesign.store.parts import AddRequest
+    from gripdesign.store.parts import add_part as run
+
+    req = AddRequest(file=file, name=name, units=units, contacts=contacts, mass=mass, accel=accel, replace=replace,
+                     allow_open=allow_open, workers=workers)
+    with Bar(f"deciding triplets of {file.name}", quiet=as_json) as bar:
+        res = run(project, req, progress=bar.update, message=bar.note)
+    if as_json:
+        print_json(res)
+        return
+    _print_part_summary(res)
+
+
+def _print_part_summary(res: dict) -> None:
+    head = "reused the stored FCGS (same file and settings)" if res["reused"] else "stored"
+    out_console.print(f"{head}: part {res['name']!r} (id {res['part_id']})", markup=False)
+    for r in res["repairs"]:
+        out_console.print(f"  repaired: {r}", markup=False)
+    best = "-" if res["best_q"] is None else f"{res['best_q']:.4f}"
+    rows = [("faces", f"{res['n_faces']:,}"), ("contacts", f"{res['n_contacts']:,}"),
+            ("triplets decided", f"{res['n_triplets']:,}"), ("force closure", f"{res['n_fc']:,}"),
+            (f"kept (Q > {res['q_part']:.4g})", f"{res['n_grasps']:,}"), ("best Q", best),
+            ("seconds", f"{res['seconds']:.2f}")]
+    table = Table(show_header=False, box=None, pad_edge=False)
+    for k, v in rows:
+        table.add_row(f"  {k}", v)
+    out_console.print(table)
+
+
+@app.command("parts")
+@user_errors
+def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
+    """List the project's parts with their FCGS figures.
+
+    Example:  gripdesign parts --json
+    """
+    from gripdesign.store.parts import list_parts
+
+    rows = list_parts(project)
+    if as_json:
+        print_json({"parts": rows})
+        return
+    if not rows:
+        out_console.print("no parts yet: add one with `gripdesign add-part FILE`")
+        return
+    table = Table("id", "name", "faces", "contacts", "triplets", "FC", "kept", "best Q", "q_part", "s")
+    for r in rows:
+        best = "-" if r["best_q"] is None else f"{r['best_q']:.4f}"
+        table.add_row(str(r["part_id"]), r["name"], f"{r['n_faces']:,}", f"{r['n_contacts']:,}",
+                      f"{r['n_triplets']:,}", f"{r['n_fc']:,}", f"{r['n_grasps']:,}", best, f"{r['q_part']:.3g}",
+                      f"{r['seconds']:.2f}")
+    out_console.print(table)
+
+
+@app.command("remove-part")
+@user_errors
+def remove_part(name: str = typer.Argument(..., help="Name of the part to remove."),
+                project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
+    """Remove a part and its stored FCGS.
+
+    Example:  gripdesign remove-part bracket
+    """
+    from gripdesign.store.parts import remove_part as run
+
+    row = run(project, name, message=lambda t: err_console.print(t, markup=False))
+    if as_json:
+        print_json({"removed": row["name"], "part_id": row["part_id"]})
+        return
+    out_console.print(f"removed part {row['name']!r} (id {row['part_id']})", markup=False)
+
+
+# Faces written in their own modules register their commands here.
+for _mod in ("gripdesign.plugin.cli_solve", "gripdesign.plugin.cli_export", "gripdesign.plugin.cli_demo",
+             "gripdesign.plugin.cli_check", "gripdesign.plugin.freecad_install"):
+    if importlib.util.find_spec(_mod) is not None:
+        _m = importlib.import_module(_mod)
+        if hasattr(_m, "register"):
+            _m.register(app)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

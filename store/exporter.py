@@ -1,0 +1,584 @@
+"""Export one design as fabrication-ready fingers, a USD assembly, pictures and design.json.
+
+``export_design`` runs the engine (pose, fingers, checks) and writes, into a
+temporary folder next to the target that is then renamed into place:
+
+- finger_1.stl .. finger_3.stl: each finger, closed pose, gripper frame, mm
+  (binary STL, outward winding); palm.stl for a palm template;
+- gripper.stl: every finger (and the palm) at the closed pose, gripper frame;
+- gripper.usda: a USD stage (metersPerUnit 0.001, upAxis Z, default prim
+  /Gripper) with the fingers, the palm and every part in its grasp pose, one
+  at a time through the variant set "part", UsdPhysics rigid bodies and
+  colliders, and the design's numbers as ``gripdesign:*`` custom attributes;
+- part_<name>.png: the gripper holding each part (software z-buffer render);
+- design.json (see ``design_document``).
+
+Nothing is written when a check fails (unless force) or any input is bad.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import struct
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gripdesign.engine import collide
+from gripdesign.engine.errors import GripError
+from gripdesign.engine.fingers import build_finger, palm_plate, to_arrays, to_manifold
+from gripdesign.engine.pose import GripperPose, grasp_pose, seat_parts
+
+GENERATOR = "gripdesign export 1"
+FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+IMAGE_SIZE = (800, 600)
+_COLOURS = {"part": (120, 160, 210), "finger": ((230, 140, 40), (90, 180, 90), (170, 100, 200)),
+            "palm": (150, 150, 150), "body": (110, 110, 115)}
+
+
+@dataclass(frozen=True)
+class GripperBuild:
+    """Everything the exporter writes, computed (gripper frame, mm).
+
+    pose: the seated GripperPose; closure: (m,) mm each part's jaw travel past the
+    nominal grasp; fingers: three engine.fingers.Finger; palm: Manifold or None;
+    parts: posed part Manifolds; checks: {name: dict with "ok"}.
+    """
+
+    pose: GripperPose
+    closure: np.ndarray
+    fingers: list
+    palm: object
+    parts: list
+    checks: dict
+
+
+def _posed(vertices: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """Vertices (nv,3) moved by a 4x4 (column-vector) transform."""
+    return vertices @ transform[:3, :3].T + transform[:3, 3]
+
+
+def build_gripper(design, meshes: dict, template, mu: float) -> GripperBuild:
+    """Pose, fingers and checks for `design` (DesignRecord) on `meshes` ({part name: PartMesh})."""
+    spec = template.spec
+    names = [pg.part for pg in design.parts]
+    missing = [n for n in names if n not in meshes]
+    if missing:
+        raise GripError(f"design {design.id}: no mesh for part {missing[0]!r}")
+    points = np.stack([np.asarray(pg.points, dtype=np.float64) for pg in design.parts])
+    normals = np.stack([np.asarray(pg.normals, dtype=np.float64) for pg in design.parts])
+    verts = [np.asarray(meshes[n].vertices, dtype=np.float64) for n in names]
+    pose = grasp_pose(points, normals, verts, mu, spec.jaw_phase, spec.free_directions,
+                      spec.floor_z, spec.min_contact_z)
+    pose, closure = seat_parts(pose, pose.nominal, pose.nominal_normals, synchronized=spec.kind == "centric")
+    parts = [to_manifold(_posed(v, t), np.asarray(meshes[n].faces), n) for v, t, n in zip(verts, pose.transforms, names)]
+    openings = -pose.directions
+    # Finger k sees part P where it stands once its jaw closed by closure[P]: relative to the
+    # nominal finger the part is shifted by closure[P] along the jaw's opening direction.
+    rel = [[p.translate([float(c) * float(x) for x in openings[k]]) for p, c in zip(parts, closure)]
+           for k in range(3)]
+    fingers = [build_finger(spec, k, openings[k], pose.nominal[k], pose.nominal_normals[k], rel[k]) for k in range(3)]
+    palm = palm_plate(spec, openings) if spec.palm is not None else None
+    checks = _checks(template, pose, closure, fingers, palm, parts, rel)
+    return GripperBuild(pose=pose, closure=closure, fingers=fingers, palm=palm, parts=parts, checks=checks)
+
+
+def _checks(template, pose, closure, fingers, palm, parts, rel) -> dict:
+    """Every check of DESIGN.md "Gripper model", each a dict with "ok"."""
+    spec = template.spec
+    alpha = pose.alpha
+    checks = {"closing_in_cone": {
+        "ok": bool(pose.margin >= 0.0), "worst_angle_deg": math.degrees(float(pose.angles.max())),
+        "friction_half_angle_deg": math.degrees(alpha), "margin_deg": math.degrees(pose.margin)}}
+    per_finger = [collide.check_closed([f], rel[f.index]) for f in fingers]
+    checks["closed_contact_only_at_pads"] = _merge_closed(per_finger)
+    local = pose.points + closure[:, None, None] * (-pose.directions)[None]
+    checks["pads_on_contacts"] = collide.check_pads(fingers, local, spec.pad_radius, spec.contact_tol)
+    reserve = float(template.params().get("grip_reserve_mm", 0.0))
+    checks["jaw_travel"] = {"ok": bool((closure <= reserve + 1e-9).all() and (closure > -spec.stroke).all()),
+                            "closure_mm": closure.tolist(), "grip_reserve_mm": reserve, "stroke_mm": spec.stroke}
+    approach = [collide.check_approach([f], rel[f.index], spec.stroke) for f in fingers]
+    checks["open_approach_clear"] = _merge_approach(approach, palm, parts)
+    squeeze = max(float(closure.max()), 0.0)
+    checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze)
+    checks["fingers_solid"] = _solid_check(fingers)
+    return checks
+
+
+def _merge_closed(rows: list[dict]) -> dict:
+    """Per-finger check_closed results -> one (m,3) report."""
+    keys = ("body_overlap_mm3", "pad_overlap_mm3", "body_gap_mm")
+    out = {k: np.concatenate([np.asarray(r[k]) for r in rows], axis=1).tolist() for k in keys}
+    out.update(ok=all(r["ok"] for r in rows), tolerance_mm3=rows[0]["tolerance_mm3"],
+               worst_body_overlap_mm3=max(r["worst_body_overlap_mm3"] for r in rows),
+               min_body_gap_mm=float(np.min(out["body_gap_mm"])))
+    return out
+
+
+def _merge_approach(rows: list[dict], palm, parts) -> dict:
+    """Per-finger check_approach results (plus the fixed palm) -> one (m,3) report."""
+    vol = np.concatenate([np.asarray(r["overlap_mm3"]) for r in rows], axis=1)
+    gaps = np.concatenate([np.asarray(r["gap_mm"]) for r in rows], axis=1)
+    palm_vol = [collide.overlap(palm, p) for p in parts] if palm is not None else []
+    ok = all(r["ok"] for r in rows) and all(v <= collide.VOLUME_TOL for v in palm_vol)
+    return {"ok": bool(ok), "stroke_mm": rows[0]["stroke_mm"], "tolerance_mm3": collide.VOLUME_TOL,
+            "overlap_mm3": vol.tolist(), "gap_mm": gaps.tolist(), "palm_overlap_mm3": palm_vol,
+            "worst_overlap_mm3": float(max(vol.max(), max(palm_vol, default=0.0))), "min_gap_mm": float(gaps.min())}
+
+
+def _solid_check(fingers) -> dict:
+    """Each finger is one non-empty closed solid."""
+    pieces = [len(f.solid.decompose()) for f in fingers]
+    vols = [float(f.solid.volume()) for f in fingers]
+    return {"ok": all(p == 1 for p in pieces) and all(v > 0 for v in vols), "pieces": pieces, "volume_mm3": vols}
+
+
+# ----------------------------------------------------------------------------- design.json
+
+def _safe_name(name: str, taken: set) -> str:
+    """A file-name-safe, unique version of a part name ([A-Za-z0-9._-], others -> _)."""
+    base = re.sub(r"[^A-Za-z0-9._-]", "_", name).strip(".") or "part"
+    out, i = base, 2
+    while out.lower() in taken:
+        out, i = f"{base}_{i}", i + 1
+    taken.add(out.lower())
+    return out
+
+
+def _failed(checks: dict) -> list[str]:
+    """One short phrase per failing check."""
+    words = {
+        "closing_in_cone": lambda c: f"a jaw closes {-c['margin_deg']:.1f} deg outside its friction cone",
+        "closed_contact_only_at_pads": lambda c: f"a finger body cuts a part ({c['worst_body_overlap_mm3']:.3g} mm^3)",
+        "pads_on_contacts": lambda c: (f"a contact misses its pad (in-plane {c['worst_in_plane_mm']:.2f} mm, "
+                                       f"normal {c['worst_normal_mm']:.2f} mm)"),
+        "jaw_travel": lambda c: "a part needs more jaw travel than the template allows",
+        "open_approach_clear": lambda c: f"open fingers hit a part on the approach ({c['worst_overlap_mm3']:.3g} mm^3)",
+        "fingers_apart": lambda c: "fingers hit each other",
+        "fingers_solid": lambda c: f"a finger falls apart into {max(c['pieces'])} pieces",
+    }
+    return [f"{k}: {words[k](c)}" for k, c in checks.items() if not c["ok"]]
+
+
+def design_document(design, template, build: GripperBuild, mu: float, files: dict, force: bool) -> dict:
+    """design.json: `parts` [{part, transform (4x4 row-major, part mm -> gripper mm), verified_q, ...}],
+    `fingers` (finger STL names), the configuration, template, jaw assignment, margins, clearances, checks."""
+    pose, checks = build.pose, build.checks
+    jaws = []
+    for f in build.fingers:
+        k = f.index
+        jaws.append({"finger": k + 1, "jaw": int(pose.jaw_of_finger[k]) + 1, "opening_direction": f.opening.tolist(),
+                     "closing_direction": pose.directions[k].tolist(),
+                     "azimuth_deg": math.degrees(math.atan2(f.opening[1], f.opening[0])),
+                     "pad_centre": f.centre.tolist(), "pad_normal": f.normal.tolist(), "riser_radius_mm": f.r_out,
+                     "jaw_frame": f.jaw_frame.tolist(), "volume_mm3": float(f.solid.volume())})
+    parts = []
+    for i, pg in enumerate(design.parts):
+        parts.append({"part": pg.part, "part_id": int(pg.part_id), "grasp_id": int(pg.grasp_id),
+                      "contacts": [int(c) for c in pg.contacts], "transform": pose.transforms[i].tolist(),
+                      "verified_q": float(pg.verified_q), "q": float(pg.q),
+                      "points_gripper": pose.points[i].tolist(), "normals_gripper": pose.normals[i].tolist(),
+                      "closing_angles_deg": np.degrees(pose.angles[i]).tolist(),
+                      "jaw_closure_mm": float(build.closure[i]), "fit_rms_mm": float(pose.fit_rms[i]),
+                      "image": files["images"][i]})
+    closed, approach, apart = (checks["closed_contact_only_at_pads"], checks["open_approach_clear"],
+                               checks["fingers_apart"])
+    failed = _failed(checks)
+    return {
+        "generator": GENERATOR, "design_id": int(design.id), "worst_q": float(design.worst_q),
+        "features": {k: float(design.features[k]) for k in FEATURES if k in design.features},
+        "configuration": {k: float(design.features[k]) for k in FEATURES if k in design.features},
+        "units": "lengths mm, angles rad unless a key ends in _deg",
+        "frame": "gripper frame: origin at the mounting face centre, +z from the gripper toward the part",
+        "mu": float(mu),
+        "template": {"name": template.name, "kind": template.kind, "description": template.description,
+                     "params": template.params(), "overridden": list(template.overridden)},
+        "approach_side": pose.side, "jaws": jaws, "jaw_assignment": [j["jaw"] for j in jaws],
+        "closing_margin": {"worst_margin_deg": math.degrees(pose.margin),
+                           "worst_angle_deg": math.degrees(float(pose.angles.max())),
+                           "friction_half_angle_deg": math.degrees(pose.alpha)},
+        "clearance": {"closed_body_min_gap_mm": closed["min_body_gap_mm"],
+                      "approach_min_gap_mm": approach["min_gap_mm"], "fingers_min_gap_mm": apart["min_gap_mm"],
+                      "gap_search_mm": collide.GAP_SEARCH, "template_clearance_mm": template.spec.clearance},
+        "parts": parts, "fingers": files["fingers"], "palm": files.get("palm"),
+        "assembly": {"stl": files["gripper"], "usd": files["usd"]},
+        "checks": checks, "passed": not failed, "failed": failed, "forced": bool(force and failed),
+    }
+
+
+# ----------------------------------------------------------------------------- STL
+
+def stl_bytes(vertices: np.ndarray, faces: np.ndarray) -> bytes:
+    """Binary STL of a mesh (vertices (nv,3) mm, faces (nf,3) outward): right-hand normals."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    rec = np.zeros(len(tri), dtype=[("n", "<f4", (3,)), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"], rec["v"] = n, tri
+    header = b"gripdesign binary STL, mm".ljust(80, b" ")
+    return header + struct.pack("<I", len(tri)) + rec.tobytes()
+
+
+def union_arrays(solids: list) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) of the union of several Manifolds (the assembly STL)."""
+    from gripdesign.engine.fingers import manifold_module
+
+    m3 = manifold_module()
+    return to_arrays(m3.Manifold.batch_boolean(list(solids), m3.OpType.Add))
+
+
+# ----------------------------------------------------------------------------- USD
+
+def _pxr():
+    """The pxr modules, or GripError with the install hint."""
+    try:
+        from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt
+    except ImportError:
+        raise GripError("the USD export needs usd-core: pip install usd-core") from None
+    return Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt
+
+
+def _usd_mesh(stage, path: str, vertices: np.ndarray, faces: np.ndarray, colour, collider: str):
+    """A UsdGeom.Mesh with per-face (uniform) normals, extent, colour, collision approximation."""
+    Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    tri = vertices[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(vertices, dtype=np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(faces.ravel(), dtype=np.int32)))
+    mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(n, dtype=np.float32)))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.uniform)
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+    mesh.CreateExtentAttr([Gf.Vec3f(*map(float, vertices.min(axis=0))), Gf.Vec3f(*map(float, vertices.max(axis=0)))])
+    mesh.CreateDisplayColorAttr([Gf.Vec3f(*[c / 255.0 for c in colour])])
+    prim = mesh.GetPrim()
+    UsdPhysics.CollisionAPI.Apply(prim)
+    UsdPhysics.MeshCollisionAPI.Apply(prim).CreateApproximationAttr(collider)
+    return mesh
+
+
+def _custom(prim, name: str, value) -> None:
+    """A gripdesign:<name> custom attribute (double, int, string or double[])."""
+    Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
+    if isinstance(value, bool):
+        kind = Sdf.ValueTypeNames.Bool
+    elif isinstance(value, int):
+        kind = Sdf.ValueTypeNames.Int
+    elif isinstance(value, float):
+        kind = Sdf.ValueTypeNames.Double
+    elif isinstance(value, str):
+        kind = Sdf.ValueTypeNames.String
+    else:
+        kind, value = Sdf.ValueTypeNames.DoubleArray, Vt.DoubleArray([float(v) for v in value])
+    prim.CreateAttribute(f"gripdesign:{name}", kind, custom=True).Set(value)
+
+
+def _matrix(transform: np.ndarray):
+    """Gf.Matrix4d of a column-vector 4x4 (USD multiplies row vectors: transpose)."""
+    Gf = _pxr()[0]
+    return Gf.Matrix4d(np.asarray(transform, dtype=np.float64).T.tolist())
+
+
+def usd_variant_names(names: list[str]) -> list[str]:
+    """Valid, unique USD identifiers for the part names (variant names of "part")."""
+    Tf = _pxr()[2]
+    out, taken = [], set()
+    for name in names:
+        base = Tf.MakeValidIdentifier(name)
+        ident, i = base, 2
+        while ident in taken:
+            ident, i = f"{base}_{i}", i + 1
+        taken.add(ident)
+        out.append(ident)
+    return out
+
+
+def write_usd(path: Path, doc: dict, fingers: list, palm, parts: list) -> None:
+    """The USD stage (module docstring). fingers: [(vertices, faces)] gripper frame; palm: the
+    same or None; parts: [(name, vertices part frame, faces, transform (4,4), verified_q)]."""
+    Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageMetersPerUnit(stage, 0.001)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+    root = UsdGeom.Xform.Define(stage, "/Gripper").GetPrim()
+    stage.SetDefaultPrim(root)
+    scene = UsdPhysics.Scene.Define(stage, "/Gripper/PhysicsScene")
+    scene.CreateGravityDirectionAttr(Gf.Vec3f(0.0, 0.0, -1.0))
+    scene.CreateGravityMagnitudeAttr(9810.0)  # mm / s^2
+    for key in ("design_id", "worst_q", "passed"):
+        _custom(root, key, doc[key])
+    _custom(root, "template", doc["template"]["name"])
+    _custom(root, "featureNames", " ".join(doc["features"]))
+    _custom(root, "features", list(doc["features"].values()))
+    _custom(root, "closingMarginDeg", doc["closing_margin"]["worst_margin_deg"])
+    _custom(root, "jawAssignment", [float(j) for j in doc["jaw_assignment"]])
+    UsdGeom.Xform.Define(stage, "/Gripper/Fingers")
+    for k, (v, f) in enumerate(fingers):
+        mesh = _usd_mesh(stage, f"/Gripper/Fingers/finger_{k + 1}", v, f, _COLOURS["finger"][k], "convexDecomposition")
+        prim = mesh.GetPrim()
+        UsdPhysics.RigidBodyAPI.Apply(prim).CreateKinematicEnabledAttr(True)
+        _custom(prim, "stl", doc["fingers"][k])
+        _custom(prim, "jaw", int(doc["jaw_assignment"][k]))
+    if palm is not None:
+        prim = _usd_mesh(stage, "/Gripper/Palm", palm[0], palm[1], _COLOURS["palm"], "convexDecomposition").GetPrim()
+        UsdPhysics.RigidBodyAPI.Apply(prim).CreateKinematicEnabledAttr(True)
+    _usd_parts(stage, parts)
+    stage.GetRootLayer().Save()
+
+
+def _usd_parts(stage, parts: list) -> None:
+    """/Gripper/Part with variant set "part": one variant per part, its mesh in its grasp pose."""
+    Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
+    holder = UsdGeom.Xform.Define(stage, "/Gripper/Part").GetPrim()
+    vset = holder.GetVariantSets().AddVariantSet("part")
+    idents = usd_variant_names([p[0] for p in parts])
+    for ident, (name, v, f, transform, q) in zip(idents, parts):
+        vset.AddVariant(ident)
+        vset.SetVariantSelection(ident)
+        with vset.GetVariantEditContext():
+            mesh = _usd_mesh(stage, "/Gripper/Part/mesh", v, f, _COLOURS["part"], "convexDecomposition")
+            mesh.AddTransformOp().Set(_matrix(transform))
+            prim = mesh.GetPrim()
+            UsdPhysics.RigidBodyAPI.Apply(prim)
+            _custom(prim, "partName", name)
+            _custom(prim, "verifiedQ", float(q))
+    vset.SetVariantSelection(idents[0])
+
+
+def read_usd_part(path: Path, variant: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices part frame (nv,3), faces (nf,3), transform (4,4) column-vector) of one part variant."""
+    Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
+    stage = Usd.Stage.Open(str(path))
+    holder = stage.GetPrimAtPath("/Gripper/Part")
+    holder.GetVariantSets().GetVariantSet("part").SetVariantSelection(variant)
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Gripper/Part/mesh"))
+    xf = UsdGeom.Xformable(mesh).GetLocalTransformation()
+    return _mesh_arrays(mesh) + (np.array(xf, dtype=np.float64).T,)
+
+
+def read_usd_mesh(path: Path, prim_path: str) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (nv,3) f8, faces (nf,3) i8) of a triangle mesh prim of a stage."""
+    Usd, UsdGeom = _pxr()[3], _pxr()[4]
+    return _mesh_arrays(UsdGeom.Mesh(Usd.Stage.Open(str(path)).GetPrimAtPath(prim_path)))
+
+
+def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.array(mesh.GetPointsAttr().Get(), dtype=np.float64)
+    idx = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64).reshape(-1, 3)
+    return pts, idx
+
+
+# ----------------------------------------------------------------------------- pictures
+
+def _camera(azimuth: float = -55.0, elevation: float = 22.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Orthographic camera axes (right, up, toward viewer), unit (3,) each, gripper frame."""
+    a, e = math.radians(azimuth), math.radians(elevation)
+    toward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    right = np.cross(np.array([0.0, 0.0, 1.0]), toward)
+    right /= np.linalg.norm(right)
+    return right, np.cross(toward, right), toward
+
+
+def render(meshes: list[tuple[np.ndarray, np.ndarray, tuple]], size=IMAGE_SIZE) -> np.ndarray:
+    """Flat-shaded, z-buffered orthographic picture (H, W, 3) uint8 of closed meshes
+    [(vertices (nv,3) mm, faces (nf,3) outward, rgb)]; back faces are culled."""
+    width, height = size
+    right, up, toward = _camera()
+    tris, shade, colour = [], [], []
+    for v, f, rgb in meshes:
+        t = np.asarray(v, dtype=np.float64)[np.asarray(f)]
+        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        front = n @ toward > 1e-9
+        light = np.clip(n[front] @ (toward + 0.6 * up) / np.linalg.norm(toward + 0.6 * up), 0.0, 1.0)
+        tris.append(t[front])
+        shade.append(0.35 + 0.65 * light)
+        colour.append(np.tile(np.asarray(rgb, dtype=np.float64), (int(front.sum()), 1)))
+    t, s, c = np.concatenate(tris), np.concatenate(shade), np.concatenate(colour)
+    xy = np.stack([t @ right, t @ up], axis=-1)
+    depth = -(t @ toward)  # smaller is nearer
+    lo, hi = xy.reshape(-1, 2).min(axis=0), xy.reshape(-1, 2).max(axis=0)
+    scale = 0.9 * min(width / max(hi[0] - lo[0], 1e-9), height / max(hi[1] - lo[1], 1e-9))
+    px = (xy - (lo + hi) / 2) * scale + np.array([width / 2, height / 2])
+    px[..., 1] = height - px[..., 1]
+    image = np.full((height * width, 3), 255.0)
+    zbuf = np.full(height * width, np.inf)
+    _raster(px, depth, s[:, None] * c, width, height, image, zbuf)
+    return image.reshape(height, width, 3).round().clip(0, 255).astype(np.uint8)
+
+
+def _raster(px, depth, rgb, width, height, image, zbuf, budget: int = 2_000_000) -> None:
+    """Fill triangles px (n,3,2) pixel coords with colours rgb (n,3) into image/zbuf (in place)."""
+    x0 = np.clip(np.floor(px[..., 0].min(axis=1)), 0, width - 1).astype(np.int64)
+    x1 = np.clip(np.ceil(px[..., 0].max(axis=1)), 0, width - 1).astype(np.int64)
+    y0 = np.clip(np.floor(px[..., 1].min(axis=1)), 0, height - 1).astype(np.int64)
+    y1 = np.clip(np.ceil(px[..., 1].max(axis=1)), 0, height - 1).astype(np.int64)
+    w, h = x1 - x0 + 1, y1 - y0 + 1
+    count = w * h
+    total = np.cumsum(count)
+    start = 0
+    while start < len(px):
+        done = total[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(total, done + budget, side="right")))
+        sel = np.arange(start, min(stop, len(px)))
+        start = int(sel[-1]) + 1
+        tri = np.repeat(sel, count[sel])
+        off = np.arange(tri.size) - np.repeat(np.cumsum(count[sel]) - count[sel], count[sel])
+        gx, gy = x0[tri] + off % w[tri] + 0.5, y0[tri] + off // w[tri] + 0.5
+        a, b, c = px[tri, 0], px[tri, 1], px[tri, 2]
+        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+        l0 = ((b[:, 0] - gx) * (c[:, 1] - gy) - (b[:, 1] - gy) * (c[:, 0] - gx)) / np.where(area == 0, np.inf, area)
+        l1 = ((c[:, 0] - gx) * (a[:, 1] - gy) - (c[:, 1] - gy) * (a[:, 0] - gx)) / np.where(area == 0, np.inf, area)
+        l2 = 1.0 - l0 - l1
+        inside = (l0 >= 0) & (l1 >= 0) & (l2 >= 0) & (area != 0)
+        z = (l0 * depth[tri, 0] + l1 * depth[tri, 1] + l2 * depth[tri, 2])[inside]
+        lin = (gy[inside].astype(np.int64)) * width + gx[inside].astype(np.int64)
+        order = np.lexsort((z, lin))
+        lin, z, tri_in = lin[order], z[order], tri[inside][order]
+        first = np.r_[True, lin[1:] != lin[:-1]]
+        lin, z, tri_in = lin[first], z[first], tri_in[first]
+        nearer = z < zbuf[lin]
+        zbuf[lin[nearer]] = z[nearer]
+        image[lin[nearer]] = rgb[tri_in[nearer]]
+
+
+def _body_mesh(spec) -> tuple[np.ndarray, np.ndarray]:
+    """A plain cylinder standing for the gripper body below the mounting face (pictures only)."""
+    import trimesh
+
+    radius = spec.palm.radius if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
+    height = 0.6 * radius
+    body = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
+    return np.asarray(body.vertices) - [0.0, 0.0, height / 2 + (spec.palm.spigot_height if spec.palm else 0.0)], \
+        np.asarray(body.faces, dtype=np.int64)
+
+
+def picture_bytes(gripper: list, part: tuple[np.ndarray, np.ndarray], spec, caption: str) -> bytes:
+    """PNG bytes: the gripper pieces [(vertices, faces, rgb)], the posed part and a caption."""
+    try:
+        from PIL import Image, ImageDraw
+    except ImportError:
+        raise GripError("the pictures need pillow: pip install pillow") from None
+    import io
+
+    body = _body_mesh(spec)
+    pixels = render([*gripper, (part[0], part[1], _COLOURS["part"]), (body[0], body[1], _COLOURS["body"])])
+    image = Image.fromarray(pixels, "RGB")
+    ImageDraw.Draw(image).text((10, 10), caption, fill=(0, 0, 0))
+    out = io.BytesIO()
+    image.save(out, format="PNG", optimize=False)
+    return out.getvalue()
+
+
+# ----------------------------------------------------------------------------- the folder
+
+def _is_previous_export(folder: Path) -> bool:
+    """A folder this exporter wrote before (its design.json names the generator)."""
+    try:
+        data = json.loads((folder / "design.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and str(data.get("generator", "")).startswith("gripdesign export")
+
+
+def check_target(out_dir) -> Path:
+    """The absolute output folder, refused (GripError) when it cannot be written safely:
+    a file, a non-empty folder that is not a previous export, a missing or unwritable parent."""
+    out = Path(out_dir).expanduser().absolute()
+    if out.exists() and not out.is_dir():
+        raise GripError("output folder is a file", out)
+    if out.is_dir() and any(out.iterdir()) and not _is_previous_export(out):
+        raise GripError("output folder exists and holds files that are not a gripdesign export; "
+                        "choose another --out", out)
+    parent = out.parent
+    if not parent.is_dir():
+        raise GripError("the output folder's parent does not exist" if not parent.exists()
+                        else "the output folder's parent is not a folder", parent)
+    if not os.access(parent, os.W_OK | os.X_OK) or (out.is_dir() and not os.access(out, os.W_OK | os.X_OK)):
+        raise GripError("output folder is not writable", out)
+    return out
+
+
+def _commit(stage: Path, out: Path) -> None:
+    """Rename the finished stage folder into place (replacing an empty folder or a previous export)."""
+    old = None
+    if out.is_dir():
+        if any(out.iterdir()):
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.rmdir(old)
+            os.rename(out, old)
+        else:
+            os.rmdir(out)
+    os.rename(stage, out)
+    if old is not None:
+        shutil.rmtree(old)
+
+
+def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict, template) -> None:
+    """Every file of the export into the stage folder."""
+    fingers = [to_arrays(f.solid) for f in build.fingers]
+    for (v, f), name in zip(fingers, doc["fingers"]):
+        (stage / name).write_bytes(stl_bytes(v, f))
+    palm = to_arrays(build.palm) if build.palm is not None else None
+    if palm is not None:
+        (stage / doc["palm"]).write_bytes(stl_bytes(*palm))
+    solids = [f.solid for f in build.fingers] + ([build.palm] if build.palm is not None else [])
+    (stage / doc["assembly"]["stl"]).write_bytes(stl_bytes(*union_arrays(solids)))
+    parts = [(pg.part, np.asarray(meshes[pg.part].vertices, dtype=np.float64), np.asarray(meshes[pg.part].faces),
+              build.pose.transforms[i], pg.verified_q) for i, pg in enumerate(design.parts)]
+    write_usd(stage / doc["assembly"]["usd"], doc, fingers, palm, parts)
+    pieces = [(v, f, _COLOURS["finger"][k]) for k, (v, f) in enumerate(fingers)]
+    if palm is not None:
+        pieces.append((palm[0], palm[1], _COLOURS["palm"]))
+    for i, (name, v, f, transform, q) in enumerate(parts):
+        caption = f"design {design.id} / {template.name} / part {name} / verified Q {q:.3f}"
+        (stage / doc["parts"][i]["image"]).write_bytes(picture_bytes(pieces, (_posed(v, transform), f),
+                                                                     template.spec, caption))
+    text = json.dumps(doc, indent=2, sort_keys=False, allow_nan=False)
+    (stage / "design.json").write_text(text + "\n", encoding="utf-8")
+
+
+def export_design(design, meshes: dict, template, out_dir, force: bool = False, *, mu: float = 0.6) -> dict:
+    """Build, check and write design `design` (a DesignRecord) into `out_dir`; returns design.json.
+
+    meshes: {part name: PartMesh} for every part of the design (part frames, mm);
+    template: a store.templates.Template; mu: the project's friction coefficient (the
+    friction cone half-angle atan(mu) of the closing-direction margin). A failing check
+    refuses the export (GripError naming it) unless force; nothing is left behind on any
+    error: the files are written into a temporary folder beside out_dir and renamed.
+    """
+    out = check_target(out_dir)
+    build = build_gripper(design, meshes, template, mu)
+    taken: set = set()
+    files = {"fingers": [f"finger_{k + 1}.stl" for k in range(3)], "gripper": "gripper.stl", "usd": "gripper.usda",
+             "images": [f"part_{_safe_name(pg.part, taken)}.png" for pg in design.parts]}
+    if build.palm is not None:
+        files["palm"] = "palm.stl"
+    doc = design_document(design, template, build, mu, files, force)
+    if doc["failed"] and not force:
+        raise GripError(f"design {design.id}: export refused, {'; '.join(doc['failed'])} "
+                        "(--force writes it anyway)")
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    except OSError as exc:
+        raise GripError(f"cannot write the export ({exc.strerror or exc})", out.parent) from None
+    try:
+        _write_all(stage, doc, build, design, meshes, template)
+        _commit(stage, out)
+    except OSError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise GripError(f"cannot write the export ({exc.strerror or exc})", out) from None
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    return doc

@@ -1,0 +1,109 @@
+"""Every column name and table definition of the project store (DESIGN.md, "Store").
+
+Nothing outside store/ spells a column name. The catalog is DuckDB
+(gripdesign.duckdb); FCGS and labelings live in hive-partitioned parquet shards
+(fcgs/part_id=<id>/g<generation>.parquet, labels/part_id=<id>/...).
+"""
+from __future__ import annotations
+
+import pyarrow as pa
+
+from gripdesign.engine.features import FEATURE_NAMES
+
+DB_NAME = "gripdesign.duckdb"
+FCGS_DIR = "fcgs"
+LABELS_DIR = "labels"
+MESH_DIR = "meshes"
+SCHEMA_VERSION = 1
+
+KEY_NAMES = tuple(f"k_{f}" for f in FEATURE_NAMES)
+LENGTH_NAMES = ("len12", "len23", "len31")
+
+PART_COLUMNS = (
+    ("part_id", "BIGINT PRIMARY KEY"),
+    ("name", "VARCHAR NOT NULL UNIQUE"),
+    ("source", "VARCHAR NOT NULL"),
+    ("sha256", "VARCHAR NOT NULL"),
+    ("shaping", "VARCHAR NOT NULL"),
+    ("n_faces", "BIGINT NOT NULL"),
+    ("n_contacts", "BIGINT NOT NULL"),
+    ("n_triplets", "BIGINT NOT NULL"),
+    ("n_fc", "BIGINT NOT NULL"),
+    ("n_grasps", "BIGINT NOT NULL"),
+    ("n_labelings", "BIGINT NOT NULL"),
+    ("best_q", "DOUBLE"),
+    ("com_x", "DOUBLE NOT NULL"),
+    ("com_y", "DOUBLE NOT NULL"),
+    ("com_z", "DOUBLE NOT NULL"),
+    ("rho", "DOUBLE NOT NULL"),
+    ("volume", "DOUBLE NOT NULL"),
+    ("q_part", "DOUBLE NOT NULL"),
+    ("mass", "DOUBLE"),
+    ("accel", "DOUBLE"),
+    ("units", "VARCHAR NOT NULL"),
+    ("seconds", "DOUBLE NOT NULL"),
+    ("generation", "BIGINT NOT NULL"),
+    ("fcgs_file", "VARCHAR NOT NULL"),
+    ("labels_file", "VARCHAR NOT NULL"),
+    ("mesh_file", "VARCHAR NOT NULL"),
+    ("fcgs_sha256", "VARCHAR NOT NULL"),
+    ("labels_sha256", "VARCHAR NOT NULL"),
+    ("mesh_sha256", "VARCHAR NOT NULL"),
+    ("repairs", "VARCHAR NOT NULL"),
+    ("added_at", "VARCHAR NOT NULL"),
+)
+PART_NAMES = tuple(c for c, _ in PART_COLUMNS)
+
+CONTACT_COLUMNS = (
+    ("part_id", "BIGINT NOT NULL"), ("contact_id", "INTEGER NOT NULL"),
+    ("x", "DOUBLE NOT NULL"), ("y", "DOUBLE NOT NULL"), ("z", "DOUBLE NOT NULL"),
+    ("nx", "DOUBLE NOT NULL"), ("ny", "DOUBLE NOT NULL"), ("nz", "DOUBLE NOT NULL"),
+    ("tx", "DOUBLE NOT NULL"), ("ty", "DOUBLE NOT NULL"), ("tz", "DOUBLE NOT NULL"),
+    ("face_id", "BIGINT NOT NULL"),
+)
+CONTACT_NAMES = tuple(c for c, _ in CONTACT_COLUMNS)
+
+# parquet shard schemas (part_id comes from the hive partition folder)
+FCGS_SCHEMA = pa.schema(
+    [("grasp_id", pa.int64()), ("c1", pa.int32()), ("c2", pa.int32()), ("c3", pa.int32()),
+     ("quality", pa.float64())]
+    + [(f, pa.float64()) for f in FEATURE_NAMES]
+    + [(k, pa.int32()) for k in KEY_NAMES]
+)
+LABELS_SCHEMA = pa.schema(
+    [("grasp_id", pa.int64()), ("perm", pa.int8()), ("c1", pa.int32()), ("c2", pa.int32()),
+     ("c3", pa.int32()), ("quality", pa.float64())]
+    + [(f, pa.float64()) for f in FEATURE_NAMES]
+    + [(n, pa.float64()) for n in LENGTH_NAMES]
+    + [(k, pa.int32()) for k in KEY_NAMES]
+)
+
+_DUCK_TYPES = {pa.int64(): "BIGINT", pa.int32(): "INTEGER", pa.int8(): "TINYINT", pa.float64(): "DOUBLE"}
+
+
+def ddl() -> list[str]:
+    """CREATE statements of the catalog tables (idempotent)."""
+    parts = ", ".join(f"{c} {t}" for c, t in PART_COLUMNS)
+    contacts = ", ".join(f"{c} {t}" for c, t in CONTACT_COLUMNS)
+    return [
+        "CREATE TABLE IF NOT EXISTS meta (key VARCHAR PRIMARY KEY, value VARCHAR NOT NULL)",
+        f"CREATE TABLE IF NOT EXISTS parts ({parts})",
+        f"CREATE TABLE IF NOT EXISTS contacts ({contacts}, PRIMARY KEY (part_id, contact_id))",
+        "CREATE TABLE IF NOT EXISTS grid (dim VARCHAR PRIMARY KEY, width DOUBLE NOT NULL, ncells BIGINT NOT NULL)",
+    ]
+
+
+def _empty_select(schema: pa.Schema) -> str:
+    cols = ["CAST(NULL AS BIGINT) AS part_id"]
+    cols += [f"CAST(NULL AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in schema]
+    return f"SELECT {', '.join(cols)} WHERE false"
+
+
+def view_sql(view: str, files: list[str], schema: pa.Schema) -> str:
+    """CREATE OR REPLACE VIEW over exactly the committed shard files (absolute paths)."""
+    names = ", ".join(["part_id"] + [f.name for f in schema])
+    if not files:
+        return f"CREATE OR REPLACE VIEW {view} AS {_empty_select(schema)}"
+    quoted = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
+    return (f"CREATE OR REPLACE VIEW {view} AS SELECT {names} FROM read_parquet([{quoted}], "
+            f"hive_partitioning = true, hive_types = {{'part_id': BIGINT}})")
