@@ -36,6 +36,9 @@ from gripdesign.engine.cones import contact_frames, pyramid, pyramid_angles
 
 FC_EPS = 1e-9  # DESIGN.md: FC iff Q > 1e-9
 _PREFILTER_SLACK = 1e-12  # necessary conditions reject only when violated by more than this
+# A candidate hyperplane with wrench points strictly on both sides of it (beyond this relative
+# slack) is no facet; its v(a) >= Q, so skipping it never changes the minimum.
+_FACET_TOL = 1e-10
 
 try:  # numba compiles the kernel; without it the same code runs as (slow) Python
     from numba import njit
@@ -115,6 +118,22 @@ def _null4(m, out):
         out[col] = det if col % 2 == 0 else -det
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _null4s(a0, a1, a2, a3, b0, b1, b2, b3, c0, c1, c2, c3):
+    """Null vector of the 3x4 matrix with rows a, b, c (signed 3x3 minors), as a 4-tuple."""
+    m01 = b0 * c1 - b1 * c0
+    m02 = b0 * c2 - b2 * c0
+    m03 = b0 * c3 - b3 * c0
+    m12 = b1 * c2 - b2 * c1
+    m13 = b1 * c3 - b3 * c1
+    m23 = b2 * c3 - b3 * c2
+    n0 = a1 * m23 - a2 * m13 + a3 * m12
+    n1 = -(a0 * m23 - a2 * m03 + a3 * m02)
+    n2 = a0 * m13 - a1 * m03 + a3 * m01
+    n3 = -(a0 * m12 - a1 * m02 + a2 * m01)
+    return n0, n1, n2, n3
+
+
 @njit(cache=True, nogil=True)
 def _dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -170,11 +189,13 @@ def _geometry(tri, r, geo):
 
 
 @njit(cache=True, nogil=True)
-def _poly_poly(tri, r, tips, stop):
-    """The three polygon + polygon candidates (zero moment about the line through two contacts)."""
+def _poly_poly(tri, r, tips, stop, best, p_lo, p_hi):
+    """Polygon + polygon candidates p in [p_lo, p_hi) (zero moment about the line through two contacts).
+
+    Returns (running minimum, index of the candidate that reached stop or -1).
+    """
     s = tips.shape[1]
-    best = np.inf
-    for p in range(3):
+    for p in range(p_lo, p_hi):
         a, b, kk = tri[p], tri[(p + 1) % 3], tri[(p + 2) % 3]
         d0, d1, d2 = r[b, 0] - r[a, 0], r[b, 1] - r[a, 1], r[b, 2] - r[a, 2]
         e0, e1, e2 = r[kk, 0] - r[a, 0], r[kk, 1] - r[a, 1], r[kk, 2] - r[a, 2]
@@ -191,20 +212,21 @@ def _poly_poly(tri, r, tips, stop):
             hmin = min(hmin, v)
         best = min(best, min(hmax, -hmin) / norm)
         if best <= stop:
-            return best
-    return best
+            return best, p
+    return best, -1
 
 
 @njit(cache=True, nogil=True)
-def _edge3(tri, r, eq, ee, qf, ef, geo, g, m, stop, best):
-    """The s^3 edge + edge + edge candidates; unknowns (mu0, mu1, mu2, b).
+def _edge3(tri, r, eq, ee, qf, ef, geo, g, m, stop, best, lo, hi):
+    """Edge + edge + edge candidates (e0, e1, e2) in the box [lo, hi); unknowns (mu0, mu1, mu2, b).
+
+    Returns (running minimum, candidate index 3 + 6 s^2 + (e0 s + e1) s + e2 that reached stop, or -1).
 
     Row (i, j) of the 3x4 system is (g_i - g_j) . (r_i - r_j) = 0 with g_c = b q_c + mu_c e_c.
     """
     s = eq.shape[1]
     ed = np.empty((3, 2, s))  # e . d_row for the row's two contacts
     qd = np.empty((3, 2, s))  # q . d_row
-    nv = np.empty(4)
     for row in range(3):
         i, j = (0, 0, 1)[row], (1, 2, 2)[row]
         ci, cj = tri[i], tri[j]
@@ -214,37 +236,47 @@ def _edge3(tri, r, eq, ee, qf, ef, geo, g, m, stop, best):
                 cc = ci if side == 0 else cj
                 ed[row, side, e] = ee[cc, e, 0] * d0 + ee[cc, e, 1] * d1 + ee[cc, e, 2] * d2
                 qd[row, side, e] = eq[cc, e, 0] * d0 + eq[cc, e, 1] * d1 + eq[cc, e, 2] * d2
-    for e0 in range(s):
-        for e1 in range(s):
-            m[0, 0] = ed[0, 0, e0]
-            m[0, 1] = -ed[0, 1, e1]
-            m[0, 2] = 0.0
-            m[0, 3] = qd[0, 0, e0] - qd[0, 1, e1]
-            for e2 in range(s):
-                m[1, 0] = ed[1, 0, e0]
-                m[1, 1] = 0.0
-                m[1, 2] = -ed[1, 1, e2]
-                m[1, 3] = qd[1, 0, e0] - qd[1, 1, e2]
-                m[2, 0] = 0.0
-                m[2, 1] = ed[2, 0, e1]
-                m[2, 2] = -ed[2, 1, e2]
-                m[2, 3] = qd[2, 0, e1] - qd[2, 1, e2]
-                _null4(m, nv)
+    for e0 in range(lo[0], hi[0]):
+        for e1 in range(lo[1], hi[1]):
+            a0 = ed[0, 0, e0]
+            a1 = -ed[0, 1, e1]
+            a3 = qd[0, 0, e0] - qd[0, 1, e1]
+            b0 = ed[1, 0, e0]
+            c1 = ed[2, 0, e1]
+            for e2 in range(lo[2], hi[2]):
+                # rows (mu0, mu1, mu2, b): [a0, a1, 0, a3], [b0, 0, b2, b3], [0, c1, c2, c3]
+                b2 = -ed[1, 1, e2]
+                b3 = qd[1, 0, e0] - qd[1, 1, e2]
+                c2 = -ed[2, 1, e2]
+                c3 = qd[2, 0, e1] - qd[2, 1, e2]
+                n0, n1, n2, b = _null4s(a0, a1, 0.0, a3, b0, 0.0, b2, b3, 0.0, c1, c2, c3)
+                tol = _FACET_TOL * (abs(n0) + abs(n1) + abs(n2) + abs(b))
                 hmax = -np.inf
                 hmin = np.inf
+                both = False
                 for c in range(3):
                     cc = tri[c]
                     ec = e0 if c == 0 else (e1 if c == 1 else e2)
-                    for x in range(3):
-                        g[c, x] = nv[3] * eq[cc, ec, x] + nv[c] * ee[cc, ec, x]
+                    mc = n0 if c == 0 else (n1 if c == 1 else n2)
                     for k in range(s):
-                        v = nv[3] * qf[cc, ec, k] + nv[c] * ef[cc, ec, k]
+                        v = b * qf[cc, ec, k] + mc * ef[cc, ec, k]
                         hmax = max(hmax, v)
                         hmin = min(hmin, v)
+                    if hmax > b + tol and hmin < b - tol:
+                        both = True  # wrenches strictly on both sides: no facet, and its v >= Q anyway
+                        break
+                if both:
+                    continue
+                for c in range(3):
+                    cc = tri[c]
+                    ec = e0 if c == 0 else (e1 if c == 1 else e2)
+                    mc = n0 if c == 0 else (n1 if c == 1 else n2)
+                    for x in range(3):
+                        g[c, x] = b * eq[cc, ec, x] + mc * ee[cc, ec, x]
                 best = min(best, _finish(g, tri, r, geo, hmax, hmin))
                 if best <= stop:
-                    return best
-    return best
+                    return best, 3 + 6 * s * s + (e0 * s + e1) * s + e2
+    return best, -1
 
 
 @njit(cache=True, nogil=True)
@@ -254,85 +286,129 @@ def _pdot(x, a, b):
 
 
 @njit(cache=True, nogil=True)
-def _poly_edge_vertex(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, geo, g, m, stop, best):
-    """The 3! s^2 polygon P + edge E + vertex V candidates; unknowns (lambda, mu_E, nu1, nu2).
+def _poly_edge_vertex(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, geo, g, m, stop, best,
+                      lo, hi):
+    """Polygon P + edge E + vertex V candidates (c, ke, kv) in the box [lo, hi), c = 2 pp + eo.
+
+    Unknowns (lambda, mu_E, nu1, nu2). Returns (running minimum, candidate index
+    3 + (c s + ke) s + kv that reached stop, or -1).
 
     Rows: (g_P - g_E).d_PE = 0, (g_P - g_V).d_PV = 0, (g_E - g_V).d_EV = 0 with g_P = lambda u_P,
     b = lambda cos(alpha), g_E = b q_E + mu_E e_E, g_V = b f_V + nu1 w1_V + nu2 w2_V.
     """
     s = tips.shape[1]
-    nv = np.empty(4)
     vt = np.empty((6, s))  # tip, w1, w2 of vertex kv dotted with d_PV, then with d_EV
-    for pp in range(3):
-        for eo in range(2):
-            pe = (pp + 1 + eo) % 3
-            pv = (pp + 2 - eo) % 3
-            cp, ce, cv = tri[pp], tri[pe], tri[pv]
-            rp, re_, rv = r[cp], r[ce], r[cv]
-            up_pe = _pdot(u[cp], rp, re_)
-            up_pv = _pdot(u[cp], rp, rv)
-            for kv in range(s):
-                vt[0, kv] = _pdot(tips[cv, kv], rp, rv)
-                vt[1, kv] = _pdot(w1[cv, kv], rp, rv)
-                vt[2, kv] = _pdot(w2[cv, kv], rp, rv)
-                vt[3, kv] = _pdot(tips[cv, kv], re_, rv)
-                vt[4, kv] = _pdot(w1[cv, kv], re_, rv)
-                vt[5, kv] = _pdot(w2[cv, kv], re_, rv)
-            for ke in range(s):
-                qe_pe = _pdot(eq[ce, ke], rp, re_)
-                fe_pe = _pdot(ee[ce, ke], rp, re_)
-                qe_ev = _pdot(eq[ce, ke], re_, rv)
-                fe_ev = _pdot(ee[ce, ke], re_, rv)
-                for kv in range(s):
-                    m[0, 0] = up_pe - cos_a * qe_pe
-                    m[0, 1] = -fe_pe
-                    m[0, 2] = 0.0
-                    m[0, 3] = 0.0
-                    m[1, 0] = up_pv - cos_a * vt[0, kv]
-                    m[1, 1] = 0.0
-                    m[1, 2] = -vt[1, kv]
-                    m[1, 3] = -vt[2, kv]
-                    m[2, 0] = cos_a * (qe_ev - vt[3, kv])
-                    m[2, 1] = fe_ev
-                    m[2, 2] = -vt[4, kv]
-                    m[2, 3] = -vt[5, kv]
-                    _null4(m, nv)
-                    lam = nv[0]
-                    lc = lam * cos_a
-                    hmax = lc
-                    hmin = lc
-                    for x in range(3):
-                        g[pp, x] = lam * u[cp, x]
-                        g[pe, x] = lc * eq[ce, ke, x] + nv[1] * ee[ce, ke, x]
-                        g[pv, x] = lc * tips[cv, kv, x] + nv[2] * w1[cv, kv, x] + nv[3] * w2[cv, kv, x]
-                    for k in range(s):
-                        v = lc * qf[ce, ke, k] + nv[1] * ef[ce, ke, k]
-                        hmax = max(hmax, v)
-                        hmin = min(hmin, v)
-                        v = lc * ff[cv, kv, k] + nv[2] * w1f[cv, kv, k] + nv[3] * w2f[cv, kv, k]
-                        hmax = max(hmax, v)
-                        hmin = min(hmin, v)
-                    best = min(best, _finish(g, tri, r, geo, hmax, hmin))
-                    if best <= stop:
-                        return best
-    return best
+    for cc in range(lo[0], hi[0]):
+        pp, eo = cc // 2, cc % 2
+        pe = (pp + 1 + eo) % 3
+        pv = (pp + 2 - eo) % 3
+        cp, ce, cv = tri[pp], tri[pe], tri[pv]
+        rp, re_, rv = r[cp], r[ce], r[cv]
+        up_pe = _pdot(u[cp], rp, re_)
+        up_pv = _pdot(u[cp], rp, rv)
+        for kv in range(s):
+            vt[0, kv] = _pdot(tips[cv, kv], rp, rv)
+            vt[1, kv] = _pdot(w1[cv, kv], rp, rv)
+            vt[2, kv] = _pdot(w2[cv, kv], rp, rv)
+            vt[3, kv] = _pdot(tips[cv, kv], re_, rv)
+            vt[4, kv] = _pdot(w1[cv, kv], re_, rv)
+            vt[5, kv] = _pdot(w2[cv, kv], re_, rv)
+        for ke in range(lo[1], hi[1]):
+            qe_pe = _pdot(eq[ce, ke], rp, re_)
+            fe_pe = _pdot(ee[ce, ke], rp, re_)
+            qe_ev = _pdot(eq[ce, ke], re_, rv)
+            fe_ev = _pdot(ee[ce, ke], re_, rv)
+            a0 = up_pe - cos_a * qe_pe
+            a1 = -fe_pe
+            for kv in range(lo[2], hi[2]):
+                # rows (lambda, mu_E, nu1, nu2): [a0, a1, 0, 0], [b0, 0, b2, b3], [c0, c1, c2, c3]
+                lam, mu, nu1, nu2 = _null4s(a0, a1, 0.0, 0.0,
+                                            up_pv - cos_a * vt[0, kv], 0.0, -vt[1, kv], -vt[2, kv],
+                                            cos_a * (qe_ev - vt[3, kv]), fe_ev, -vt[4, kv], -vt[5, kv])
+                lc = lam * cos_a
+                tol = _FACET_TOL * (abs(lam) + abs(mu) + abs(nu1) + abs(nu2))
+                hmax = lc
+                hmin = lc
+                both = False
+                for k in range(s):
+                    v = lc * qf[ce, ke, k] + mu * ef[ce, ke, k]
+                    hmax = max(hmax, v)
+                    hmin = min(hmin, v)
+                    v = lc * ff[cv, kv, k] + nu1 * w1f[cv, kv, k] + nu2 * w2f[cv, kv, k]
+                    hmax = max(hmax, v)
+                    hmin = min(hmin, v)
+                    if hmax > lc + tol and hmin < lc - tol:
+                        both = True  # wrenches strictly on both sides: no facet, and its v >= Q anyway
+                        break
+                if both:
+                    continue
+                for x in range(3):
+                    g[pp, x] = lam * u[cp, x]
+                    g[pe, x] = lc * eq[ce, ke, x] + mu * ee[ce, ke, x]
+                    g[pv, x] = lc * tips[cv, kv, x] + nu1 * w1[cv, kv, x] + nu2 * w2[cv, kv, x]
+                best = min(best, _finish(g, tri, r, geo, hmax, hmin))
+                if best <= stop:
+                    return best, 3 + (cc * s + ke) * s + kv
+    return best, -1
 
 
 @njit(cache=True, nogil=True)
-def _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m):
-    """Minimum of v over all 278 (s = 5) candidates of one triplet; stops once it is <= stop.
+def _candidates(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m, best, lo, hi):
+    """Evaluate the candidates with index in [lo, hi) (lo + 1 == hi: that one alone) in the order
+    polygon-polygon (3), polygon-edge-vertex (6 s^2), edge^3 (s^3).
 
-    geo (5,3), g (3,3), m (3,4) are scratch buffers. The result is exactly Q when it is
-    > stop and the grasp is in force closure, and <= stop otherwise (then Q <= stop).
+    Polygon-edge-vertex comes before edge^3 because it holds the nearest facet of most grasps
+    (95 % on sphere-like parts, measured), so the loop reaches a value below q sooner.
     """
-    best = _poly_poly(tri, r, tips, stop)
-    if best <= stop:
-        return best
+    s = tips.shape[1]
+    n2 = 6 * s * s
+    exit_ = -1
+    if lo < 3:
+        best, exit_ = _poly_poly(tri, r, tips, stop, best, lo, min(hi, 3))
+        if exit_ >= 0 or hi <= 3:
+            return best, exit_
     _geometry(tri, r, geo)
-    best = _edge3(tri, r, eq, ee, qf, ef, geo, g, m, stop, best)
-    if best <= stop:
-        return best
-    return _poly_edge_vertex(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, geo, g, m, stop, best)
+    a = np.zeros(3, dtype=np.int64)
+    b = np.empty(3, dtype=np.int64)
+    if lo < 3 + n2 and hi > 3:
+        b[0], b[1], b[2] = 6, s, s
+        if hi - lo == 1:
+            x = lo - 3
+            a[0], a[1], a[2] = x // (s * s), (x // s) % s, x % s
+            b[0], b[1], b[2] = a[0] + 1, a[1] + 1, a[2] + 1
+        best, exit_ = _poly_edge_vertex(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, geo, g, m,
+                                        stop, best, a, b)
+        if exit_ >= 0 or hi <= 3 + n2:
+            return best, exit_
+    a[0], a[1], a[2] = 0, 0, 0
+    b[0], b[1], b[2] = s, s, s
+    if hi - lo == 1:
+        x = lo - 3 - n2
+        a[0], a[1], a[2] = x // (s * s), (x // s) % s, x % s
+        b[0], b[1], b[2] = a[0] + 1, a[1] + 1, a[2] + 1
+    return _edge3(tri, r, eq, ee, qf, ef, geo, g, m, stop, best, a, b)
+
+
+@njit(cache=True, nogil=True)
+def _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m, hint):
+    """Minimum of v over all 3 + s^3 + 6 s^2 candidates (278 for s = 5); stops once it is <= stop.
+
+    geo (5,3), g (3,3), m (3,4) are scratch buffers; hint is a candidate index tried
+    first (the one that stopped the previous triplet), or -1. The order changes only
+    where the loop stops, never the minimum. Returns (value, index that stopped it or -1):
+    the value is exactly Q when it is > stop and the grasp is in force closure, and
+    <= stop otherwise (then Q <= stop).
+    """
+    s = tips.shape[1]
+    total = 3 + s * s * s + 6 * s * s
+    best = np.inf
+    if hint >= 0:
+        best, ex = _candidates(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m,
+                               best, hint, hint + 1)
+        if best <= stop:
+            return best, hint
+    return _candidates(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m, best, 0,
+                       total)
 
 
 @njit(cache=True, nogil=True)
@@ -451,8 +527,8 @@ _ROBUST = 1e-7  # margins above this let the planar criterion decide FC without 
 
 @njit(cache=True, nogil=True)
 def _decide(tri, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, sin_a, ang_c, ang_s,
-            span, q_keep, geo, g, m, nf):
-    """Decide one triplet: returns (Q or a value <= q_keep, is_fc).
+            span, q_keep, geo, g, m, nf, hint):
+    """Decide one triplet: returns (Q or a value <= q_keep, is_fc, next hint).
 
     Kept iff the value > q_keep (then it is the exact Q). FC iff Q > 1e-9: decided by the
     candidate loop when it runs to its end or drops to 1e-9, else by DESIGN.md's criterion
@@ -461,21 +537,23 @@ def _decide(tri, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a
     """
     margin = _prefilter(tri, r, u, t1, t2, cos_a, sin_a, ang_c, ang_s, span, nf)
     if margin < -_PREFILTER_SLACK:
-        return 0.0, False
+        return 0.0, False, hint
     stop = max(q_keep, FC_EPS)
-    q = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m)
+    q, ex = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, stop, geo, g, m, hint)
+    if ex >= 0:
+        hint = ex
     if q > stop:
-        return q, True
+        return q, True, hint
     if q <= FC_EPS:
-        return q, False
+        return q, False, hint
     if margin > _ROBUST:
         pq = _planar_q(tri, r, tips, nf)
         if pq > _ROBUST:
-            return q, True
+            return q, True, hint
         if pq < -_ROBUST:
-            return q, False
-    q = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, FC_EPS, geo, g, m)
-    return q, q > FC_EPS
+            return q, False, hint
+    q, ex = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, FC_EPS, geo, g, m, -1)
+    return q, q > FC_EPS, hint
 
 
 @njit(cache=True, nogil=True)
@@ -495,14 +573,15 @@ def _decide_block(i0, i1, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w
     g = np.zeros((3, 3))
     m = np.zeros((3, 4))
     nf = np.zeros(3)
+    hint = -1
     for i in range(i0, i1):
         for j in range(i + 1, n):
             for k in range(j + 1, n):
                 tri[0] = i
                 tri[1] = j
                 tri[2] = k
-                q, fc = _decide(tri, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, sin_a,
-                                ang_c, ang_s, span, q_keep, geo, g, m, nf)
+                q, fc, hint = _decide(tri, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, sin_a,
+                                      ang_c, ang_s, span, q_keep, geo, g, m, nf, hint)
                 if fc:
                     n_fc += 1
                 if q > q_keep and fc:
@@ -529,7 +608,7 @@ def _quality_many(tris, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f
         tri = tris[i]
         if _prefilter(tri, r, u, t1, t2, cos_a, sin_a, ang_c, ang_s, span, nf) < -_PREFILTER_SLACK:
             continue
-        q = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, FC_EPS, geo, g, m)
+        q, ex = _triplet_q(tri, r, u, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, FC_EPS, geo, g, m, -1)
         out[i] = q if q > FC_EPS else 0.0
     return out
 
@@ -563,9 +642,10 @@ def _decide_many(tris, q_keep, r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w
     g = np.zeros((3, 3))
     m = np.zeros((3, 4))
     nf = np.zeros(3)
+    hint = -1
     for i in range(tris.shape[0]):
-        v, fc = _decide(tris[i], r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, sin_a,
-                        ang_c, ang_s, span, q_keep, geo, g, m, nf)
+        v, fc, hint = _decide(tris[i], r, u, t1, t2, tips, eq, ee, w1, w2, qf, ef, ff, w1f, w2f, cos_a, sin_a,
+                              ang_c, ang_s, span, q_keep, geo, g, m, nf, hint)
         vals[i] = v
         fcs[i] = fc
     return vals, fcs
