@@ -286,7 +286,7 @@ class Project:
 
         row: the parts row without file columns; contacts: {column: array}; fcgs, labels:
         arrow tables in schema.FCGS_SCHEMA / LABELS_SCHEMA; mesh: mesh_bytes(...). Returns the row.
-        hook(phase) is a test-only pause point ("shards", "commit").
+        hook(phase) is a test-only pause point: "shards" after each file, "commit" just before COMMIT.
         """
         gen = self.next_generation()
         pid = replace_id if replace_id is not None else self._new_part_id()
@@ -296,16 +296,14 @@ class Project:
             "mesh_file": f"{schema.MESH_DIR}/part_id={pid}/g{gen}.npy",
         }
         blobs = {"fcgs_file": parquet_bytes(fcgs), "labels_file": parquet_bytes(labels), "mesh_file": mesh}
-        if hook:
-            hook("shards")
         for key, rel in files.items():
             atomic_write_bytes(self.path / rel, blobs[key])
+            if hook:
+                hook("shards")
         row = dict(row, part_id=pid, generation=gen, **files,
                    fcgs_sha256=sha256_bytes(blobs["fcgs_file"]), labels_sha256=sha256_bytes(blobs["labels_file"]),
                    mesh_sha256=sha256_bytes(mesh))
         old = self.part_by_id(replace_id) if replace_id is not None else None
-        if hook:
-            hook("commit")
         with self.transaction() as con:
             if old is not None:
                 con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
@@ -319,6 +317,8 @@ class Project:
             con.unregister("_new_contacts")
             con.execute("UPDATE meta SET value = ? WHERE key = 'next_generation'", [str(gen + 1)])
             self._refresh_views()
+            if hook:
+                hook("commit")
         if old is not None:
             self._remove_files(old)
         return row

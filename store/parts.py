@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import os
 import re
 import time
 import unicodedata
@@ -141,13 +142,35 @@ def summary(row: dict, reused: bool = False, repairs: tuple = ()) -> dict:
     return out
 
 
+def env_hook():
+    """Test-only pause point from the environment: GRIPDESIGN_TEST_PAUSE=enumerate|shards|commit.
+
+    On reaching that phase the process writes GRIPDESIGN_TEST_PAUSE_FILE (if set) and sleeps, so a
+    test can kill it there. Unset (always, for users): no hook.
+    """
+    phase = os.environ.get("GRIPDESIGN_TEST_PAUSE")
+    if not phase:
+        return None
+    marker = os.environ.get("GRIPDESIGN_TEST_PAUSE_FILE")
+
+    def hook(at: str) -> None:
+        if at == phase:
+            if marker:
+                Path(marker).write_text(at)
+            time.sleep(3600)
+
+    return hook
+
+
 def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=None, hook=None) -> dict:
     """Compute and store a part's FCGS; returns summary(). GripError on bad input (project unchanged).
 
     progress(done, total) reports triplets decided; message(text) gets one-line notes;
-    hook(phase) is a test-only pause point ("enumerate", "shards", "commit").
+    hook(phase) is a test-only pause point ("enumerate" after the first block of triplets,
+    "shards" after each file written, "commit" before COMMIT); default: env_hook().
     """
     t0 = time.perf_counter()
+    hook = hook if hook is not None else env_hook()
     with Project.open(project_dir, read_only=True) as pr:
         settings, root = pr.settings, pr.path
         existing = {p["name"]: p for p in pr.parts()}
@@ -163,9 +186,13 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
         return summary(old, reused=True)
     if old is not None and not req.replace:
         raise GripError(f"a part named {name!r} already exists (use --replace, or --name to pick another)", file)
-    if hook:
-        hook("enumerate")
-    res = compute_fcgs(mesh, n, settings, q_part, workers=req.workers, progress=progress)
+    def tick(done: int, total: int) -> None:
+        if progress is not None:
+            progress(done, total)
+        if hook:
+            hook("enumerate")
+
+    res = compute_fcgs(mesh, n, settings, q_part, workers=req.workers, progress=tick)
     en = res["enumeration"]
     row = {
         "name": name, "source": str(file.absolute()), "sha256": sha, "shaping": shaping,
