@@ -59,13 +59,17 @@ def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.concatenate([gamma1[..., None], gamma2[..., None], d[..., None], phi, theta], axis=-1)
 
 
-def _all_labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray):
-    """Features (k, 6, 9), edge lengths (k, 6, 3) = |p1p2|, |p2p3|, |p3p1| and ids (k, 6, 3) per PERMS."""
-    ids = np.asarray(triplets, dtype=np.int64)[:, PERMS]  # (k, 6, 3)
-    p = np.asarray(points, dtype=np.float64)[ids]
-    u = -np.asarray(normals, dtype=np.float64)[ids]
-    lengths = np.linalg.norm(p[..., [1, 2, 0], :] - p, axis=-1)
-    return features_of(p, u), lengths, ids
+# EDGES[q] = which identity edge (0: ab, 1: bc, 2: ca) is edge q (p1p2, p2p3, p3p1) of labeling PERMS[q]
+_PAIR = {frozenset((0, 1)): 0, frozenset((1, 2)): 1, frozenset((0, 2)): 2}
+EDGES = np.array([[_PAIR[frozenset((int(p[a]), int(p[(a + 1) % 3])))] for a in range(3)] for p in PERMS])
+_CHUNK = 1 << 18
+
+
+def _perm_lengths(points: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Edge lengths (k, 6, 3) = |p1p2|, |p2p3|, |p3p1| of every labeling PERMS of triplets ids (k, 3)."""
+    p = points[ids]
+    ident = np.linalg.norm(p[:, [1, 2, 0], :] - p, axis=-1)  # |ab|, |bc|, |ca|
+    return ident[:, EDGES]
 
 
 def _edge_order_ok(lengths: np.ndarray, eps: float) -> np.ndarray:
@@ -74,21 +78,35 @@ def _edge_order_ok(lengths: np.ndarray, eps: float) -> np.ndarray:
     return (l12 * (1.0 + eps) >= l23) & (l23 * (1.0 + eps) >= l31)
 
 
+def _labeled(points, normals, ids):
+    """Features (..., 9) of labeled triplets ids (..., 3)."""
+    return features_of(points[ids], -normals[ids])
+
+
 def _lex_first(feat: np.ndarray, ids: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """Index (k,) of the lexicographically smallest valid labeling (features, then ids)."""
-    k = feat.shape[0]
+    keys = np.concatenate([feat, ids.astype(np.float64)], axis=-1)  # (k, 6, 12)
     best = np.argmax(valid, axis=1)
-    for c in range(1, 6):
-        cand = valid[:, c]
-        fb, fc = feat[np.arange(k), best], feat[:, c]
-        ib, ic = ids[np.arange(k), best], ids[:, c]
-        keys_b = np.concatenate([fb, ib.astype(np.float64)], axis=1)
-        keys_c = np.concatenate([fc, ic.astype(np.float64)], axis=1)
-        diff = keys_c != keys_b
+    rows = np.arange(len(keys))
+    for c in range(6):
+        kb, kc = keys[rows, best], keys[:, c]
+        diff = kc != kb
         first = np.argmax(diff, axis=1)
-        smaller = diff.any(axis=1) & (keys_c[np.arange(k), first] < keys_b[np.arange(k), first])
-        best = np.where(cand & smaller, c, best)
+        smaller = diff.any(axis=1) & (kc[rows, first] < kb[rows, first])
+        best = np.where(valid[:, c] & smaller, c, best)
     return best
+
+
+def _canonical_chunk(points, normals, triplets):
+    ids = triplets[:, PERMS]  # (k, 6, 3)
+    valid = _edge_order_ok(_perm_lengths(points, triplets), TIE_EPS)
+    best = np.argmax(valid, axis=1)
+    tied = valid.sum(axis=1) > 1  # near-isosceles: compare the candidates' vectors
+    if tied.any():
+        t = np.nonzero(tied)[0]
+        best[t] = _lex_first(_labeled(points, normals, ids[t]), ids[t], valid[t])
+    labels = ids[np.arange(len(ids)), best]
+    return labels, _labeled(points, normals, labels)
 
 
 def canonical_features(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray):
@@ -96,14 +114,17 @@ def canonical_features(points: np.ndarray, normals: np.ndarray, triplets: np.nda
 
     points: (n, 3) contact points, mm; normals: (n, 3) outward unit normals;
     triplets: (k, 3) contact ids. Returns labels (k, 3) int32 (contact ids as
-    c1, c2, c3) and features (k, 9) float64 (FEATURE_NAMES order).
+    c1, c2, c3) and features (k, 9) float64 (FEATURE_NAMES order). Only
+    near-tied triangles (edges within 1e-9) compare candidate vectors.
     """
-    if len(triplets) == 0:
-        return np.empty((0, 3), dtype=np.int32), np.empty((0, 9))
-    feat, lengths, ids = _all_labelings(points, normals, triplets)
-    best = _lex_first(feat, ids, _edge_order_ok(lengths, TIE_EPS))
-    rows = np.arange(len(triplets))
-    return ids[rows, best].astype(np.int32), feat[rows, best]
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    triplets = np.asarray(triplets, dtype=np.int64).reshape(-1, 3)
+    labels, feats = np.empty((len(triplets), 3), dtype=np.int32), np.empty((len(triplets), 9))
+    for lo in range(0, len(triplets), _CHUNK):
+        lab, f = _canonical_chunk(points, normals, triplets[lo:lo + _CHUNK])
+        labels[lo:lo + len(lab)], feats[lo:lo + len(lab)] = lab, f
+    return labels, feats
 
 
 def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, margin: float):
@@ -114,12 +135,22 @@ def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, mar
     lengths (r, 3) = |p1p2|, |p2p3|, |p3p1| mm); rows ordered by grasp then perm;
     perm 0 (the canonical labeling) is always present.
     """
-    labels, _ = canonical_features(points, normals, triplets)
-    if len(labels) == 0:
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    canon, _ = canonical_features(points, normals, triplets)
+    canon = canon.astype(np.int64)
+    out = ([], [], [], [], [])
+    for lo in range(0, len(canon), _CHUNK):
+        c = canon[lo:lo + _CHUNK]
+        lengths = _perm_lengths(points, c)
+        ok = _edge_order_ok(lengths, margin)
+        ok[:, 0] = True
+        grasp, perm = np.nonzero(ok)
+        ids = c[grasp][np.arange(len(grasp))[:, None], PERMS[perm]]
+        for lst, val in zip(out, (grasp + lo, perm.astype(np.int8), ids.astype(np.int32),
+                                  _labeled(points, normals, ids), lengths[grasp, perm])):
+            lst.append(val)
+    if not out[0]:
         z = np.empty(0, dtype=np.int64)
         return z, z.astype(np.int8), np.empty((0, 3), np.int32), np.empty((0, 9)), np.empty((0, 3))
-    feat, lengths, ids = _all_labelings(points, normals, labels)
-    ok = _edge_order_ok(lengths, margin)
-    ok[:, 0] = True
-    grasp, perm = np.nonzero(ok)
-    return grasp, perm.astype(np.int8), ids[grasp, perm].astype(np.int32), feat[grasp, perm], lengths[grasp, perm]
+    return tuple(np.concatenate(x) for x in out)

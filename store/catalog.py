@@ -274,7 +274,8 @@ class Project:
 
     def fcgs_table(self, part_id: int) -> pa.Table:
         """The part's FCGS rows (canonical labeling) as an arrow table, ordered by grasp_id."""
-        return self.con.execute("SELECT * FROM fcgs WHERE part_id = ? ORDER BY grasp_id", [part_id]).arrow()
+        rel = self.con.sql("SELECT * FROM fcgs WHERE part_id = $pid ORDER BY grasp_id", params={"pid": int(part_id)})
+        return rel.to_arrow_table()
 
     # -- writing -------------------------------------------------------------------
     def next_generation(self) -> int:

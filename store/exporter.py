@@ -17,6 +17,7 @@ Nothing is written when a check fails (unless force) or any input is bad.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -33,10 +34,10 @@ from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.fingers import build_finger, palm_plate, to_arrays, to_manifold
 from gripdesign.engine.pose import GripperPose, grasp_pose, seat_parts
+from gripdesign.engine.render import render
 
 GENERATOR = "gripdesign export 1"
 FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
-IMAGE_SIZE = (800, 600)
 _COLOURS = {"part": (120, 160, 210), "finger": ((230, 140, 40), (90, 180, 90), (170, 100, 200)),
             "palm": (150, 150, 150), "body": (110, 110, 115)}
 
@@ -198,7 +199,7 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
         "mu": float(mu),
         "template": {"name": template.name, "kind": template.kind, "description": template.description,
                      "params": template.params(), "overridden": list(template.overridden)},
-        "approach_side": pose.side, "jaws": jaws, "jaw_assignment": [j["jaw"] for j in jaws],
+        "jaws": jaws, "jaw_assignment": [j["jaw"] for j in jaws],
         "closing_margin": {"worst_margin_deg": math.degrees(pose.margin),
                            "worst_angle_deg": math.degrees(float(pose.angles.max())),
                            "friction_half_angle_deg": math.degrees(pose.alpha)},
@@ -359,6 +360,7 @@ def read_usd_part(path: Path, variant: str) -> tuple[np.ndarray, np.ndarray, np.
     """(vertices part frame (nv,3), faces (nf,3), transform (4,4) column-vector) of one part variant."""
     Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
     stage = Usd.Stage.Open(str(path))
+    stage.SetEditTarget(stage.GetSessionLayer())  # select in the session layer: the file stays as is
     holder = stage.GetPrimAtPath("/Gripper/Part")
     holder.GetVariantSets().GetVariantSet("part").SetVariantSelection(variant)
     mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Gripper/Part/mesh"))
@@ -369,7 +371,8 @@ def read_usd_part(path: Path, variant: str) -> tuple[np.ndarray, np.ndarray, np.
 def read_usd_mesh(path: Path, prim_path: str) -> tuple[np.ndarray, np.ndarray]:
     """(vertices (nv,3) f8, faces (nf,3) i8) of a triangle mesh prim of a stage."""
     Usd, UsdGeom = _pxr()[3], _pxr()[4]
-    return _mesh_arrays(UsdGeom.Mesh(Usd.Stage.Open(str(path)).GetPrimAtPath(prim_path)))
+    stage = Usd.Stage.Open(str(path))  # keep the stage alive while reading
+    return _mesh_arrays(UsdGeom.Mesh(stage.GetPrimAtPath(prim_path)))
 
 
 def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
@@ -380,84 +383,13 @@ def _mesh_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
 
 # ----------------------------------------------------------------------------- pictures
 
-def _camera(azimuth: float = -55.0, elevation: float = 22.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Orthographic camera axes (right, up, toward viewer), unit (3,) each, gripper frame."""
-    a, e = math.radians(azimuth), math.radians(elevation)
-    toward = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
-    right = np.cross(np.array([0.0, 0.0, 1.0]), toward)
-    right /= np.linalg.norm(right)
-    return right, np.cross(toward, right), toward
-
-
-def render(meshes: list[tuple[np.ndarray, np.ndarray, tuple]], size=IMAGE_SIZE) -> np.ndarray:
-    """Flat-shaded, z-buffered orthographic picture (H, W, 3) uint8 of closed meshes
-    [(vertices (nv,3) mm, faces (nf,3) outward, rgb)]; back faces are culled."""
-    width, height = size
-    right, up, toward = _camera()
-    tris, shade, colour = [], [], []
-    for v, f, rgb in meshes:
-        t = np.asarray(v, dtype=np.float64)[np.asarray(f)]
-        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-        front = n @ toward > 1e-9
-        light = np.clip(n[front] @ (toward + 0.6 * up) / np.linalg.norm(toward + 0.6 * up), 0.0, 1.0)
-        tris.append(t[front])
-        shade.append(0.35 + 0.65 * light)
-        colour.append(np.tile(np.asarray(rgb, dtype=np.float64), (int(front.sum()), 1)))
-    t, s, c = np.concatenate(tris), np.concatenate(shade), np.concatenate(colour)
-    xy = np.stack([t @ right, t @ up], axis=-1)
-    depth = -(t @ toward)  # smaller is nearer
-    lo, hi = xy.reshape(-1, 2).min(axis=0), xy.reshape(-1, 2).max(axis=0)
-    scale = 0.9 * min(width / max(hi[0] - lo[0], 1e-9), height / max(hi[1] - lo[1], 1e-9))
-    px = (xy - (lo + hi) / 2) * scale + np.array([width / 2, height / 2])
-    px[..., 1] = height - px[..., 1]
-    image = np.full((height * width, 3), 255.0)
-    zbuf = np.full(height * width, np.inf)
-    _raster(px, depth, s[:, None] * c, width, height, image, zbuf)
-    return image.reshape(height, width, 3).round().clip(0, 255).astype(np.uint8)
-
-
-def _raster(px, depth, rgb, width, height, image, zbuf, budget: int = 2_000_000) -> None:
-    """Fill triangles px (n,3,2) pixel coords with colours rgb (n,3) into image/zbuf (in place)."""
-    x0 = np.clip(np.floor(px[..., 0].min(axis=1)), 0, width - 1).astype(np.int64)
-    x1 = np.clip(np.ceil(px[..., 0].max(axis=1)), 0, width - 1).astype(np.int64)
-    y0 = np.clip(np.floor(px[..., 1].min(axis=1)), 0, height - 1).astype(np.int64)
-    y1 = np.clip(np.ceil(px[..., 1].max(axis=1)), 0, height - 1).astype(np.int64)
-    w, h = x1 - x0 + 1, y1 - y0 + 1
-    count = w * h
-    total = np.cumsum(count)
-    start = 0
-    while start < len(px):
-        done = total[start - 1] if start else 0
-        stop = max(start + 1, int(np.searchsorted(total, done + budget, side="right")))
-        sel = np.arange(start, min(stop, len(px)))
-        start = int(sel[-1]) + 1
-        tri = np.repeat(sel, count[sel])
-        off = np.arange(tri.size) - np.repeat(np.cumsum(count[sel]) - count[sel], count[sel])
-        gx, gy = x0[tri] + off % w[tri] + 0.5, y0[tri] + off // w[tri] + 0.5
-        a, b, c = px[tri, 0], px[tri, 1], px[tri, 2]
-        area = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-        l0 = ((b[:, 0] - gx) * (c[:, 1] - gy) - (b[:, 1] - gy) * (c[:, 0] - gx)) / np.where(area == 0, np.inf, area)
-        l1 = ((c[:, 0] - gx) * (a[:, 1] - gy) - (c[:, 1] - gy) * (a[:, 0] - gx)) / np.where(area == 0, np.inf, area)
-        l2 = 1.0 - l0 - l1
-        inside = (l0 >= 0) & (l1 >= 0) & (l2 >= 0) & (area != 0)
-        z = (l0 * depth[tri, 0] + l1 * depth[tri, 1] + l2 * depth[tri, 2])[inside]
-        lin = (gy[inside].astype(np.int64)) * width + gx[inside].astype(np.int64)
-        order = np.lexsort((z, lin))
-        lin, z, tri_in = lin[order], z[order], tri[inside][order]
-        first = np.r_[True, lin[1:] != lin[:-1]]
-        lin, z, tri_in = lin[first], z[first], tri_in[first]
-        nearer = z < zbuf[lin]
-        zbuf[lin[nearer]] = z[nearer]
-        image[lin[nearer]] = rgb[tri_in[nearer]]
-
-
 def _body_mesh(spec) -> tuple[np.ndarray, np.ndarray]:
     """A plain cylinder standing for the gripper body below the mounting face (pictures only)."""
     import trimesh
 
-    radius = spec.palm.radius if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
-    height = 0.6 * radius
+    # a robot flange (ISO 9409-1: outer diameter ~ 1.26 x the pitch circle) or the gripper housing
+    radius = 0.63 * spec.palm.flange_pcd if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
+    height = 0.25 * radius
     body = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
     return np.asarray(body.vertices) - [0.0, 0.0, height / 2 + (spec.palm.spigot_height if spec.palm else 0.0)], \
         np.asarray(body.faces, dtype=np.int64)
@@ -491,9 +423,10 @@ def _is_previous_export(folder: Path) -> bool:
     return isinstance(data, dict) and str(data.get("generator", "")).startswith("gripdesign export")
 
 
-def check_target(out_dir) -> Path:
-    """The absolute output folder, refused (GripError) when it cannot be written safely:
-    a file, a non-empty folder that is not a previous export, a missing or unwritable parent."""
+def check_target(out_dir, parents: bool = False) -> Path:
+    """The absolute output folder, refused (GripError) when it cannot be written safely: a
+    file, a non-empty folder that is not a previous export, a missing (unless parents) or
+    unwritable parent."""
     out = Path(out_dir).expanduser().absolute()
     if out.exists() and not out.is_dir():
         raise GripError("output folder is a file", out)
@@ -501,12 +434,26 @@ def check_target(out_dir) -> Path:
         raise GripError("output folder exists and holds files that are not a gripdesign export; "
                         "choose another --out", out)
     parent = out.parent
+    while parents and not parent.exists() and parent != parent.parent:
+        parent = parent.parent
     if not parent.is_dir():
         raise GripError("the output folder's parent does not exist" if not parent.exists()
                         else "the output folder's parent is not a folder", parent)
     if not os.access(parent, os.W_OK | os.X_OK) or (out.is_dir() and not os.access(out, os.W_OK | os.X_OK)):
         raise GripError("output folder is not writable", out)
     return out
+
+
+def _make_parents(out: Path) -> list[Path]:
+    """Create the missing ancestors of out; returns them, deepest first."""
+    made = []
+    p = out.parent
+    while not p.exists():
+        made.append(p)
+        p = p.parent
+    for d in reversed(made):
+        d.mkdir()
+    return made
 
 
 def _commit(stage: Path, out: Path) -> None:
@@ -548,7 +495,8 @@ def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict
     (stage / "design.json").write_text(text + "\n", encoding="utf-8")
 
 
-def export_design(design, meshes: dict, template, out_dir, force: bool = False, *, mu: float = 0.6) -> dict:
+def export_design(design, meshes: dict, template, out_dir, force: bool = False, *, mu: float = 0.6,
+                  parents: bool = False) -> dict:
     """Build, check and write design `design` (a DesignRecord) into `out_dir`; returns design.json.
 
     meshes: {part name: PartMesh} for every part of the design (part frames, mm);
@@ -556,8 +504,9 @@ def export_design(design, meshes: dict, template, out_dir, force: bool = False, 
     friction cone half-angle atan(mu) of the closing-direction margin). A failing check
     refuses the export (GripError naming it) unless force; nothing is left behind on any
     error: the files are written into a temporary folder beside out_dir and renamed.
+    parents: create out_dir's missing parent folders (removed again if the export fails).
     """
-    out = check_target(out_dir)
+    out = check_target(out_dir, parents)
     build = build_gripper(design, meshes, template, mu)
     taken: set = set()
     files = {"fingers": [f"finger_{k + 1}.stl" for k in range(3)], "gripper": "gripper.stl", "usd": "gripper.usda",
@@ -568,17 +517,27 @@ def export_design(design, meshes: dict, template, out_dir, force: bool = False, 
     if doc["failed"] and not force:
         raise GripError(f"design {design.id}: export refused, {'; '.join(doc['failed'])} "
                         "(--force writes it anyway)")
+    made, stage = [], None
     try:
+        made = _make_parents(out) if parents else []
         stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
-    except OSError as exc:
-        raise GripError(f"cannot write the export ({exc.strerror or exc})", out.parent) from None
-    try:
+        os.chmod(stage, 0o777 & ~_umask())
         _write_all(stage, doc, build, design, meshes, template)
         _commit(stage, out)
-    except OSError as exc:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise GripError(f"cannot write the export ({exc.strerror or exc})", out) from None
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
+    except BaseException as exc:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
+        for d in made:
+            with contextlib.suppress(OSError):
+                d.rmdir()
+        if isinstance(exc, OSError):
+            raise GripError(f"cannot write the export ({exc.strerror or exc})", out) from None
         raise
     return doc
+
+
+def _umask() -> int:
+    """The process umask (read without changing it for longer than the call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask

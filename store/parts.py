@@ -35,12 +35,12 @@ UNITS = ("mm", "cm", "m", "in")
 _NAME_RE = re.compile(r"^[\w][\w.\-+]{0,63}$")
 
 
-def check_name(name: str) -> str:
+def check_name(name: str, path: Path | None = None) -> str:
     """A part name must be a plain file name: letters, digits, '_', '-', '.', '+', at most 64."""
     norm = unicodedata.normalize("NFC", name)
     if not _NAME_RE.match(norm) or ".." in norm or norm.startswith("."):
         raise GripError(f"part name {name!r} is not a plain file name (letters, digits, '_', '-', '.', '+'; "
-                        "at most 64; no '/', '..' or spaces)")
+                        "at most 64; no '/', '..' or spaces)", path)
     return norm
 
 
@@ -81,7 +81,7 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
         raise GripError(f"--mass {req.mass} must be a positive number of kg", path)
     if not np.isfinite(req.accel) or req.accel < 0:
         raise GripError(f"--accel {req.accel} must be a non-negative number of m/s^2", path)
-    name = check_name(req.name) if req.name is not None else default_name(path)
+    name = check_name(req.name, path) if req.name is not None else default_name(path)
     return name, n
 
 

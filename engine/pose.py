@@ -1,0 +1,337 @@
+"""Gripper pose relative to a design's contact triangle, and the jaw-to-contact assignment.
+
+A design gives, for each of its m parts, three verified fingertip points and
+their outward unit normals in the part's own frame (finger k takes contact k,
+docs/internals.md "DesignRecord"). This module places every part in one
+gripper frame (DESIGN.md "Units and frames": origin at the mounting face
+centre, +z from the gripper toward the part) so that
+
+1. the m contact triangles coincide as well as rigid motions allow
+   (generalised Procrustes: each part is moved by the least-squares rigid fit
+   of its triangle onto the mean triangle; Kabsch, "A solution for the best
+   rotation to relate two sets of vectors", Acta Cryst. A32, 1976);
+2. each finger's closing direction d_k (a unit vector normal to the gripper
+   axis) lies as deep as possible inside contact k's friction cone on every
+   part: with u_Pk = -n_Pk the inward normal and alpha = atan(mu) the cone's
+   half-angle, the pose maximises the worst margin
+   ``min_P,k  alpha - angle(d_k, u_Pk)`` (DESIGN.md "Gripper model").
+
+For a centric gripper the three closing directions are the jaws' radial
+directions, 120 deg apart, so the unknowns are the gripper axis (2 DOF), its
+spin about the axis (1 DOF) and which jaw takes which contact (6
+permutations). For a palm with free directions each finger's direction is
+chosen on its own in the plane normal to the axis. The search is a
+deterministic grid followed by a Nelder-Mead polish of the best seeds.
+
+Arrays are float64, mm and rad. "triangle frame": the common frame of the
+aligned triangles (mean triangle centroid at the origin, its plane normal +z,
+its first edge along +x).
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64)  # (6,3)
+_TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
+_AZIMUTHS = np.radians(np.arange(0.0, 360.0, 15.0))
+_SPINS = np.radians(np.arange(0.0, 360.0, 1.0))
+
+
+@dataclass(frozen=True)
+class GripperPose:
+    """Where the gripper holds every part of a design.
+
+    transforms: (m,4,4) part frame mm -> gripper frame mm (column vectors, row-major).
+    points, normals: (m,3,3) contact k of part P in the gripper frame (mm; outward unit).
+    nominal, nominal_normals: (3,3) the fingertips: mean posed contact per finger and the
+        unit mean outward normal (gripper frame).
+    directions: (3,3) unit closing direction of finger k (gripper frame, z = 0).
+    jaw_of_finger: (3,) i8 the jaw (0..2, counter-clockwise from the template's phase)
+        that carries finger k; for free directions finger k is "jaw" k.
+    angles: (m,3) rad, angle between d_k and part P's inward normal at contact k.
+    alpha: atan(mu), rad. margin: alpha - angles.max(), rad (> 0: inside every cone).
+    fit_rms: (m,) mm, rms distance of part P's posed contacts to the nominal fingertips.
+    side: +1 or -1, the side of the mean triangle the gripper approaches from.
+    """
+
+    transforms: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    nominal: np.ndarray
+    nominal_normals: np.ndarray
+    directions: np.ndarray
+    jaw_of_finger: np.ndarray
+    angles: np.ndarray
+    alpha: float
+    margin: float
+    fit_rms: np.ndarray
+    side: int
+
+
+def kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Proper rigid (R (3,3), t (3,)) minimising sum |R src_i + t - dst_i|^2 (Kabsch 1976).
+
+    src, dst: (n,3) corresponding points, n >= 3.
+    """
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    h = (src - cs).T @ (dst - cd)
+    u, _, vt = np.linalg.svd(h)
+    sign = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    rot = vt.T @ np.diag([1.0, 1.0, sign]) @ u.T
+    return rot, cd - rot @ cs
+
+
+def triangle_frame(points: np.ndarray) -> np.ndarray:
+    """Triangle (3,3) re-expressed in its own frame: centroid 0, p1->p2 along +x, normal +z."""
+    c = points.mean(axis=0)
+    x = points[1] - points[0]
+    x = x / np.linalg.norm(x)
+    z = np.cross(points[1] - points[0], points[2] - points[0])
+    z = z / np.linalg.norm(z)
+    frame = np.stack([x, np.cross(z, x), z])
+    return (points - c) @ frame.T
+
+
+def align_triangles(points: np.ndarray, iterations: int = 50) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Generalised Procrustes alignment of m triangles (Gower 1975).
+
+    points: (m,3,3) contacts per part, part frames, mm. Returns (rot (m,3,3), trans (m,3),
+    mean (3,3)): rot[P] @ p + trans[P] maps part P's frame to the triangle frame, and
+    mean is the mean aligned triangle (its own triangle frame).
+    """
+    ref = triangle_frame(points[0])
+    for _ in range(iterations):
+        fits = [kabsch(p, ref) for p in points]
+        aligned = np.stack([p @ r.T + t for p, (r, t) in zip(points, fits)])
+        new = triangle_frame(aligned.mean(axis=0))
+        done = np.abs(new - ref).max() < 1e-12
+        ref = new
+        if done:
+            break
+    fits = [kabsch(p, ref) for p in points]
+    return np.stack([r for r, _ in fits]), np.stack([t for _, t in fits]), ref
+
+
+def _axis_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal (a, b) normal to the unit axes (n,3), a from the projected +x (axes
+    within 60 deg of +-z, so +x is never parallel)."""
+    x = np.array([1.0, 0.0, 0.0])
+    a = x - (axis @ x)[:, None] * axis
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    return a, np.cross(axis, a)
+
+
+def _axes(side: int, tilt: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
+    """Unit gripper axes (n,3) in the triangle frame: tilt rad from side * z, azimuth rad."""
+    return np.stack([np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
+                     side * np.cos(tilt)], axis=-1)
+
+
+def _in_plane(inward: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Length (E,m,3) and azimuth (E,m,3) rad of the inward normals (m,3,3) projected on
+    the plane normal to each axis (E,3), azimuth measured in _axis_basis."""
+    a, b = _axis_basis(axes)
+    ua = np.einsum("pkc,ec->epk", inward, a)
+    ub = np.einsum("pkc,ec->epk", inward, b)
+    return np.hypot(ua, ub), np.arctan2(ub, ua)
+
+
+def _angles(length: np.ndarray, azimuth: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Angle rad between a closing direction of azimuth theta (broadcast over (..., m, 3))
+    in the plane and inward normals with in-plane length/azimuth: arccos(l cos(theta - az))."""
+    return np.arccos(np.clip(length * np.cos(theta - azimuth), -1.0, 1.0))
+
+
+def _grid_centric(length, azimuth, phase):
+    """Best (worst angle (E,), spin index (E,), permutation index (E,)) per axis on the grid.
+
+    length, azimuth: (E,m,3). Jaw j closes along azimuth spin + phase + 2 pi j/3 + pi.
+    """
+    best = np.full(length.shape[0], np.inf)
+    best_spin = np.zeros(length.shape[0], dtype=np.int64)
+    best_perm = np.zeros(length.shape[0], dtype=np.int64)
+    for i, perm in enumerate(PERMUTATIONS):
+        theta = _SPINS[:, None] + phase + 2.0 * np.pi * perm[None, :] / 3.0 + np.pi  # (S,3)
+        worst = _angles(length[:, None], azimuth[:, None], theta[None, :, None, :]).max(axis=(2, 3))
+        spin = np.argmin(worst, axis=1)
+        value = worst[np.arange(worst.shape[0]), spin]
+        better = value < best - 1e-12
+        best = np.where(better, value, best)
+        best_spin = np.where(better, spin, best_spin)
+        best_perm = np.where(better, i, best_perm)
+    return best, best_spin, best_perm
+
+
+def _grid_free(length, azimuth):
+    """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own."""
+    worst = _angles(length[:, None], azimuth[:, None], _SPINS[None, :, None, None]).max(axis=2)  # (E,S,3)
+    idx = np.argmin(worst, axis=1)
+    value = np.take_along_axis(worst, idx[:, None, :], axis=1)[:, 0, :].max(axis=1)
+    return value, idx
+
+
+def _objective(x: np.ndarray, side: int, inward: np.ndarray, phase: float, perm, free: bool) -> float:
+    """Worst angle rad for parameters x = (tilt, azimuth, spin) or (tilt, azimuth, th1..3).
+
+    Same quantities as _in_plane/_angles for one axis, written out for speed (Nelder-Mead
+    calls it thousands of times)."""
+    st, ct = math.sin(x[0]), math.cos(x[0])
+    axis = np.array([st * math.cos(x[1]), st * math.sin(x[1]), side * ct])
+    a = np.array([1.0, 0.0, 0.0]) - axis[0] * axis
+    a /= math.sqrt(a @ a)
+    b = np.array([axis[1] * a[2] - axis[2] * a[1], axis[2] * a[0] - axis[0] * a[2], axis[0] * a[1] - axis[1] * a[0]])
+    if free:
+        theta = x[2:5]
+    else:
+        theta = x[2] + phase + 2.0 * np.pi * np.asarray(perm) / 3.0 + np.pi
+    d = np.cos(theta)[:, None] * a + np.sin(theta)[:, None] * b  # (3,3) closing directions
+    c = np.einsum("pkc,kc->pk", inward, d)
+    return float(np.arccos(np.clip(c.min(), -1.0, 1.0)))
+
+
+def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: int = 3):
+    """Maximise the worst margin on one side: returns (worst angle, x, perm)."""
+    tilt = np.concatenate([[0.0], np.repeat(_TILTS[1:], _AZIMUTHS.size)])
+    azim = np.concatenate([[0.0], np.tile(_AZIMUTHS, _TILTS.size - 1)])
+    length, az = _in_plane(inward, _axes(side, tilt, azim))
+    if free:
+        value, idx = _grid_free(length, az)
+        starts = [(np.r_[tilt[e], azim[e], _SPINS[idx[e]]], None) for e in np.argsort(value, kind="stable")[:seeds]]
+    else:
+        value, spin, perm = _grid_centric(length, az, phase)
+        starts = [(np.r_[tilt[e], azim[e], _SPINS[spin[e]]], PERMUTATIONS[perm[e]])
+                  for e in np.argsort(value, kind="stable")[:seeds]]
+    best = None
+    for x0, p in starts:
+        res = minimize(_objective, x0, args=(side, inward, phase, p, free), method="Nelder-Mead",
+                       options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+        f0, f = _objective(x0, side, inward, phase, p, free), _objective(res.x, side, inward, phase, p, free)
+        x, f = (res.x, f) if f <= f0 else (x0, f0)
+        if best is None or f < best[0] - 1e-12:
+            best = (f, x, p)
+    return best
+
+
+def _rotation(side: int, x: np.ndarray, free: bool) -> np.ndarray:
+    """Rotation (3,3) triangle frame -> gripper frame: rows are the gripper x, y, z axes.
+
+    The gripper x axis is the spin x[2] from _axis_basis' a (centric); spin 0 for free."""
+    axis = _axes(side, np.array([x[0]]), np.array([x[1]]))
+    a, b = _axis_basis(axis)
+    spin = 0.0 if free else x[2]
+    g1 = np.cos(spin) * a[0] + np.sin(spin) * b[0]
+    return np.stack([g1, np.cross(axis[0], g1), axis[0]])
+
+
+def _depth(side_axis: np.ndarray, aligned_pts: np.ndarray, aligned_verts: list) -> float:
+    """How far (mm) the parts reach from their contacts toward the gripper along the axis."""
+    return max(float((p @ side_axis).mean() - (v @ side_axis).min()) for p, v in zip(aligned_pts, aligned_verts))
+
+
+def _centre(points: np.ndarray, azimuths: np.ndarray) -> np.ndarray:
+    """In-plane gripper axis position (2,) minimising the fingertips' tangential offsets
+    from their jaws' radial lines: least squares of (q_k - c) . t_k = 0, t_k = (-sin, cos)."""
+    t = np.stack([-np.sin(azimuths), np.cos(azimuths)], axis=1)
+    rhs = np.einsum("kc,kc->k", points[:, :2], t)
+    return np.linalg.lstsq(t, rhs, rcond=None)[0]
+
+
+def grasp_pose(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,
+               jaw_phase: float, free_directions: bool, min_part_z: float, min_contact_z: float) -> GripperPose:
+    """The gripper pose and jaw assignment for one design (module docstring).
+
+    points, normals: (m,3,3) per part the fingertip contacts and outward unit normals, part
+    frames (mm). vertices: m arrays (nv,3) of each part's mesh vertices, part frame (mm).
+    mu: friction coefficient; jaw_phase: azimuth rad of jaw 0's opening direction from the
+    gripper +x; free_directions: each finger's direction chosen on its own (palm).
+    min_part_z, min_contact_z: lowest gripper-frame z (mm) any part vertex / contact may take.
+    Side: both approach sides are solved; the one where the parts reach less toward the
+    gripper wins unless its margin is poorer than min(best margin, alpha/4).
+    """
+    alpha = math.atan(mu)
+    rot, trans, _ = align_triangles(points)
+    tri_pts = np.einsum("pij,pkj->pki", rot, points) + trans[:, None, :]
+    inward = -np.einsum("pij,pkj->pki", rot, normals)
+    tri_verts = [v @ r.T + t for v, r, t in zip(vertices, rot, trans)]
+    sols = {}
+    for side in (1, -1):
+        f, x, perm = _solve_side(side, inward, jaw_phase, free_directions)
+        axis = _axes(side, np.array([x[0]]), np.array([x[1]]))[0]
+        sols[side] = (alpha - f, _depth(axis, tri_pts, tri_verts), x, perm)
+    best_margin = max(s[0] for s in sols.values())
+    good = [s for s in (1, -1) if sols[s][0] >= min(best_margin, alpha / 4.0) - 1e-12]
+    side = min(good, key=lambda s: (sols[s][1], -sols[s][0]))
+    _, _, x, perm = sols[side]
+    return _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, jaw_phase,
+                     free_directions, min_part_z, min_contact_z)
+
+
+def _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, phase, free, min_part_z, min_contact_z):
+    """Build the GripperPose for the chosen side and parameters (see grasp_pose)."""
+    rg = _rotation(side, x, free)
+    g_pts = tri_pts @ rg.T
+    if free:
+        axis = rg[2]
+        a, b = _axis_basis(axis[None, :])
+        close = np.cos(x[2:5])[:, None] * a + np.sin(x[2:5])[:, None] * b  # triangle frame
+        close_g = close @ rg.T
+        opening = np.arctan2(-close_g[:, 1], -close_g[:, 0])
+        jaws = np.arange(3, dtype=np.int64)
+    else:
+        jaws = np.asarray(perm, dtype=np.int64)
+        opening = phase + 2.0 * np.pi * jaws / 3.0
+    directions = -np.stack([np.cos(opening), np.sin(opening), np.zeros(3)], axis=1)
+    centre = _centre(g_pts.mean(axis=0), opening)
+    min_vz = min(float((v @ rg[2]).min()) for v in tri_verts)
+    dz = max(min_part_z - min_vz, min_contact_z - float(g_pts[..., 2].min()))
+    shift = np.array([-centre[0], -centre[1], dz])
+    m = rot.shape[0]
+    transforms = np.tile(np.eye(4), (m, 1, 1))
+    transforms[:, :3, :3] = np.einsum("ij,pjk->pik", rg, rot)
+    transforms[:, :3, 3] = trans @ rg.T + shift
+    points = g_pts + shift
+    outward = np.einsum("pij,pkj->pki", transforms[:, :3, :3], normals)
+    inward = -outward
+    angles = np.arccos(np.clip(np.einsum("pkc,kc->pk", inward, directions), -1.0, 1.0))
+    nominal = points.mean(axis=0)
+    mean_n = outward.mean(axis=0)
+    return GripperPose(
+        transforms=transforms, points=points, normals=outward, nominal=nominal,
+        nominal_normals=mean_n / np.linalg.norm(mean_n, axis=1, keepdims=True),
+        directions=directions, jaw_of_finger=jaws, angles=angles, alpha=alpha,
+        margin=float(alpha - angles.max()),
+        fit_rms=np.sqrt(((points - nominal) ** 2).sum(axis=2).mean(axis=1)), side=int(side),
+    )
+
+
+def seat_parts(pose: GripperPose, centres: np.ndarray, normals: np.ndarray,
+               synchronized: bool) -> tuple[GripperPose, np.ndarray]:
+    """Let every part settle on fixed pads: the closed pose of each part.
+
+    centres, normals: (3,3) pad front-face centres and the outward normals m_k they face
+    (gripper frame, mm). Part P's contact k sits o_Pk = (p_Pk - c_k) . m_k beyond pad k's
+    face. Shifting the part by s in the gripper's xy plane and closing every jaw by delta
+    along -r_k (r_k the opening direction) gives o + s . m_k + delta (r_k . m_k); for a
+    centric gripper (synchronized: one delta for all jaws) the 3x3 system o' = 0 is
+    solved exactly (least squares if singular); otherwise delta = 0 and s is the least
+    squares fit. Returns (the pose with shifted transforms/points, delta (m,) mm).
+    """
+    openings = -pose.directions
+    a = np.column_stack([normals[:, 0], normals[:, 1], np.einsum("kc,kc->k", openings, normals)])
+    if not synchronized:
+        a = a[:, :2]
+    offsets = np.einsum("pkc,kc->pk", pose.points - centres[None], normals)
+    sol = np.stack([np.linalg.lstsq(a, -o, rcond=1e-9)[0] for o in offsets])
+    shift = np.zeros((sol.shape[0], 3))
+    shift[:, :2] = sol[:, :2]
+    delta = sol[:, 2] if synchronized else np.zeros(sol.shape[0])
+    transforms = pose.transforms.copy()
+    transforms[:, :3, 3] += shift
+    points = pose.points + shift[:, None, :]
+    return dataclasses.replace(pose, transforms=transforms, points=points), delta

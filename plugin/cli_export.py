@@ -1,0 +1,116 @@
+"""`gripdesign export` and `gripdesign templates`: thin typer faces over store.exporter / store.templates."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from gripdesign.plugin.common import JsonOpt, ProjectOpt, out_console, print_json, user_errors
+
+EXPORT_HELP = (
+    "Turn a solved design into fingers (STL), a USD assembly, pictures and design.json.\n\n"
+    "Writes finger_1..3.stl, gripper.stl, gripper.usda, design.json and part_<name>.png into --out "
+    "(default: <project>/exports/design_<ID>) through a temporary folder renamed into place. "
+    "The checks (jaws inside the friction cones, fingers touch the parts only at the pads, open fingers "
+    "clear the approach, fingers apart) must pass, else nothing is written unless --force.\n\n"
+    "Example:  gripdesign export 1 --template centric3 --out jaws/"
+)
+
+
+def _summary(doc: dict, out: Path) -> None:
+    """The human summary of an export."""
+    say = lambda text: out_console.print(text, markup=False)  # noqa: E731
+    t = doc["template"]
+    say(f"design {doc['design_id']} -> {out}  (template {t['name']}, worst verified Q {doc['worst_q']:.4f})")
+    cm = doc["closing_margin"]
+    say(f"  closing directions: worst {cm['worst_angle_deg']:.2f} deg off a contact's inward normal, "
+        f"margin {cm['worst_margin_deg']:.2f} deg inside the {cm['friction_half_angle_deg']:.2f} deg friction cone")
+    say("  jaw assignment: " + ", ".join(f"finger {j['finger']} on jaw {j['jaw']}" for j in doc["jaws"]))
+    table = Table("part", "verified Q", "closure mm", "body gap mm", "approach gap mm", box=None, pad_edge=False)
+    closed = doc["checks"]["closed_contact_only_at_pads"]["body_gap_mm"]
+    approach = doc["checks"]["open_approach_clear"]["gap_mm"]
+    for i, p in enumerate(doc["parts"]):
+        table.add_row(f"  {p['part']}", f"{p['verified_q']:.4f}", f"{p['jaw_closure_mm']:+.2f}",
+                      f"{min(closed[i]):.2f}", f"{min(approach[i]):.2f}")
+    out_console.print(table)
+    say(f"  fingers apart by at least {doc['clearance']['fingers_min_gap_mm']:.2f} mm")
+    for name, check in doc["checks"].items():
+        say(f"  {'ok  ' if check['ok'] else 'FAIL'} {name}")
+    if doc["failed"]:
+        say("  written anyway (--force): " + "; ".join(doc["failed"]))
+    files = [*doc["fingers"], *([doc["palm"]] if doc.get("palm") else []), doc["assembly"]["stl"],
+             doc["assembly"]["usd"], "design.json", *[p["image"] for p in doc["parts"]]]
+    say("  wrote " + " ".join(files))
+
+
+def export(
+    design_id: int = typer.Argument(..., help="Design id, as listed by `gripdesign solve`."),
+    template: Optional[str] = typer.Option(None, "--template", "-t",
+                                           help="Gripper template (default: the project's gripper.template setting)."),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (created; must be new, empty or "
+                                                                 "a previous export)."),
+    force: bool = typer.Option(False, "--force", help="Write even when a check fails (design.json says which)."),
+    project: Optional[Path] = ProjectOpt,
+    as_json: bool = JsonOpt,
+):
+    from gripdesign.store.catalog import Project
+    from gripdesign.store.exporter import check_target, export_design
+    from gripdesign.store.templates import project_toml, template_for
+
+    with Project.open(project, read_only=True) as pr:  # closed before the slow part
+        tmpl = template_for(pr.settings, template, origin=project_toml(pr.path))
+        if out is not None:
+            check_target(out)  # refuse a bad folder before any work
+        from gripdesign.store.designs import load_design
+
+        design = load_design(pr, design_id)
+        meshes = {pg.part: pr.mesh(pg.part_id) for pg in design.parts}
+        target = out if out is not None else pr.path / "exports" / f"design_{design_id}"
+        mu = pr.settings.grasp.mu
+    doc = export_design(design, meshes, tmpl, target, force=force, mu=mu, parents=out is None)
+    if as_json:
+        print_json(doc)
+        return
+    _summary(doc, Path(target).expanduser().absolute())
+
+
+def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
+    """List the gripper templates, their parameters, defaults and ranges (mm, deg).
+
+    Inside a project (or with -p) the values include its [template.NAME] overrides.
+
+    Example:  gripdesign templates --json
+    """
+    from gripdesign.engine.errors import GripError
+    from gripdesign.store.catalog import find_project
+    from gripdesign.store.settings import load_settings
+    from gripdesign.store.templates import all_templates, project_toml
+
+    try:
+        root = find_project(project)
+    except GripError:
+        if project is not None:
+            raise
+        root = None
+    found = all_templates(load_settings(root), project_toml(root)) if root is not None else all_templates()
+    if as_json:
+        print_json({"templates": [{"name": t.name, "kind": t.kind, "description": t.description,
+                                   "overridden": list(t.overridden), "params": t.rows()} for t in found]})
+        return
+    for t in found:
+        out_console.print(f"{t.name} ({t.kind}): {t.description}", markup=False)
+        table = Table("parameter", "value", "default", "unit", "range", "meaning", box=None, pad_edge=False)
+        for r in t.rows():
+            rng = "" if r["min"] is None else f"{r['min']:g} .. {r['max']:g}"
+            table.add_row(f"  {r['name']}", str(r["value"]).lower() if isinstance(r["value"], bool) else f"{r['value']:g}",
+                          str(r["default"]).lower() if isinstance(r["default"], bool) else f"{r['default']:g}",
+                          r["unit"], rng, r["meaning"])
+        out_console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    """Add `export` and `templates` to the gripdesign app (called by plugin/cli.py)."""
+    app.command("export", help=EXPORT_HELP)(user_errors(export))
+    app.command("templates")(user_errors(templates))

@@ -1,0 +1,276 @@
+"""Gripper templates: templates/*.toml validated into frozen dataclasses.
+
+A template file is TOML data only (no code, nothing evaluated):
+```
+name = "centric3"            # = the file's stem
+kind = "centric"             # "centric" (sliding jaws) or "palm" (fixed palm, flange)
+description = "..."
+[params]                     # every parameter of the kind, mm and degrees
+stroke_mm = 6.0
+...
+```
+The shipped files are read from the installed package (importlib.resources);
+a project overrides parameters in gripdesign.toml under ``[template.NAME]``
+(Settings.template_overrides). Every value is type- and range-checked here and
+the cross-parameter rules (holes fit their block, the stroke fits the gripper,
+...) are enforced; any problem is one GripError line naming the file, the
+template and the parameter. The result carries the engine's GripperSpec (mm, rad).
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from gripdesign.engine.errors import GripError
+from gripdesign.engine.fingers import GripperSpec, PalmSpec
+
+# name: (type, min, max, unit, meaning). Lengths mm, angles deg (TOML units).
+_COMMON = {
+    "jaw_phase_deg": (float, -360.0, 360.0, "deg", "azimuth of jaw 1's opening direction from the gripper +x axis; "
+                                                   "jaws 2 and 3 follow at +120 and +240 deg"),
+    "stroke_mm": (float, 0.1, 200.0, "mm", "how far each finger backs off from the grasp for the approach"),
+    "jaw_radius_mm": (float, 0.0, 1000.0, "mm", "radius of the mount block's centre (jaw interface) at the grasp"),
+    "block_length_mm": (float, 2.0, 300.0, "mm", "mount block length along the jaw (radial)"),
+    "block_width_mm": (float, 2.0, 300.0, "mm", "mount block width across the jaw"),
+    "block_height_mm": (float, 1.0, 200.0, "mm", "mount block height above the jaw face"),
+    "bolt_count": (int, 0, 4, "", "bolt holes in the block, on the jaw line"),
+    "bolt_pitch_mm": (float, 0.0, 300.0, "mm", "distance between neighbouring bolt holes"),
+    "bolt_hole_mm": (float, 0.5, 50.0, "mm", "blind hole diameter from the jaw face (tap drill or heat-set insert)"),
+    "bolt_depth_mm": (float, 0.5, 200.0, "mm", "blind hole depth"),
+    "beam_width_mm": (float, 1.0, 200.0, "mm", "finger cross-section across the jaw"),
+    "beam_thickness_mm": (float, 1.0, 200.0, "mm", "finger cross-section along the jaw and in height"),
+    "pad_radius_mm": (float, 0.5, 100.0, "mm", "fingertip pad radius"),
+    "pad_thickness_mm": (float, 0.2, 50.0, "mm", "fingertip pad thickness"),
+    "clearance_mm": (float, 0.0, 50.0, "mm", "least gap between finger bodies and parts, and under the parts"),
+    "contact_tol_mm": (float, 0.01, 20.0, "mm", "how far a part's contact may sit off its pad face"),
+    "carve": (bool, None, None, "", "carve every posed part out of the pads so they conform"),
+}
+_KINDS = {
+    "centric": {
+        **_COMMON,
+        "gripper_stroke_mm": (float, 0.1, 500.0, "mm", "the gripper's stroke per jaw (its data sheet)"),
+        "grip_reserve_mm": (float, 0.0, 100.0, "mm", "jaw travel left past the grasp so the jaws keep squeezing"),
+    },
+    "palm": {
+        **_COMMON,
+        "free_directions": (bool, None, None, "", "choose each fingertip's closing direction on its own "
+                                                  "(else 120 deg apart from jaw_phase_deg)"),
+        "palm_radius_mm": (float, 5.0, 1000.0, "mm", "palm disc radius"),
+        "palm_thickness_mm": (float, 1.0, 200.0, "mm", "palm disc thickness"),
+        "flange_pcd_mm": (float, 5.0, 1000.0, "mm", "flange bolt pitch circle diameter (ISO 9409-1 d1)"),
+        "flange_bolts": (int, 3, 16, "", "flange bolts on the pitch circle"),
+        "flange_hole_mm": (float, 1.0, 50.0, "mm", "flange bolt clearance hole"),
+        "flange_counterbore_mm": (float, 1.0, 80.0, "mm", "flange bolt head counterbore (from the palm top)"),
+        "flange_counterbore_depth_mm": (float, 0.0, 100.0, "mm", "flange bolt counterbore depth"),
+        "spigot_mm": (float, 1.0, 500.0, "mm", "centring spigot diameter (ISO 9409-1 d2) below the mounting face"),
+        "spigot_height_mm": (float, 0.0, 50.0, "mm", "centring spigot height"),
+        "pin_mm": (float, 0.5, 30.0, "mm", "dowel pin hole diameter, on the pitch circle"),
+        "foot_hole_mm": (float, 0.5, 50.0, "mm", "clearance holes for the finger-foot screws"),
+        "foot_counterbore_mm": (float, 1.0, 80.0, "mm", "their counterbores in the palm's underside"),
+        "foot_counterbore_depth_mm": (float, 0.0, 100.0, "mm", "their counterbore depth"),
+    },
+}
+
+
+@dataclass(frozen=True)
+class Template:
+    """A validated template: name, kind, description, its parameter values (TOML units,
+    in schema order), the defaults from its file, the overridden names, the engine spec."""
+
+    name: str
+    kind: str
+    description: str
+    values: tuple
+    defaults: tuple
+    overridden: tuple
+    spec: GripperSpec
+    source: str
+
+    def params(self) -> dict:
+        """{parameter: value} in TOML units (mm, deg)."""
+        return dict(self.values)
+
+    def rows(self) -> list[dict]:
+        """One dict per parameter: name, value, default, unit, min, max, meaning."""
+        defaults = dict(self.defaults)
+        out = []
+        for key, (kind, lo, hi, unit, doc) in _KINDS[self.kind].items():
+            out.append({"name": key, "value": self.params()[key], "default": defaults[key], "unit": unit,
+                        "min": lo, "max": hi, "type": kind.__name__, "meaning": doc})
+        return out
+
+
+def _files() -> dict[str, object]:
+    """{template name: resource} of the shipped templates/*.toml."""
+    root = resources.files("gripdesign.templates")
+    return {p.name[:-5]: p for p in sorted(root.iterdir(), key=lambda p: p.name) if p.name.endswith(".toml")}
+
+
+def template_names() -> list[str]:
+    """Names of the shipped templates, sorted."""
+    return sorted(_files())
+
+
+def _value(where: str, origin, key: str, value, spec):
+    """Type- and range-check one parameter value."""
+    kind, lo, hi, unit, _ = spec
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise GripError(f"{where} {key} must be true or false, got {value!r}", origin)
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (kind is int and not isinstance(value, int)):
+        raise GripError(f"{where} {key} must be {'an integer' if kind is int else 'a number'}, got {value!r}", origin)
+    if not math.isfinite(value) or value < lo or value > hi:
+        raise GripError(f"{where} {key} = {value!r} is out of range [{lo:g}, {hi:g}]{' ' + unit if unit else ''}",
+                        origin)
+    return kind(value)
+
+
+def _read_file(name: str) -> tuple[dict, str]:
+    """The parsed TOML of shipped template `name` and its path (GripError if unknown/bad)."""
+    files = _files()
+    if name not in files:
+        raise GripError(f"unknown template {name!r} (known: {', '.join(sorted(files)) or 'none'})")
+    res = files[name]
+    try:
+        data = tomllib.loads(res.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise GripError(f"template is not valid TOML ({exc})", res) from None
+    extra = sorted(set(data) - {"name", "kind", "description", "params"})
+    if extra:
+        raise GripError(f"unknown template key {extra[0]!r}", res)
+    if data.get("name") != name:
+        raise GripError(f"template name {data.get('name')!r} does not match the file name {name!r}", res)
+    if data.get("kind") not in _KINDS:
+        raise GripError(f"template kind must be one of {', '.join(sorted(_KINDS))}, got {data.get('kind')!r}", res)
+    if not isinstance(data.get("params"), dict):
+        raise GripError("template has no [params] table", res)
+    return data, str(res)
+
+
+def _checked(where: str, origin, kind: str, params: dict, complete: bool) -> dict:
+    """Validate a params table of `kind` (every key known; all present when complete)."""
+    schema = _KINDS[kind]
+    for key in params:
+        if key not in schema:
+            raise GripError(f"{where} unknown parameter {key!r} (known: {', '.join(schema)})", origin)
+    if complete:
+        missing = [k for k in schema if k not in params]
+        if missing:
+            raise GripError(f"{where} missing parameter {missing[0]!r}", origin)
+    return {k: _value(where, origin, k, v, schema[k]) for k, v in params.items()}
+
+
+def _rule(ok: bool, where: str, origin, text: str):
+    if not ok:
+        raise GripError(f"{where} {text}", origin)
+
+
+def _cross_check(where: str, origin, kind: str, p: dict) -> None:
+    """Rules between parameters: holes fit the block, the beam fits the block, stroke fits."""
+    span = (p["bolt_count"] - 1) * p["bolt_pitch_mm"] + p["bolt_hole_mm"] if p["bolt_count"] else 0.0
+    _rule(span <= p["block_length_mm"] - 2.0, where, origin,
+          f"bolt holes span {span:g} mm but block_length_mm = {p['block_length_mm']:g} (1 mm wall each end)")
+    _rule(p["bolt_count"] < 2 or p["bolt_pitch_mm"] > p["bolt_hole_mm"], where, origin,
+          "bolt_pitch_mm must exceed bolt_hole_mm")
+    _rule(p["bolt_hole_mm"] <= p["block_width_mm"] - 2.0 or not p["bolt_count"], where, origin,
+          f"bolt_hole_mm = {p['bolt_hole_mm']:g} does not fit block_width_mm = {p['block_width_mm']:g}")
+    _rule(p["bolt_depth_mm"] <= p["block_height_mm"] - 1.0 or not p["bolt_count"], where, origin,
+          f"bolt_depth_mm = {p['bolt_depth_mm']:g} leaves under 1 mm of block_height_mm = {p['block_height_mm']:g}")
+    _rule(p["beam_width_mm"] <= p["block_width_mm"], where, origin, "beam_width_mm must not exceed block_width_mm")
+    _rule(p["beam_thickness_mm"] <= p["block_height_mm"], where, origin,
+          "beam_thickness_mm must not exceed block_height_mm")
+    _rule(p["contact_tol_mm"] < p["pad_radius_mm"], where, origin, "contact_tol_mm must be below pad_radius_mm")
+    if kind == "centric":
+        need = p["stroke_mm"] + p["grip_reserve_mm"]
+        _rule(need <= p["gripper_stroke_mm"], where, origin,
+              f"stroke_mm + grip_reserve_mm = {need:g} mm exceeds what the gripper allows "
+              f"(gripper_stroke_mm = {p['gripper_stroke_mm']:g})")
+    else:
+        _palm_rules(where, origin, p)
+
+
+def _palm_rules(where: str, origin, p: dict) -> None:
+    ring = p["flange_pcd_mm"] / 2 + p["flange_counterbore_mm"] / 2
+    _rule(ring + 1.0 <= p["palm_radius_mm"], where, origin, "the flange bolt circle does not fit palm_radius_mm")
+    _rule(p["flange_hole_mm"] < p["flange_counterbore_mm"] and p["foot_hole_mm"] < p["foot_counterbore_mm"],
+          where, origin, "hole diameters must be below their counterbores")
+    _rule(p["flange_counterbore_depth_mm"] <= p["palm_thickness_mm"] - 1.0
+          and p["foot_counterbore_depth_mm"] <= p["palm_thickness_mm"] - 1.0, where, origin,
+          "counterbores must leave 1 mm of palm_thickness_mm")
+    _rule(p["spigot_mm"] < p["flange_pcd_mm"] - p["flange_hole_mm"], where, origin,
+          "spigot_mm must lie inside the flange bolt holes")
+    inner = p["jaw_radius_mm"] - p["block_length_mm"] / 2
+    _rule(inner >= ring + 0.5, where, origin,
+          f"finger feet (from radius {inner:g} mm) would cover the flange bolts (out to {ring:g} mm)")
+    _rule(p["jaw_radius_mm"] + p["block_length_mm"] / 2 <= p["palm_radius_mm"], where, origin,
+          "finger feet overhang the palm (jaw_radius_mm + block_length_mm/2 > palm_radius_mm)")
+
+
+def _spec(kind: str, p: dict) -> GripperSpec:
+    """The engine's GripperSpec (mm, rad) of validated parameters."""
+    palm = None
+    if kind == "palm":
+        palm = PalmSpec(radius=p["palm_radius_mm"], thickness=p["palm_thickness_mm"], flange_pcd=p["flange_pcd_mm"],
+                        flange_bolts=p["flange_bolts"], flange_hole=p["flange_hole_mm"],
+                        flange_counterbore=p["flange_counterbore_mm"],
+                        flange_counterbore_depth=p["flange_counterbore_depth_mm"], spigot=p["spigot_mm"],
+                        spigot_height=p["spigot_height_mm"], pin=p["pin_mm"], foot_hole=p["foot_hole_mm"],
+                        foot_counterbore=p["foot_counterbore_mm"],
+                        foot_counterbore_depth=p["foot_counterbore_depth_mm"])
+    return GripperSpec(
+        kind=kind, jaw_phase=math.radians(p["jaw_phase_deg"]), free_directions=bool(p.get("free_directions", False)),
+        stroke=p["stroke_mm"], jaw_radius=p["jaw_radius_mm"], block_length=p["block_length_mm"],
+        block_width=p["block_width_mm"], block_height=p["block_height_mm"], bolt_count=p["bolt_count"],
+        bolt_pitch=p["bolt_pitch_mm"], bolt_hole=p["bolt_hole_mm"], bolt_depth=p["bolt_depth_mm"],
+        beam_width=p["beam_width_mm"], beam_thickness=p["beam_thickness_mm"], pad_radius=p["pad_radius_mm"],
+        pad_thickness=p["pad_thickness_mm"], clearance=p["clearance_mm"], contact_tol=p["contact_tol_mm"],
+        carve=p["carve"], palm=palm)
+
+
+def load_template(name: str, overrides: dict | None = None, origin: object | None = None) -> Template:
+    """Template `name` with `overrides` ({parameter: value}, TOML units) applied.
+
+    origin: where the overrides come from (the project's gripdesign.toml), for messages.
+    """
+    data, source = _read_file(name)
+    kind = data["kind"]
+    defaults = _checked(f"template {name}:", source, kind, data["params"], complete=True)
+    _cross_check(f"template {name}:", source, kind, defaults)
+    if overrides is not None and not isinstance(overrides, dict):
+        raise GripError(f"[template.{name}] must be a table of parameters", origin)
+    over = _checked(f"[template.{name}]", origin, kind, dict(overrides or {}), complete=False)
+    values = {**defaults, **over}
+    _cross_check(f"[template.{name}] (with overrides)" if over else f"template {name}:",
+                 origin if over else source, kind, values)
+    order = list(_KINDS[kind])
+    return Template(name=name, kind=kind, description=str(data.get("description", "")),
+                    values=tuple((k, values[k]) for k in order), defaults=tuple((k, defaults[k]) for k in order),
+                    overridden=tuple(k for k in order if k in over), spec=_spec(kind, values), source=source)
+
+
+def template_for(settings, name: str | None = None, origin: object | None = None) -> Template:
+    """The project's template: `name` or settings.gripper.template, with its [template.NAME]
+    overrides. An override section for a template that does not exist is refused."""
+    overrides = dict(getattr(settings, "template_overrides", {}) or {})
+    known = template_names()
+    for key in overrides:
+        if key not in known:
+            raise GripError(f"[template.{key}]: unknown template {key!r} (known: {', '.join(known)})", origin)
+    chosen = name or settings.gripper.template
+    return load_template(chosen, overrides.get(chosen), origin=origin)
+
+
+def all_templates(settings=None, origin: object | None = None) -> list[Template]:
+    """Every shipped template, with the project's overrides when settings are given."""
+    if settings is None:
+        return [load_template(n) for n in template_names()]
+    return [template_for(settings, n, origin) for n in template_names()]
+
+
+def project_toml(project_dir) -> Path:
+    """The path named in override messages."""
+    return Path(project_dir) / "gripdesign.toml"

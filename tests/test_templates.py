@@ -1,0 +1,112 @@
+"""Gripper templates: shipped TOML files, overrides, validation messages (store/templates.py)."""
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from gripdesign.engine.errors import GripError
+from gripdesign.store.settings import parse_settings
+from gripdesign.store.templates import all_templates, load_template, template_for, template_names
+
+
+def test_shipped_templates_are_data_and_load():
+    assert template_names() == ["centric3", "palm3"]
+    for name in template_names():
+        text = resources.files("gripdesign.templates").joinpath(f"{name}.toml").read_text()
+        data = tomllib.loads(text)
+        assert set(data) == {"name", "kind", "description", "params"}
+        assert all(isinstance(v, (int, float, bool)) for v in data["params"].values())
+        t = load_template(name)
+        assert t.name == name and t.overridden == ()
+        assert t.params() == data["params"]
+
+
+def test_centric3_is_a_three_jaw_centric_gripper():
+    t = load_template("centric3")
+    s = t.spec
+    assert t.kind == "centric" and s.palm is None and not s.free_directions
+    assert s.jaw_phase == pytest.approx(math.radians(t.params()["jaw_phase_deg"]), abs=1e-15)
+    assert s.stroke + t.params()["grip_reserve_mm"] <= t.params()["gripper_stroke_mm"]
+    assert s.bolt_count >= 1 and s.pad_radius > 0 and s.pad_thickness > 0 and s.clearance >= 0
+
+
+def test_palm3_has_an_iso_9409_1_50_4_m6_flange():
+    s = load_template("palm3").spec
+    assert s.kind == "palm" and s.free_directions
+    assert s.palm.flange_pcd == 50.0 and s.palm.flange_bolts == 4
+    assert 6.0 < s.palm.flange_hole < 7.0  # M6 clearance
+    assert s.base_z == s.palm.thickness
+
+
+def test_overrides_apply_and_are_listed():
+    t = load_template("centric3", {"pad_radius_mm": 6.5, "carve": False})
+    assert t.spec.pad_radius == 6.5 and t.spec.carve is False
+    assert t.overridden == ("pad_radius_mm", "carve")
+    rows = {r["name"]: r for r in t.rows()}
+    assert rows["pad_radius_mm"]["value"] == 6.5 and rows["pad_radius_mm"]["default"] == 5.0
+    assert rows["pad_radius_mm"]["unit"] == "mm" and rows["pad_radius_mm"]["min"] == 0.5
+
+
+def test_template_from_project_settings():
+    text = '[gripper]\ntemplate = "palm3"\n\n[template.palm3]\nstroke_mm = 2.0\n\n[template.centric3]\nstroke_mm = 3.0\n'
+    st_ = parse_settings("gripdesign.toml", text)
+    t = template_for(st_)
+    assert t.name == "palm3" and t.spec.stroke == 2.0
+    assert template_for(st_, "centric3").spec.stroke == 3.0
+    assert [x.spec.stroke for x in all_templates(st_)] == [3.0, 2.0]
+
+
+@pytest.mark.parametrize("overrides, words", [
+    ({"pad_radius_mm": -1.0}, ["pad_radius_mm = -1.0", "out of range", "[0.5, 100] mm"]),
+    ({"stroke_mm": 12.0}, ["exceeds what the gripper allows", "gripper_stroke_mm = 10"]),
+    ({"pad_radius_mm": "big"}, ["pad_radius_mm must be a number", "'big'"]),
+    ({"bolt_count": 2.5}, ["bolt_count must be an integer"]),
+    ({"carve": 1}, ["carve must be true or false"]),
+    ({"pad_radius": 3.0}, ["unknown parameter 'pad_radius'"]),
+    ({"clearance_mm": float("nan")}, ["clearance_mm = nan", "out of range"]),
+    ({"bolt_pitch_mm": 40.0}, ["bolt holes span 46.4 mm", "block_length_mm = 30"]),
+    ({"beam_width_mm": 20.0}, ["beam_width_mm must not exceed block_width_mm"]),
+    ({"stroke_mm": "__import__('os').system('true')"}, ["stroke_mm must be a number"]),
+])
+def test_bad_override_is_one_clear_line(overrides, words):
+    with pytest.raises(GripError) as err:
+        load_template("centric3", overrides, origin="proj/gripdesign.toml")
+    text = str(err.value)
+    assert "\n" not in text and text.startswith("proj/gripdesign.toml: [template.centric3]")
+    for w in words:
+        assert w in text
+
+
+def test_palm_rules():
+    with pytest.raises(GripError, match="would cover the flange bolts"):
+        load_template("palm3", {"jaw_radius_mm": 30.0})
+    with pytest.raises(GripError, match="overhang the palm"):
+        load_template("palm3", {"jaw_radius_mm": 44.0})
+    with pytest.raises(GripError, match="flange bolt circle does not fit"):
+        load_template("palm3", {"palm_radius_mm": 28.0})
+
+
+def test_unknown_template_names_the_known_ones():
+    with pytest.raises(GripError, match=r"unknown template 'jaws9' \(known: centric3, palm3\)"):
+        load_template("jaws9")
+    st_ = parse_settings("gripdesign.toml", '[gripper]\ntemplate = "jaws9"\n')
+    with pytest.raises(GripError, match="unknown template 'jaws9'"):
+        template_for(st_)
+    st_ = parse_settings("gripdesign.toml", "[template.jaws9]\nstroke_mm = 1.0\n")
+    with pytest.raises(GripError, match=r"\[template.jaws9\]: unknown template"):
+        template_for(st_, "centric3", origin="gripdesign.toml")
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(st.floats(min_value=-200.0, max_value=200.0, allow_nan=False))
+def test_pad_radius_range_is_enforced_exactly(value):
+    ok = 0.5 <= value <= 100.0 and value > 0.5  # contact_tol_mm (0.5) must stay below the radius
+    if ok:
+        assert load_template("centric3", {"pad_radius_mm": value}).spec.pad_radius == value
+    else:
+        with pytest.raises(GripError):
+            load_template("centric3", {"pad_radius_mm": value})
