@@ -55,25 +55,13 @@ def export(
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
-    from gripdesign.store.catalog import Project
-    from gripdesign.store.exporter import check_target, export_design
-    from gripdesign.store.templates import project_toml, template_for
+    from gripdesign.store.demo import export_stored_design
 
-    with Project.open(project, read_only=True) as pr:  # closed before the slow part
-        tmpl = template_for(pr.settings, template, origin=project_toml(pr.path))
-        if out is not None:
-            check_target(out)  # refuse a bad folder before any work
-        from gripdesign.store.designs import load_design
-
-        design = load_design(pr, design_id)
-        meshes = {pg.part: pr.mesh(pg.part_id) for pg in design.parts}
-        target = out if out is not None else pr.path / "exports" / f"design_{design_id}"
-        mu = pr.settings.grasp.mu
-    doc = export_design(design, meshes, tmpl, target, force=force, mu=mu, parents=out is None)
+    doc, target = export_stored_design(project, design_id, template=template, out=out, force=force)
     if as_json:
         print_json(doc)
         return
-    _summary(doc, Path(target).expanduser().absolute())
+    _summary(doc, target)
 
 
 def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):

@@ -1,0 +1,62 @@
+"""`gripdesign demo`: the paper's experiment in one command."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from gripdesign.plugin.common import Bar, JsonOpt, err_console, out_console, print_json, user_errors
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("demo")
+    @user_errors
+    def demo(out: Path = typer.Option(Path("gripdesign-demo"), "--out", "-o",
+                                      help="Folder for the demo's project/ and export/ (a previous demo there "
+                                           "is replaced)."),
+             contacts: int = typer.Option(400, "--contacts", "-c", help="Contacts per part (paper: 400)."),
+             as_json: bool = JsonOpt):
+        """Run Sintov & Shapiro's experiment: handset, bottle, banana -> one common gripper.
+
+        Creates a project in OUT/project, adds the three example parts with the paper's settings
+        (400 contacts, mu 0.6, 5-sided pyramids, Q > 0.1), solves, exports the best design to
+        OUT/export and prints the figures beside the paper's.
+
+        Example:  gripdesign demo --out /tmp/demo
+        """
+        from gripdesign.store.demo import run_demo
+
+        with Bar("demo", quiet=as_json) as bar:
+            def progress(stage, done, total):
+                if bar.progress is not None:
+                    bar.progress.update(bar.task, description=stage, completed=done, total=total)
+            rep = run_demo(out, contacts=contacts, progress=progress, message=bar.note)
+        if as_json:
+            print_json(rep)
+            return
+        _report(rep)
+
+
+def _report(rep: dict) -> None:
+    say = lambda text: out_console.print(text, markup=False)  # noqa: E731
+    table = Table("part", "contacts", "triplets", "force closure", "kept (Q > 0.1)", "best Q", "seconds")
+    for p in rep["parts"]:
+        best = "-" if p["best_q"] is None else f"{p['best_q']:.3f}"
+        table.add_row(p["name"], f"{p['n_contacts']:,}", f"{p['n_triplets']:,}", f"{p['n_fc']:,}",
+                      f"{p['n_grasps']:,}", best, f"{p['seconds']:.1f}")
+    out_console.print(table)
+    paper = rep["paper"]
+    best = "-" if rep["best_worst_q"] is None else f"{rep['best_worst_q']:.3f}"
+    say(f"designs covering all three parts: {rep['designs']} (paper: {paper['solutions']} solutions); "
+        f"best worst-part Q {best} (paper: {paper['best_q']})")
+    say(f"  note: {rep['q_note']}")
+    if not rep["designs"]:
+        say(f"  no design covers all parts: {rep['partial']} partial designs; smallest cover {rep['cover']}")
+    say(f"total {rep['seconds']:.1f} s (paper: {paper['hours']:g} hours in MATLAB)")
+    say(f"project: {rep['project']}")
+    if rep["export"]:
+        ex = rep["export"]
+        say(f"design {ex['design_id']} exported to {ex['folder']}: {', '.join(ex['files'])}")
+        if ex["failed_checks"]:
+            err_console.print("  export checks that failed: " + "; ".join(ex["failed_checks"]), markup=False)
