@@ -29,9 +29,10 @@ import manifold3d
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-HANDLE_ARC = (220.0, 0.42)  # mm, rad: the handset grip's centreline arc
-CUP_ANGLE = 0.37  # rad: where the handset's cups sit on that arc
-BANANA_ARC = (160.0, 0.58)  # mm, rad: the banana's centreline arc
+HANDLE_ARC = (200.0, 0.40)  # mm, rad: the handset grip's centreline arc
+CUP_ANGLE = 0.35  # rad: where the handset's cups sit on that arc
+BANANA_ARC = (120.0, 0.70)  # mm, rad: the banana's centreline arc
+BOTTLE = (32.0, 90.0, 160.0)  # mm: body radius, top of the straight body, height
 QUANTUM = 1e-4  # mm; vertex coordinates are rounded to this grid
 STEP_TIME_STAMP = "2024-01-01T00:00:00"  # fixed: no clock in the output
 
@@ -207,8 +208,8 @@ def _cylinder(radius: float, z0: float, z1: float, segments: int) -> manifold3d.
 
 
 # -------------------------------------------------------------------- parts
-def bottle(radius: float = 35.0, body_top: float = 135.0, height: float = 220.0) -> Mesh:
-    """A glass bottle: by default 220 mm tall, 70 mm body diameter, 28 mm neck.
+def bottle(radius: float = BOTTLE[0], body_top: float = BOTTLE[1], height: float = BOTTLE[2]) -> Mesh:
+    """A compact glass bottle: by default 160 mm tall, 64 mm body diameter, 28 mm neck.
 
     Revolved (32 sectors) (r, z) profile, mm: chamfered base, straight body
     of ``radius`` to ``body_top``, a cosine shoulder 45 mm high to the neck
@@ -227,20 +228,21 @@ def bottle(radius: float = 35.0, body_top: float = 135.0, height: float = 220.0)
     return revolve(prof, 32)
 
 
-def banana(radius_mid: float = 20.0, arc: tuple[float, float] = BANANA_ARC,
-           ridge: float = 0.45) -> Mesh:
-    """A banana: 28 rounded-pentagon sections swept on an arc, ~180 mm long.
+def banana(radius_mid: float = 22.0, arc: tuple[float, float] = BANANA_ARC,
+           ridge: float = 0.1, taper: float = 0.2) -> Mesh:
+    """A short, plump banana: 36 rounded-pentagon sections on an arc, ~160 mm long.
 
     The centreline is an arc (radius, half angle) = ``arc`` (mm, rad; by
-    default 160 mm, 0.58 rad); the section (20 points, five blunt ridges,
-    ``ridge`` in [0, 1] blends a circle into a pentagon) tapers from
-    2 ``radius_mid`` (mm) across at the middle to a 10 mm stem at one end
-    and a blunt 8 mm tip at the other.
+    default 120 mm, 0.70 rad); the section (24 points, five soft ridges,
+    ``ridge`` in [0, 1] blends a circle into a pentagon) is 2 ``radius_mid``
+    (mm) across at the middle and stays full most of the way, tapering as
+    sin(pi s) ** ``taper`` (s in [0, 1] along the arc) to a 10 mm stem at
+    one end and a blunt 8 mm tip at the other.
     """
-    n, k = 28, 20
+    n, k = 36, 24
     centres, frames = arc_path(*arc, n)
     s = np.linspace(0.0, 1.0, n)
-    radius = np.maximum(radius_mid * np.sin(np.pi * s) ** 0.45, np.where(s < 0.5, 5.0, 4.0))
+    radius = np.maximum(radius_mid * np.sin(np.pi * s) ** taper, np.where(s < 0.5, 5.0, 4.0))
     radius[:3] = 5.0  # the stem
     phi = 2.0 * np.pi * np.arange(k) / k
     psi = np.mod(phi, 2 * np.pi / 5) - np.pi / 5
@@ -267,7 +269,7 @@ def _handle() -> Mesh:
 
 
 def phone_handset() -> Mesh:
-    """An old desk telephone handset, 203 mm long, 64 mm wide, 70 mm high.
+    """A desk telephone handset, 181 mm long, 64 mm wide, 67 mm high.
 
     A curved grip (:func:`_handle`) united (manifold3d) with two revolved
     cups (24 sectors, 64 mm across), earpiece and mouthpiece, set on the

@@ -21,9 +21,9 @@ SHIPPED = Path(gen.__file__).resolve().parent
 MAX_BYTES = 300_000
 # extents (x, y, z) mm of each part's bounding box, and how many triangles
 EXPECTED = {
-    "phone_handset.stl": ((203.22, 64.0, 69.64), (1000, 3000)),
-    "bottle.stl": ((70.0, 70.0, 220.0), (800, 3000)),
-    "banana.stl": ((181.45, 38.01, 49.93), (800, 3000)),
+    "phone_handset.stl": ((181.09, 64.0, 66.53), (1000, 3000)),
+    "bottle.stl": ((64.0, 64.0, 160.0), (800, 3000)),
+    "banana.stl": ((162.43, 43.33, 57.69), (800, 3000)),
     "bracket.stl": ((100.0, 60.0, 80.0), (200, 3000)),
     "flange.step": ((100.0, 100.0, 50.0), (400, 3000)),
 }
@@ -202,3 +202,25 @@ def test_every_example_loads_through_load_part(name):
     np.testing.assert_allclose(part.vertices.max(axis=0) - part.vertices.min(axis=0), extents,
                                atol=EXTENT_TOL)
     assert part.rho > max(extents) / 2
+
+
+PAPER_PARTS = ["phone_handset.stl", "bottle.stl", "banana.stl"]
+
+
+@pytest.mark.parametrize("name", PAPER_PARTS)
+def test_paper_part_keeps_grasps_at_the_papers_q_min(name):
+    """The demo runs at the paper's q_min 0.1: every paper part must keep grasps there.
+
+    Slender parts cannot reach Q = 0.1 on the normative scale (DESIGN.md), so the
+    shapes are compact; 200 contacts (the demo uses 400) keep the test short.
+    """
+    from gripdesign.engine.contacts import sample_contacts
+    from gripdesign.engine.mesh import load_part
+    from gripdesign.engine.quality import contact_data, enumerate_fcgs
+
+    part = load_part(SHIPPED / name)
+    c = sample_contacts(part, 200, 0)
+    cd = contact_data(c.points, c.normals, c.tangents, part.com, part.rho, 0.6, 5)
+    kept = enumerate_fcgs(cd, 0.1, rho=part.rho)
+    assert len(kept.quality) >= 10
+    assert kept.quality.min() > 0.1
