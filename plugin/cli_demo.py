@@ -57,6 +57,7 @@ def _report(rep: dict) -> None:
     say(f"project: {rep['project']}")
     if rep["export"]:
         ex = rep["export"]
-        say(f"design {ex['design_id']} exported to {ex['folder']}: {', '.join(ex['files'])}")
+        say(f"design {ex['design_id']} exported (template {ex['template']}) to {ex['folder']}:")
+        say("  " + " ".join(ex["files"]))
         if ex["failed_checks"]:
             err_console.print("  export checks that failed: " + "; ".join(ex["failed_checks"]), markup=False)

@@ -55,22 +55,36 @@ def export_stored_design(project_dir, design_id: int, template: str | None = Non
 
 
 def _export_best(proj: Path, ranked: list[int], folder: Path, say) -> dict | None:
-    """Export the best-ranked design whose export checks pass (else the best one, flagged)."""
+    """Export the best-ranked design whose export checks pass with some template.
+
+    Tries the project's template first, then the others, for the top designs in rank
+    order; when none passes, writes the best design with the project's template and
+    --force, and the report lists the failed checks.
+    """
+    from gripdesign.store.templates import template_names
+
     if not ranked:
         return None
+    with Project.open(proj, read_only=True) as pr:
+        first = pr.settings.gripper.template
+    templates = [first] + [t for t in template_names() if t != first]
     refused = []
     for design_id in ranked[:5]:
-        say(f"exporting design {design_id} ...")
-        try:
-            doc, where = export_stored_design(proj, design_id, out=folder)
-            break
-        except GripError as exc:
-            refused.append(str(exc))
-    else:
-        doc, where = export_stored_design(proj, ranked[0], out=folder, force=True)
-        design_id = ranked[0]
-    return {"design_id": design_id, "folder": str(where), "failed_checks": doc["failed"], "refused": refused,
-            "files": sorted(p.name for p in where.iterdir())}
+        for tmpl in templates:
+            say(f"exporting design {design_id} with template {tmpl} ...")
+            try:
+                doc, where = export_stored_design(proj, design_id, template=tmpl, out=folder)
+            except GripError as exc:
+                refused.append(str(exc))
+                continue
+            return _export_info(design_id, tmpl, doc, where, refused)
+    doc, where = export_stored_design(proj, ranked[0], template=first, out=folder, force=True)
+    return _export_info(ranked[0], first, doc, where, refused)
+
+
+def _export_info(design_id: int, template: str, doc: dict, where: Path, refused: list[str]) -> dict:
+    return {"design_id": design_id, "template": template, "folder": str(where), "failed_checks": doc["failed"],
+            "refused": refused, "files": sorted(p.name for p in where.iterdir())}
 
 
 def _fresh_project(out: Path) -> Path:
