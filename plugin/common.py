@@ -22,10 +22,15 @@ ProjectOpt = typer.Option(None, "--project", "-p", help="Project folder (default
 JsonOpt = typer.Option(False, "--json", help="Print one JSON object instead of the table.")
 
 
-def fail(message: str) -> "typer.Exit":
-    """Print one clear error line and return the Exit(2) to raise."""
-    err_console.print(f"error: {message}", markup=False, soft_wrap=True)
-    return typer.Exit(code=2)
+def one_line(text: str) -> str:
+    """text with every control character (newline, tab, escape ...) written as a Python escape."""
+    return "".join(ch if ch.isprintable() or ch == " " else repr(ch)[1:-1] for ch in str(text))
+
+
+def fail(message: str, code: int = 2) -> "typer.Exit":
+    """Print one clear error line (control characters escaped) and return the Exit(code) to raise."""
+    err_console.print(f"error: {one_line(message)}", markup=False, soft_wrap=True, highlight=False)
+    return typer.Exit(code=code)
 
 
 def user_errors(fn):
@@ -63,17 +68,20 @@ def _default(o):
 
 
 class Bar:
-    """A rich progress bar on stderr (hidden when quiet or not a terminal and GRIPDESIGN_PROGRESS=0)."""
+    """Progress on stderr: a rich bar, or with quiet (--json) plain lines "progress: LABEL 12/40 (30%)"
+    every 5 % that scripts and the FreeCAD workbench can read; nothing when GRIPDESIGN_PROGRESS=0."""
 
     def __init__(self, label: str, quiet: bool = False):
-        self.quiet = quiet or os.environ.get("GRIPDESIGN_PROGRESS") == "0"
+        self.silent = os.environ.get("GRIPDESIGN_PROGRESS") == "0"
+        self.quiet = quiet or self.silent
         self.label = label
         self.progress: Optional[Progress] = None
         self.task = None
+        self._last = -1
 
     def __enter__(self):
         if not self.quiet:
-            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+            self.progress = Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
                                      TimeElapsedColumn(), TimeRemainingColumn(), console=err_console, transient=True)
             self.progress.__enter__()
             self.task = self.progress.add_task(self.label, total=None)
@@ -82,12 +90,19 @@ class Bar:
     def update(self, done: int, total: int) -> None:
         if self.progress is not None:
             self.progress.update(self.task, completed=done, total=total)
+        elif not self.silent and total:
+            pct = int(100 * done / total)
+            if pct // 5 != self._last // 5 or done == total:
+                self._last = pct
+                sys.stderr.write(f"progress: {self.label} {done}/{total} ({pct}%)\n")
+                sys.stderr.flush()
 
     def note(self, text: str) -> None:
+        """A one-line note on stderr (shown even when the bar is hidden: it may say why we wait)."""
         if self.progress is not None:
-            self.progress.console.print(text, markup=False)
-        elif not self.quiet:
-            err_console.print(text, markup=False)
+            self.progress.console.print(one_line(text), markup=False, soft_wrap=True)
+        else:
+            err_console.print(one_line(text), markup=False, soft_wrap=True)
 
     def __exit__(self, *exc):
         if self.progress is not None:

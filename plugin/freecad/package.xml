@@ -1,0 +1,20 @@
+<?xml version="1.0" encoding="UTF-8" standalone="no" ?>
+<package format="1" xmlns="https://wiki.freecad.org/Package_Metadata">
+  <name>GripDesign</name>
+  <description>One 3-finger gripper for a whole family of parts: select solids, solve for the
+    common force-closure grasp (Sintov and Shapiro), and insert the finger solids around a part.
+    Runs the gripdesign command-line tool as a subprocess.</description>
+  <version>0.1.0</version>
+  <maintainer email="">gripdesign developers</maintainer>
+  <license>MIT</license>
+  <icon>icons/GripDesign.svg</icon>
+  <content>
+    <workbench>
+      <name>GripDesign</name>
+      <classname>GripDesignWorkbench</classname>
+      <subdirectory>./</subdirectory>
+      <icon>icons/GripDesign.svg</icon>
+      <freecadmin>0.20.0</freecadmin>
+    </workbench>
+  </content>
+</package>
