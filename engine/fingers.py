@@ -1,25 +1,33 @@
 """Finger solids for a posed design, built with manifold3d (DESIGN.md "Gripper model").
 
-Each finger is a union of convex pieces, built in its jaw's frame (x radial outward
-along the jaw's opening direction r_k, y = z x r_k tangential, z the gripper axis;
-origin on the gripper axis) and then turned into the gripper frame:
+Each finger is a union of convex pieces, built in its finger frame (x along the
+finger's opening direction r_k, y = z x r_k, z the gripper axis) and then turned
+into the gripper frame. For a centric gripper the frame's origin is on the
+gripper axis (the jaw slides radially); for a palm it is the pad centre's
+projection onto the mounting face, so the finger's closing line runs through
+its pad centre (each finger has its own linear actuator, a "slide").
 
-- mount block: a box on the jaw (centric) or on the palm (palm), with blind bolt
-  holes from its underside along the jaw line (the jaw interface);
-- beam: a run along the block top out to radius R_out, a riser up to the contact
-  height and a neck (convex hull of the riser end and a ring inside the pad);
+- mount block: a box on the jaw (centric) or on the slide's carriage (palm),
+  with blind bolt holes from its underside along the jaw line (the jaw interface);
+- beam: a run along the block top out to x = R_out (centric only: on a palm the
+  block sits right under the riser), a riser up to the contact height and a neck
+  (convex hull of the riser end and a ring inside the pad);
 - pad: a disc of radius pad_radius and thickness pad_thickness whose front face is
   centred on the nominal fingertip and faces the part (face normal -m_k, m_k the
   mean outward contact normal).
 
-R_out is the smallest radius at which the riser clears every posed part by the
+R_out is the smallest x at which the riser clears every posed part by the
 clearance (exactly, from the parts' intersection with the riser's corridor) and the
-neck stays behind the pad's back face. The convex pieces are kept: collision
-checks sweep them (engine.collide). Optionally the pads are carved by the posed
-parts so they conform. Lengths mm, angles rad, arrays float64.
+neck stays behind the pad's back face: the beam is routed outward, behind the pad,
+around every part. The convex pieces are kept: collision checks sweep them
+(engine.collide). Optionally the pads are carved by the posed parts so they
+conform. Palm templates also get the fixed bodies of the slides (boxes on the
+palm top) and a palm plate spanning the flange and the slides. Lengths mm,
+angles rad, arrays float64.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,6 +37,7 @@ from gripdesign.engine.errors import GripError
 
 SEGMENTS = 48  # circular segments of pads and holes (deterministic tessellation)
 NECK_GAP = 0.5  # mm between the pad's back face and the riser end (the neck bridges it)
+NECK_SEAT = 0.9  # the neck's base ring lies at this fraction of the pad's thickness behind its face
 
 
 @dataclass(frozen=True)
@@ -51,8 +60,31 @@ class PalmSpec:
 
 
 @dataclass(frozen=True)
+class SlideSpec:
+    """A single-finger linear actuator (a mini slide) bolted onto the palm top, mm.
+
+    Its fixed body is a box length x width x height whose long axis is the finger's
+    closing line; its carriage (top face) carries the finger's mount block and travels
+    `stroke` mm along that line. bolt_pitch: the two palm screws under the body, on its axis.
+    """
+
+    length: float
+    width: float
+    height: float
+    stroke: float
+    bolt_pitch: float
+
+
+@dataclass(frozen=True)
 class GripperSpec:
-    """Geometry of one gripper template, code units (mm, rad). See templates/*.toml."""
+    """Geometry of one gripper template, code units (mm, rad). See templates/*.toml.
+
+    travel: the actuator's whole travel per finger (the centric gripper's jaw stroke,
+    or a palm slide's stroke); grip_reserve: travel kept past the grasp. pad_radius is
+    the least pad radius; the generator may enlarge a pad up to pad_radius_max so that
+    every part's contact lands on it, and thicken it up to pad_thickness_max so that the
+    body behind it keeps the clearance from every part.
+    """
 
     kind: str  # "centric" | "palm"
     jaw_phase: float
@@ -74,11 +106,25 @@ class GripperSpec:
     contact_tol: float
     carve: bool
     palm: PalmSpec | None = None
+    travel: float = math.inf
+    grip_reserve: float = 0.0
+    pad_radius_max: float = 0.0
+    pad_thickness_max: float = 0.0
+    slide: SlideSpec | None = None
+    palm_rim: float = 4.0
+
+    @property
+    def synchronized(self) -> bool:
+        """Whether the three fingers close together by one amount (a centric gripper)."""
+        return self.kind == "centric"
 
     @property
     def base_z(self) -> float:
-        """z (mm) of the mount blocks' underside: the mounting face, or the palm top."""
-        return self.palm.thickness if self.palm is not None else 0.0
+        """z (mm) of the mount blocks' underside: the mounting face, or the palm top
+        (plus the slides' height when the fingers ride on slides)."""
+        if self.palm is None:
+            return 0.0
+        return self.palm.thickness + (self.slide.height if self.slide is not None else 0.0)
 
     @property
     def floor_z(self) -> float:
@@ -98,9 +144,11 @@ class Finger:
     pieces: convex pieces whose union is the uncarved finger (block without holes);
     body: block (with holes) + beam; pad: the pad disc; solid: the finished finger.
     opening: (3,) unit opening direction r_k; centre, normal: (3,) pad front-face
-    centre and the outward contact normal m_k it faces; r_out: riser radius, mm.
+    centre and the outward contact normal m_k it faces; r_out: riser x in the finger
+    frame, mm; pad_radius, pad_thickness: this finger's pad, mm; origin: (3,) the finger
+    frame's origin (gripper frame, mm); block_x: the mount block centre's x there.
     jaw_frame: (4,4) jaw interface frame -> gripper frame (origin at the block's
-    underside centre, x radial, z up).
+    underside centre, x along r_k, z up).
     """
 
     index: int
@@ -113,6 +161,10 @@ class Finger:
     normal: np.ndarray
     r_out: float
     jaw_frame: np.ndarray
+    pad_radius: float = 0.0
+    origin: np.ndarray = None
+    block_x: float = 0.0
+    pad_thickness: float = 0.0
 
 
 def manifold_module():
@@ -127,8 +179,9 @@ def manifold_module():
 def to_manifold(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh"):
     """manifold3d.Manifold of a closed, outward-wound mesh (vertices (nv,3) mm, faces (nf,3))."""
     m3 = manifold_module()
-    mesh = m3.Mesh64(vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
-                     tri_verts=np.ascontiguousarray(faces, dtype=np.uint64))
+    # copies: the arrays may be read-only (frozen PartMesh), which manifold3d refuses
+    mesh = m3.Mesh64(vert_properties=np.array(vertices, dtype=np.float64, order="C", copy=True),
+                     tri_verts=np.array(faces, dtype=np.uint64, order="C", copy=True))
     solid = m3.Manifold(mesh)
     if solid.status() != m3.Error.NoError or solid.is_empty():
         raise GripError(f"part {name} is not a closed manifold mesh ({solid.status().name}); "
@@ -177,26 +230,28 @@ def _disc_frame(normal: np.ndarray) -> np.ndarray:
     return np.stack([e1, np.cross(normal, e1), normal], axis=1)
 
 
-def mount_block(spec: GripperSpec):
-    """(plain block, bolt holes) in the jaw frame, the block centred on x = jaw_radius.
+def mount_block(spec: GripperSpec, block_x: float | None = None):
+    """(plain block, bolt holes) in the finger frame, the block centred on x = block_x
+    (default: the template's jaw_radius).
 
-    The holes are blind from the block's underside (the jaw face): tapped or heat-set
-    insert holes for screws through the base jaw or the palm, so the beam above never
-    blocks them. Subtract them after the union with the beam.
+    The holes are blind from the block's underside (the jaw face or the slide's carriage):
+    tapped or heat-set insert holes for screws through the base jaw or the carriage, so the
+    beam above never blocks them. Subtract them after the union with the beam.
     """
     m3 = manifold_module()
     h = spec.block_height
-    plain = _box(m3, (spec.jaw_radius, 0.0, spec.base_z + h / 2), (spec.block_length, spec.block_width, h))
+    x0 = spec.jaw_radius if block_x is None else float(block_x)
+    plain = _box(m3, (x0, 0.0, spec.base_z + h / 2), (spec.block_length, spec.block_width, h))
     holes = []
     for i in range(spec.bolt_count):
-        x = spec.jaw_radius + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch
+        x = x0 + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch
         shaft = m3.Manifold.cylinder(spec.bolt_depth + 1.0, spec.bolt_hole / 2, circular_segments=SEGMENTS)
         holes.append(shaft.translate([x, 0.0, spec.base_z - 1.0]))
     return plain, m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
 
 def _corridor_reach(spec: GripperSpec, parts_local: list, tau: float, z_top: float) -> float:
-    """Largest radius (mm, jaw frame x) any posed part reaches inside the riser's corridor
+    """Largest x (mm, finger frame) any posed part reaches inside the riser's corridor
     |y - tau| <= beam_width/2 + clearance, z <= z_top + clearance; -inf when none does."""
     m3 = manifold_module()
     half = spec.beam_width / 2 + spec.clearance
@@ -213,7 +268,7 @@ def _corridor_reach(spec: GripperSpec, parts_local: list, tau: float, z_top: flo
 
 def _riser_radius(spec: GripperSpec, q: np.ndarray, m: np.ndarray, reach: float, index: int) -> float:
     """R_out (mm): riser clear of the parts (reach) and every corner of the riser-end box
-    behind the pad's back face (q, m jaw frame). GripError when m faces away from the jaw."""
+    behind the pad's back face (q, m finger frame). GripError when m faces away from the jaw."""
     bt, bw = spec.beam_thickness, spec.beam_width
     if m[0] < 0.05:
         off = math.degrees(math.acos(max(-1.0, min(1.0, float(m[0])))))
@@ -225,99 +280,197 @@ def _riser_radius(spec: GripperSpec, q: np.ndarray, m: np.ndarray, reach: float,
     return max(behind, clear)
 
 
-def _beam(spec: GripperSpec, q: np.ndarray, m: np.ndarray, r_out: float) -> list:
-    """Convex beam pieces (jaw frame): run along the block top, riser, neck to the pad back."""
+def _beam(spec: GripperSpec, q: np.ndarray, m: np.ndarray, r_out: float, block_x: float,
+          pad_radius: float) -> list:
+    """Convex beam pieces (finger frame): run along the block top (when the block is not
+    under the riser), riser, neck to the pad back."""
     m3 = manifold_module()
     bt, bw = spec.beam_thickness, spec.beam_width
     top = spec.base_z + spec.block_height
     size = (bt, bw, bt)
-    a = _box(m3, (spec.jaw_radius, 0.0, top - bt / 2), size)
+    a = _box(m3, (block_x, 0.0, top - bt / 2), size)
     a2 = _box(m3, (r_out, q[1], top - bt / 2), size)
     e = _box(m3, (r_out, q[1], q[2]), size)
     frame = _disc_frame(m)
     ring = np.linspace(0.0, 2 * np.pi, SEGMENTS, endpoint=False)
-    # the neck's base ring sits inside the pad (half its thickness deep, 2 % smaller) so the
-    # union has no coincident faces
-    back = q + 0.5 * spec.pad_thickness * m + 0.98 * spec.pad_radius * (
+    # the neck's base ring sits just inside the pad's back face (NECK_SEAT of its thickness deep,
+    # 2 % smaller) so the union has no coincident faces and the pad's whole thickness is free
+    # to be carved (or to give way) in front of the body
+    back = q + NECK_SEAT * spec.pad_thickness * m + 0.98 * pad_radius * (
         np.cos(ring)[:, None] * frame[:, 0] + np.sin(ring)[:, None] * frame[:, 1])
     corners = np.asarray(e.to_mesh64().vert_properties)[:, :3]
     neck = m3.Manifold.hull_points(np.ascontiguousarray(np.vstack([corners, back])))
-    return [m3.Manifold.batch_hull([a, a2]), m3.Manifold.batch_hull([a2, e]), neck]
+    run = [m3.Manifold.batch_hull([a, a2])] if abs(block_x - r_out) > 1e-9 or abs(q[1]) > 1e-9 else []
+    return [*run, m3.Manifold.batch_hull([a2, e]), neck]
 
 
-def _pad(spec: GripperSpec, q: np.ndarray, m: np.ndarray):
-    """Pad disc (jaw frame): front face centred on q, from q to q + pad_thickness m."""
+def pad_disc(centre: np.ndarray, normal: np.ndarray, radius: float, thickness: float):
+    """A pad-shaped disc (any frame): front face of `radius` centred on centre (3,), the disc
+    running `thickness` mm from there along the unit normal (3,)."""
     m3 = manifold_module()
-    disc = m3.Manifold.cylinder(spec.pad_thickness, spec.pad_radius, circular_segments=SEGMENTS)
-    return disc.transform(_affine(_disc_frame(m), q))
+    disc = m3.Manifold.cylinder(float(thickness), float(radius), circular_segments=SEGMENTS)
+    return disc.transform(_affine(_disc_frame(np.asarray(normal, dtype=np.float64)), centre))
+
+
+def finger_origin(spec: GripperSpec, centre: np.ndarray) -> np.ndarray:
+    """The finger frame's origin (3,) (gripper frame, mm): the gripper axis for a centric
+    gripper; the pad centre's projection onto the mounting face (z = 0) for a palm."""
+    if spec.synchronized:
+        return np.zeros(3)
+    return np.array([float(centre[0]), float(centre[1]), 0.0])
 
 
 def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.ndarray,
-                 normal: np.ndarray, parts: list) -> Finger:
-    """Finger `index` (0..2) on the jaw opening along `opening` (3,) (gripper frame, z = 0).
+                 normal: np.ndarray, parts: list, pad_radius: float | None = None,
+                 pad_thickness: float | None = None) -> Finger:
+    """Finger `index` (0..2) closing along -`opening` (3,) (gripper frame, z = 0).
 
     centre: (3,) nominal fingertip, normal: (3,) unit mean outward normal there (gripper
-    frame, mm); parts: posed part Manifolds (gripper frame), used for the riser radius
-    and, when spec.carve, to carve the pad.
+    frame, mm); parts: posed part Manifolds as this finger sees them (gripper frame), used
+    for the riser radius and, when spec.carve, to carve the pad; pad_radius, pad_thickness:
+    this finger's pad, mm (default: the template's).
     """
     m3 = manifold_module()
+    spec = dataclasses.replace(spec, pad_radius=spec.pad_radius if pad_radius is None else float(pad_radius),
+                               pad_thickness=spec.pad_thickness if pad_thickness is None else float(pad_thickness))
+    radius = spec.pad_radius
     rot = _jaw_rotation(opening)
-    to_jaw = _affine(rot.T, np.zeros(3))
-    q, m = rot.T @ centre, rot.T @ normal
-    parts_local = [p.transform(to_jaw) for p in parts]
-    r_out = _riser_radius(spec, q, m, _corridor_reach(spec, parts_local, q[1], q[2] + spec.beam_thickness / 2), index)
-    plain, holes = mount_block(spec)
-    beam = _beam(spec, q, m, r_out)
-    pad = _pad(spec, q, m)
-    to_grip = _affine(rot, np.zeros(3))
+    origin = finger_origin(spec, centre)
+    to_local = _affine(rot.T, -rot.T @ origin)
+    q, m = rot.T @ (centre - origin), rot.T @ normal
+    parts_local = [p.transform(to_local) for p in parts]
+    z_top = q[2] + max(spec.beam_thickness / 2, radius)
+    r_out = _riser_radius(spec, q, m, _corridor_reach(spec, parts_local, q[1], z_top), index)
+    block_x = spec.jaw_radius if spec.synchronized else r_out
+    plain, holes = mount_block(spec, block_x)
+    beam = _beam(spec, q, m, r_out, block_x, radius)
+    to_grip = _affine(rot, origin)
     body = (m3.Manifold.batch_boolean([plain, *beam], m3.OpType.Add) - holes).transform(to_grip)
-    pad = pad.transform(to_grip)
-    pieces = tuple(p.transform(to_grip) for p in (plain, *beam, _pad(spec, q, m)))
+    pad = pad_disc(q, m, radius, spec.pad_thickness).transform(to_grip)
+    pieces = tuple(p.transform(to_grip) for p in (plain, *beam)) + (pad,)
     touching = [p for p in parts if (pad ^ p).volume() > 0.0]
     cut = pad - m3.Manifold.batch_boolean(touching, m3.OpType.Add) if spec.carve and touching else pad
     solid = drop_slivers(body + cut)
     frame = np.eye(4)
     frame[:3, :3] = rot
-    frame[:3, 3] = rot @ np.array([spec.jaw_radius, 0.0, spec.base_z])
+    frame[:3, 3] = origin + rot @ np.array([block_x, 0.0, spec.base_z])
     return Finger(index=index, pieces=pieces, body=body, pad=pad, solid=solid, opening=np.asarray(opening, float),
                   centre=np.asarray(centre, float), normal=np.asarray(normal, float), r_out=float(r_out),
-                  jaw_frame=frame)
+                  jaw_frame=frame, pad_radius=radius, origin=origin, block_x=float(block_x),
+                  pad_thickness=spec.pad_thickness)
 
 
-def palm_plate(spec: GripperSpec, openings: np.ndarray):
-    """The palm (gripper frame) for spec.palm: a disc z in [0, t] with the flange's counterbored
-    bolt holes on its pitch circle (first at 45 deg), a dowel pin hole between bolts 1 and 2, a
-    centring spigot below z = 0, and under each finger foot (openings (3,3)) clearance holes
-    counterbored from below for the screws that hold the feet (fitted before the flange)."""
+@dataclass(frozen=True)
+class Slide:
+    """The fixed body of finger k's slide (gripper frame): solid (a box Manifold),
+    footprint (4,2) its corners on the palm top (mm), bolts (n,2) its palm screws (mm),
+    span (2,) the carriage travel it must offer, as x range of the block centre in the
+    finger frame (closed-most, open), mm."""
+
+    index: int
+    solid: object
+    footprint: np.ndarray
+    bolts: np.ndarray
+    span: tuple
+
+
+def slide_body(spec: GripperSpec, finger: Finger, closed_most: float) -> Slide:
+    """Finger `finger`'s slide body: a box of spec.slide's size on the palm top, on the
+    finger's closing line. Its inner end (toward the part) is flush with the mount block's
+    inner end at the most closed grasp (the block closed_most mm past its nominal x, grip
+    reserve included) and it runs outward from there, so the carriage stays on it up to the
+    open pose (stroke mm back) whenever block_length + closed_most + stroke <= its length
+    (the template's rules and the travel check guarantee it)."""
+    m3, s = manifold_module(), spec.slide
+    lo = finger.block_x - closed_most
+    hi = finger.block_x + spec.stroke
+    inner = lo - spec.block_length / 2
+    mid = inner + s.length / 2
+    z0 = spec.palm.thickness
+    box = _box(m3, (mid, 0.0, z0 + s.height / 2), (s.length, s.width, s.height))
+    rot = _jaw_rotation(finger.opening)
+    to_grip = _affine(rot, finger.origin)
+    signs = ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    corners = np.array([[mid + a * s.length / 2, b * s.width / 2, 0.0] for a, b in signs])
+    bolts = np.array([[mid + a * s.bolt_pitch / 2, 0.0, 0.0] for a in (-1, 1)])
+    to_xy = lambda pts: (pts @ rot.T + finger.origin)[:, :2]  # noqa: E731
+    return Slide(index=finger.index, solid=box.transform(to_grip), footprint=to_xy(corners), bolts=to_xy(bolts),
+                 span=(float(lo), float(hi)))
+
+
+def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: list | None = None,
+               flange_phase: float = math.pi / 4):
+    """The palm (gripper frame) for spec.palm: a plate z in [0, t] with the flange's counterbored
+    bolt holes on its pitch circle (the first at azimuth flange_phase rad, default 45 deg), a
+    dowel pin hole between bolts 1 and 2, a
+    centring spigot below z = 0, and clearance holes counterbored from below for the screws that
+    hold the fingers' feet (fitted before the flange). With `slides` the plate is the convex hull
+    of the flange disc and every slide footprint grown by spec.palm_rim, and the screws sit under
+    the slides' bolts; otherwise (openings (3,3)) a disc with the feet at jaw_radius."""
     m3, p = manifold_module(), spec.palm
     seg = SEGMENTS
     plate = m3.Manifold.cylinder(p.thickness, p.radius, circular_segments=2 * seg)
+    screws = []
+    if slides:
+        rim = spec.palm_rim
+        feet = []
+        for s in slides:
+            c = s.footprint.mean(axis=0)
+            grown = c + (s.footprint - c) * (1.0 + 2 * rim / np.linalg.norm(s.footprint - c, axis=1, keepdims=True))
+            feet.append(np.column_stack([grown, np.zeros(4)]))
+            feet.append(np.column_stack([grown, np.full(4, p.thickness)]))
+        plate = m3.Manifold.batch_hull([plate, m3.Manifold.hull_points(np.ascontiguousarray(np.vstack(feet)))])
+        screws = [b for s in slides for b in s.bolts]
+    else:
+        for opening in openings:
+            for i in range(spec.bolt_count):
+                screws.append((spec.jaw_radius + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch) * opening[:2])
     plate += m3.Manifold.cylinder(p.spigot_height, p.spigot / 2, circular_segments=2 * seg).translate(
         [0.0, 0.0, -p.spigot_height])
     cuts, r = [], p.flange_pcd / 2
     for i in range(p.flange_bolts):
-        a = math.pi / 4 + 2 * math.pi * i / p.flange_bolts
+        a = flange_phase + 2 * math.pi * i / p.flange_bolts
         xy = [r * math.cos(a), r * math.sin(a)]
         cuts.append(m3.Manifold.cylinder(p.thickness + p.spigot_height + 2, p.flange_hole / 2,
                                          circular_segments=seg).translate([*xy, -p.spigot_height - 1]))
         cuts.append(m3.Manifold.cylinder(p.flange_counterbore_depth + 1, p.flange_counterbore / 2,
                                          circular_segments=seg).translate([*xy, p.thickness - p.flange_counterbore_depth]))
-    a = math.pi / 4 + math.pi / p.flange_bolts
+    a = flange_phase + math.pi / p.flange_bolts
     cuts.append(m3.Manifold.cylinder(p.thickness / 2 + 1, p.pin / 2, circular_segments=seg).translate(
         [r * math.cos(a), r * math.sin(a), -1.0]))
-    for opening in openings:
-        for i in range(spec.bolt_count):
-            x = (spec.jaw_radius + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch) * opening
-            cuts.append(m3.Manifold.cylinder(p.thickness + 2, p.foot_hole / 2, circular_segments=seg).translate(
-                [x[0], x[1], -1.0]))
-            cuts.append(m3.Manifold.cylinder(p.foot_counterbore_depth + 1, p.foot_counterbore / 2,
-                                             circular_segments=seg).translate([x[0], x[1], -1.0]))
+    for xy in screws:
+        x, y = float(xy[0]), float(xy[1])
+        cuts.append(m3.Manifold.cylinder(p.thickness + 2, p.foot_hole / 2, circular_segments=seg)
+                    .translate([x, y, -1.0]))
+        cuts.append(m3.Manifold.cylinder(p.foot_counterbore_depth + 1, p.foot_counterbore / 2,
+                                         circular_segments=seg).translate([x, y, -1.0]))
     return plate - m3.Manifold.batch_boolean(cuts, m3.OpType.Add)
 
 
-def build_fingers(spec: GripperSpec, openings: np.ndarray, centres: np.ndarray, normals: np.ndarray,
-                  parts: list) -> list[Finger]:
-    """The three fingers: openings (3,3) unit radial opening directions r_k, centres (3,3)
-    nominal fingertips, normals (3,3) mean outward normals, gripper frame mm; parts as
-    in build_finger."""
-    return [build_finger(spec, k, openings[k], centres[k], normals[k], parts) for k in range(3)]
+def flange_bolts_covered(spec: GripperSpec, slides: list, flange_phase: float = math.pi / 4) -> list[int]:
+    """Flange bolts (1-based, as palm_plate numbers them) whose counterbore a slide body
+    covers (the palm must then be bolted to the flange before that slide is fitted)."""
+    p = spec.palm
+    out = []
+    for i in range(p.flange_bolts):
+        a = flange_phase + 2 * math.pi * i / p.flange_bolts
+        xy = p.flange_pcd / 2 * np.array([math.cos(a), math.sin(a)])
+        for s in slides:
+            c = s.footprint.mean(axis=0)
+            u = (s.footprint[1] - s.footprint[0]) / np.linalg.norm(s.footprint[1] - s.footprint[0])
+            v = np.array([-u[1], u[0]])
+            half = np.linalg.norm([s.footprint[1] - s.footprint[0], s.footprint[2] - s.footprint[1]], axis=1) / 2
+            d = np.abs([(xy - c) @ u, (xy - c) @ v]) - half
+            if np.linalg.norm(np.maximum(d, 0.0)) < p.flange_counterbore / 2:
+                out.append(i + 1)
+                break
+    return out
+
+
+def flange_phase_for(spec: GripperSpec, slides: list, steps: int = 18) -> float:
+    """The flange pattern's azimuth (rad): 45 deg, or the first of `steps` turns through one
+    bolt pitch from there that leaves every flange bolt free of the slides (fewest covered
+    when none does, earliest first)."""
+    pitch = 2 * math.pi / spec.palm.flange_bolts
+    phases = [math.pi / 4 + pitch * j / steps for j in range(steps)]
+    return min(phases, key=lambda a: len(flange_bolts_covered(spec, slides, a)))

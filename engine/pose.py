@@ -20,8 +20,16 @@ For a centric gripper the three closing directions are the jaws' radial
 directions, 120 deg apart, so the unknowns are the gripper axis (2 DOF), its
 spin about the axis (1 DOF) and which jaw takes which contact (6
 permutations). For a palm with free directions each finger's direction is
-chosen on its own in the plane normal to the axis. The search is a
-deterministic grid followed by a Nelder-Mead polish of the best seeds.
+chosen on its own in the plane normal to the axis (each finger has its own
+slide), and the axis passes through the centroid of the mean fingertip
+triangle. The search is a deterministic grid followed by a Nelder-Mead polish
+of the best seeds. ``grasp_candidates`` lists, besides that optimum, the other
+grid axes that keep every direction inside its cone, so that the exporter can
+pick the approach direction where the open fingers clear every part.
+
+``seat_parts`` then closes the fingers onto each part: one common jaw travel per
+part for a centric gripper, one stroke per finger and part for independent
+fingers (the stroke takes up the normal gap between the parts' contacts).
 
 Arrays are float64, mm and rad. "triangle frame": the common frame of the
 aligned triangles (mean triangle centroid at the origin, its plane normal +z,
@@ -41,6 +49,7 @@ PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64) 
 _TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
 _AZIMUTHS = np.radians(np.arange(0.0, 360.0, 15.0))
 _SPINS = np.radians(np.arange(0.0, 360.0, 1.0))
+TILT_COST = 0.1  # rad of closing margin a candidate axis gives up per rad of tilt (candidate ranking)
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,8 @@ class GripperPose:
     alpha: atan(mu), rad. margin: alpha - angles.max(), rad (> 0: inside every cone).
     fit_rms: (m,) mm, rms distance of part P's posed contacts to the nominal fingertips.
     side: +1 or -1, the side of the mean triangle the gripper approaches from.
+    tilt, azimuth: rad, the gripper axis' tilt from side * (the mean triangle's normal)
+        and its azimuth in the triangle frame.
     """
 
     transforms: np.ndarray
@@ -72,6 +83,8 @@ class GripperPose:
     margin: float
     fit_rms: np.ndarray
     side: int
+    tilt: float = 0.0
+    azimuth: float = 0.0
 
 
 def kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -242,6 +255,15 @@ def _centre(points: np.ndarray, azimuths: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(t, rhs, rcond=None)[0]
 
 
+def _prepare(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray]):
+    """Procrustes-aligned (rot, trans, triangle-frame points, inward normals, vertices)."""
+    rot, trans, _ = align_triangles(points)
+    tri_pts = np.einsum("pij,pkj->pki", rot, points) + trans[:, None, :]
+    inward = -np.einsum("pij,pkj->pki", rot, normals)
+    tri_verts = [v @ r.T + t for v, r, t in zip(vertices, rot, trans)]
+    return rot, trans, tri_pts, inward, tri_verts
+
+
 def grasp_pose(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,
                jaw_phase: float, free_directions: bool, min_part_z: float, min_contact_z: float) -> GripperPose:
     """The gripper pose and jaw assignment for one design (module docstring).
@@ -254,11 +276,26 @@ def grasp_pose(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarra
     Side: both approach sides are solved; the one where the parts reach less toward the
     gripper wins unless its margin is poorer than min(best margin, alpha/4).
     """
+    return grasp_candidates(points, normals, vertices, mu, jaw_phase, free_directions, min_part_z,
+                            min_contact_z, grid=False)[0]
+
+
+def grasp_candidates(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,
+                     jaw_phase: float, free_directions: bool, min_part_z: float, min_contact_z: float,
+                     grid: bool = True) -> list[GripperPose]:
+    """Candidate gripper poses for one design (arguments as grasp_pose), best first.
+
+    Without grid (and always for 120-deg jaws): the polished optimum of each approach side,
+    the one grasp_pose picks first. With grid and free directions: those two and every
+    axis of the search grid whose closing directions fit inside every friction cone (each
+    finger's direction polished for that axis), ranked by margin - TILT_COST * tilt (a
+    designer takes an axis near the contact triangle's normal, giving shorter, simpler
+    fingers, unless tilting buys real margin); ties keep the order above. The exporter
+    tries them in turn until the finger checks pass (the approach direction is where the
+    open fingers clear every part).
+    """
     alpha = math.atan(mu)
-    rot, trans, _ = align_triangles(points)
-    tri_pts = np.einsum("pij,pkj->pki", rot, points) + trans[:, None, :]
-    inward = -np.einsum("pij,pkj->pki", rot, normals)
-    tri_verts = [v @ r.T + t for v, r, t in zip(vertices, rot, trans)]
+    rot, trans, tri_pts, inward, tri_verts = _prepare(points, normals, vertices)
     sols = {}
     for side in (1, -1):
         f, x, perm = _solve_side(side, inward, jaw_phase, free_directions)
@@ -266,14 +303,56 @@ def grasp_pose(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarra
         sols[side] = (alpha - f, _depth(axis, tri_pts, tri_verts), x, perm)
     best_margin = max(s[0] for s in sols.values())
     good = [s for s in (1, -1) if sols[s][0] >= min(best_margin, alpha / 4.0) - 1e-12]
-    side = min(good, key=lambda s: (sols[s][1], -sols[s][0]))
-    _, _, x, perm = sols[side]
-    return _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, jaw_phase,
-                     free_directions, min_part_z, min_contact_z)
+    first = min(good, key=lambda s: (sols[s][1], -sols[s][0]))
+    order = [first, -first]
+    args = (rot, trans, normals, tri_pts, tri_verts, alpha, jaw_phase, free_directions, min_part_z, min_contact_z)
+    out = [_assemble(s, sols[s][2], sols[s][3], *args) for s in order]
+    if grid and free_directions:
+        out += [_assemble(side, x, None, *args) for side, x in _free_grid(inward, alpha)]
+        score = [round(p.margin - TILT_COST * p.tilt, 9) for p in out]
+        out = [out[i] for i in sorted(range(len(out)), key=lambda i: -score[i])]
+    return out
+
+
+def _free_grid(inward: np.ndarray, alpha: float) -> list[tuple[int, np.ndarray]]:
+    """[(side, x = (tilt, azimuth, th1, th2, th3))] of the grid axes whose best per-finger
+    directions keep every closing direction inside its friction cone, in descending margin
+    (ties: smaller tilt, then grid order), each finger's direction polished for its axis."""
+    tilt = np.concatenate([[0.0], np.repeat(_TILTS[1:], _AZIMUTHS.size)])
+    azim = np.concatenate([[0.0], np.tile(_AZIMUTHS, _TILTS.size - 1)])
+    rows = []
+    for side in (1, -1):
+        length, az = _in_plane(inward, _axes(side, tilt, azim))
+        value, idx = _grid_free(length, az)
+        for e in np.flatnonzero(value < alpha):
+            theta = np.array([_best_direction(length[e, :, k], az[e, :, k], _SPINS[idx[e, k]]) for k in range(3)])
+            worst = float(_angles(length[e], az[e], theta[None, :]).max())
+            rows.append((alpha - worst, tilt[e], side, np.r_[tilt[e], azim[e], theta]))
+    rows.sort(key=lambda r: (-round(r[0], 9), r[1]))
+    return [(side, x) for _, _, side, x in rows]
+
+
+def _best_direction(length: np.ndarray, azimuth: np.ndarray, start: float) -> float:
+    """Closing azimuth rad of one finger maximising min_P length_P cos(theta - azimuth_P)
+    (the smallest worst angle to its contacts' projected inward normals), polished from
+    `start` by a bounded scalar search over +-2 grid steps."""
+    from scipy.optimize import minimize_scalar
+
+    step = float(_SPINS[1] - _SPINS[0])
+    res = minimize_scalar(lambda t: -float((length * np.cos(t - azimuth)).min()),
+                          bounds=(start - 2 * step, start + 2 * step), method="bounded",
+                          options={"xatol": 1e-10})
+    better = -res.fun >= float((length * np.cos(start - azimuth)).min())
+    return float(res.x) if better else float(start)
 
 
 def _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, phase, free, min_part_z, min_contact_z):
-    """Build the GripperPose for the chosen side and parameters (see grasp_pose)."""
+    """Build the GripperPose for the chosen side and parameters (see grasp_pose).
+
+    Centric: the gripper axis passes where the jaws' radial lines best meet the fingertips
+    (_centre). Free directions (a palm, each finger on its own slide): the axis passes
+    through the centroid of the mean fingertip triangle (the fingers' closing lines need
+    not meet)."""
     rg = _rotation(side, x, free)
     g_pts = tri_pts @ rg.T
     if free:
@@ -287,7 +366,7 @@ def _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, pha
         jaws = np.asarray(perm, dtype=np.int64)
         opening = phase + 2.0 * np.pi * jaws / 3.0
     directions = -np.stack([np.cos(opening), np.sin(opening), np.zeros(3)], axis=1)
-    centre = _centre(g_pts.mean(axis=0), opening)
+    centre = g_pts.mean(axis=(0, 1))[:2] if free else _centre(g_pts.mean(axis=0), opening)
     min_vz = min(float((v @ rg[2]).min()) for v in tri_verts)
     dz = max(min_part_z - min_vz, min_contact_z - float(g_pts[..., 2].min()))
     shift = np.array([-centre[0], -centre[1], dz])
@@ -307,31 +386,44 @@ def _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, pha
         directions=directions, jaw_of_finger=jaws, angles=angles, alpha=alpha,
         margin=float(alpha - angles.max()),
         fit_rms=np.sqrt(((points - nominal) ** 2).sum(axis=2).mean(axis=1)), side=int(side),
+        tilt=float(x[0]), azimuth=float(x[1]),
     )
 
 
 def seat_parts(pose: GripperPose, centres: np.ndarray, normals: np.ndarray,
-               synchronized: bool) -> tuple[GripperPose, np.ndarray]:
-    """Let every part settle on fixed pads: the closed pose of each part.
+               synchronized: bool) -> tuple[GripperPose, np.ndarray, np.ndarray]:
+    """Close the fingers onto every part: each part's closed pose and each finger's stroke.
 
-    centres, normals: (3,3) pad front-face centres and the outward normals m_k they face
-    (gripper frame, mm). Part P's contact k sits o_Pk = (p_Pk - c_k) . m_k beyond pad k's
-    face. Shifting the part by s in the gripper's xy plane and closing every jaw by delta
-    along -r_k (r_k the opening direction) gives o + s . m_k + delta (r_k . m_k); for a
-    centric gripper (synchronized: one delta for all jaws) the 3x3 system o' = 0 is
-    solved exactly (least squares if singular); otherwise delta = 0 and s is the least
-    squares fit. Returns (the pose with shifted transforms/points, delta (m,) mm).
+    centres, normals: (3,3) nominal pad front-face centres c_k and the outward normals m_k
+    they face (gripper frame, mm); d_k = pose.directions[k] the closing directions, r_k =
+    -d_k. Part P's contact k sits o_Pk = (p_Pk - c_k) . m_k beyond pad k's face plane.
+
+    Centric gripper (synchronized: one travel delta_P for all jaws): shifting the part by s
+    in the gripper's xy plane and closing every jaw by delta along d_k gives
+    o + s . m_k + delta (r_k . m_k); the 3x3 system o' = 0 is solved exactly (least squares
+    if singular) and every finger's stroke is delta_P.
+
+    Independent fingers (a palm, each finger on its own slide): the part stays where the
+    pose put it and finger k closes by s_Pk along d_k until its pad's face plane reaches the
+    contact: (p_Pk - c_k - s_Pk d_k) . m_k = 0, s_Pk = o_Pk / (d_k . m_k). The nominal pads
+    are then moved to the least-closed part (c_k + min_P s_Pk d_k) so every stroke is >= 0.
+
+    Returns (the pose with shifted transforms/points, strokes (m,3) mm past the nominal pad
+    along d_k, the nominal pad centres (3,3)).
     """
     openings = -pose.directions
-    a = np.column_stack([normals[:, 0], normals[:, 1], np.einsum("kc,kc->k", openings, normals)])
-    if not synchronized:
-        a = a[:, :2]
     offsets = np.einsum("pkc,kc->pk", pose.points - centres[None], normals)
+    if not synchronized:
+        dm = np.einsum("kc,kc->k", pose.directions, normals)
+        strokes = offsets / dm[None, :]
+        low = strokes.min(axis=0)
+        return pose, strokes - low[None, :], centres + low[:, None] * pose.directions
+    a = np.column_stack([normals[:, 0], normals[:, 1], np.einsum("kc,kc->k", openings, normals)])
     sol = np.stack([np.linalg.lstsq(a, -o, rcond=1e-9)[0] for o in offsets])
     shift = np.zeros((sol.shape[0], 3))
     shift[:, :2] = sol[:, :2]
-    delta = sol[:, 2] if synchronized else np.zeros(sol.shape[0])
     transforms = pose.transforms.copy()
     transforms[:, :3, 3] += shift
     points = pose.points + shift[:, None, :]
-    return dataclasses.replace(pose, transforms=transforms, points=points), delta
+    strokes = np.repeat(sol[:, 2:3], 3, axis=1)
+    return dataclasses.replace(pose, transforms=transforms, points=points), strokes, centres.copy()

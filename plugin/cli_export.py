@@ -28,11 +28,16 @@ def _summary(doc: dict, out: Path) -> None:
     say(f"  closing directions: worst {cm['worst_angle_deg']:.2f} deg off a contact's inward normal, "
         f"margin {cm['worst_margin_deg']:.2f} deg inside the {cm['friction_half_angle_deg']:.2f} deg friction cone")
     say("  jaw assignment: " + ", ".join(f"finger {j['finger']} on jaw {j['jaw']}" for j in doc["jaws"]))
-    table = Table("part", "verified Q", "closure mm", "body gap mm", "approach gap mm", box=None, pad_edge=False)
+    ap = doc["approach"]
+    say(f"  approach axis tilted {ap['axis_tilt_deg']:.1f} deg from the contact triangle's normal "
+        f"(pose {ap['search']['chosen'] + 1} of {ap['search']['tried']} tried); pads (radius x thickness) "
+        + ", ".join(f"{j['pad_radius_mm']:g} x {j['pad_thickness_mm']:g}" for j in doc["jaws"]) + " mm")
+    table = Table("part", "verified Q", "finger strokes mm", "body gap mm", "approach gap mm", box=None,
+                  pad_edge=False)
     closed = doc["checks"]["closed_contact_only_at_pads"]["body_gap_mm"]
     approach = doc["checks"]["open_approach_clear"]["gap_mm"]
     for i, p in enumerate(doc["parts"]):
-        table.add_row(f"  {p['part']}", f"{p['verified_q']:.4f}", f"{p['jaw_closure_mm']:+.2f}",
+        table.add_row(f"  {p['part']}", f"{p['verified_q']:.4f}", " ".join(f"{s:+.2f}" for s in p["finger_stroke_mm"]),
                       f"{min(closed[i]):.2f}", f"{min(approach[i]):.2f}")
     out_console.print(table)
     say(f"  fingers apart by at least {doc['clearance']['fingers_min_gap_mm']:.2f} mm")

@@ -1,13 +1,15 @@
 """Export one design as fabrication-ready fingers, a USD assembly, pictures and design.json.
 
-``export_design`` runs the engine (pose, fingers, checks) and writes, into a
-temporary folder next to the target that is then renamed into place:
+``export_design`` runs the engine (engine.gripper: pose search, finger strokes,
+pads, fingers, slides, palm, checks) and writes, into a temporary folder next
+to the target that is then renamed into place:
 
 - finger_1.stl .. finger_3.stl: each finger, closed pose, gripper frame, mm
   (binary STL, outward winding); palm.stl for a palm template;
 - gripper.stl: every finger (and the palm) at the closed pose, gripper frame;
 - gripper.usda: a USD stage (metersPerUnit 0.001, upAxis Z, default prim
-  /Gripper) with the fingers, the palm and every part in its grasp pose, one
+  /Gripper) with the fingers, the palm and its slides (/Gripper/Slides, bought
+  parts shown as boxes) and every part in its grasp pose, one
   at a time through the variant set "part", UsdPhysics rigid bodies and
   colliders, and the design's numbers as ``gripdesign:*`` custom attributes;
 - part_<name>.png: the gripper holding each part (software z-buffer render);
@@ -25,118 +27,47 @@ import re
 import shutil
 import struct
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.fingers import build_finger, palm_plate, to_arrays, to_manifold
-from gripdesign.engine.pose import GripperPose, grasp_pose, seat_parts
+from gripdesign.engine.fingers import to_arrays
+from gripdesign.engine.gripper import GripperBuild, build_gripper, failed_checks
 from gripdesign.engine.render import render
+
+__all__ = ["GripperBuild", "build_gripper", "design_document", "export_design", "read_usd_mesh", "read_usd_part",
+           "stl_bytes", "usd_variant_names", "write_usd"]
 
 GENERATOR = "gripdesign export 1"
 FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+CHECK_RULES = {
+    "closing_in_cone": "for every part P and finger k the angle between the finger's closing direction d_k and "
+                       "P's inward contact normal is at most atan(mu)",
+    "closed_contact_only_at_pads": "finger k closed by stroke s_Pk onto part P: the finger minus its pad meets P in "
+                                   "at most tolerance_mm3, keeps clearance_mm from it, and its body swept along the "
+                                   "closing path from the open pose meets P in at most tolerance_mm3 (the pad may "
+                                   "touch; it is carved by the posed parts when the template says carve)",
+    "pads_on_contacts": "x = p_Pk - s_Pk d_k - c_k (c_k, m_k the nominal pad face centre and normal): "
+                        "|x.m_k| <= contact_tol_mm (the stroke takes up the normal gap), "
+                        "|x - (x.m_k) m_k| <= pad_radius_mm[k] - contact_tol_mm (the contact lands on the pad), and "
+                        "the distance from p_Pk - s_Pk d_k to the finished finger is <= contact_tol_mm (for an "
+                        "uncarved pad also every part's depth into the pad)",
+    "jaw_travel": "stroke_mm + s_Pk + grip_reserve_mm <= the actuator's travel, and s_Pk > -stroke_mm",
+    "open_approach_clear": "each finger backed off stroke_mm along its opening direction, and the palm and slide "
+                           "bodies, swept along -z past the mounting face meet no part in more than tolerance_mm3",
+    "fingers_apart": "centric: no two fingers overlap closed or open; independent fingers: no two fingers' sweeps "
+                     "over their whole travel overlap, nor a sweep and another finger's slide body, nor two slides",
+    "fingers_solid": "each finger is one closed solid of positive volume",
+}
 _COLOURS = {"part": (120, 160, 210), "finger": ((230, 140, 40), (90, 180, 90), (170, 100, 200)),
-            "palm": (150, 150, 150), "body": (110, 110, 115)}
-
-
-@dataclass(frozen=True)
-class GripperBuild:
-    """Everything the exporter writes, computed (gripper frame, mm).
-
-    pose: the seated GripperPose; closure: (m,) mm each part's jaw travel past the
-    nominal grasp; fingers: three engine.fingers.Finger; palm: Manifold or None;
-    parts: posed part Manifolds; checks: {name: dict with "ok"}.
-    """
-
-    pose: GripperPose
-    closure: np.ndarray
-    fingers: list
-    palm: object
-    parts: list
-    checks: dict
+            "palm": (150, 150, 150), "body": (110, 110, 115), "slide": (70, 75, 85)}
 
 
 def _posed(vertices: np.ndarray, transform: np.ndarray) -> np.ndarray:
     """Vertices (nv,3) moved by a 4x4 (column-vector) transform."""
     return vertices @ transform[:3, :3].T + transform[:3, 3]
-
-
-def build_gripper(design, meshes: dict, template, mu: float) -> GripperBuild:
-    """Pose, fingers and checks for `design` (DesignRecord) on `meshes` ({part name: PartMesh})."""
-    spec = template.spec
-    names = [pg.part for pg in design.parts]
-    missing = [n for n in names if n not in meshes]
-    if missing:
-        raise GripError(f"design {design.id}: no mesh for part {missing[0]!r}")
-    points = np.stack([np.asarray(pg.points, dtype=np.float64) for pg in design.parts])
-    normals = np.stack([np.asarray(pg.normals, dtype=np.float64) for pg in design.parts])
-    verts = [np.asarray(meshes[n].vertices, dtype=np.float64) for n in names]
-    pose = grasp_pose(points, normals, verts, mu, spec.jaw_phase, spec.free_directions,
-                      spec.floor_z, spec.min_contact_z)
-    pose, closure = seat_parts(pose, pose.nominal, pose.nominal_normals, synchronized=spec.kind == "centric")
-    parts = [to_manifold(_posed(v, t), np.asarray(meshes[n].faces), n) for v, t, n in zip(verts, pose.transforms, names)]
-    openings = -pose.directions
-    # Finger k sees part P where it stands once its jaw closed by closure[P]: relative to the
-    # nominal finger the part is shifted by closure[P] along the jaw's opening direction.
-    rel = [[p.translate([float(c) * float(x) for x in openings[k]]) for p, c in zip(parts, closure)]
-           for k in range(3)]
-    fingers = [build_finger(spec, k, openings[k], pose.nominal[k], pose.nominal_normals[k], rel[k]) for k in range(3)]
-    palm = palm_plate(spec, openings) if spec.palm is not None else None
-    checks = _checks(template, pose, closure, fingers, palm, parts, rel)
-    return GripperBuild(pose=pose, closure=closure, fingers=fingers, palm=palm, parts=parts, checks=checks)
-
-
-def _checks(template, pose, closure, fingers, palm, parts, rel) -> dict:
-    """Every check of DESIGN.md "Gripper model", each a dict with "ok"."""
-    spec = template.spec
-    alpha = pose.alpha
-    checks = {"closing_in_cone": {
-        "ok": bool(pose.margin >= 0.0), "worst_angle_deg": math.degrees(float(pose.angles.max())),
-        "friction_half_angle_deg": math.degrees(alpha), "margin_deg": math.degrees(pose.margin)}}
-    per_finger = [collide.check_closed([f], rel[f.index]) for f in fingers]
-    checks["closed_contact_only_at_pads"] = _merge_closed(per_finger)
-    local = pose.points + closure[:, None, None] * (-pose.directions)[None]
-    checks["pads_on_contacts"] = collide.check_pads(fingers, local, spec.pad_radius, spec.contact_tol)
-    reserve = float(template.params().get("grip_reserve_mm", 0.0))
-    checks["jaw_travel"] = {"ok": bool((closure <= reserve + 1e-9).all() and (closure > -spec.stroke).all()),
-                            "closure_mm": closure.tolist(), "grip_reserve_mm": reserve, "stroke_mm": spec.stroke}
-    approach = [collide.check_approach([f], rel[f.index], spec.stroke) for f in fingers]
-    checks["open_approach_clear"] = _merge_approach(approach, palm, parts)
-    squeeze = max(float(closure.max()), 0.0)
-    checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze)
-    checks["fingers_solid"] = _solid_check(fingers)
-    return checks
-
-
-def _merge_closed(rows: list[dict]) -> dict:
-    """Per-finger check_closed results -> one (m,3) report."""
-    keys = ("body_overlap_mm3", "pad_overlap_mm3", "body_gap_mm")
-    out = {k: np.concatenate([np.asarray(r[k]) for r in rows], axis=1).tolist() for k in keys}
-    out.update(ok=all(r["ok"] for r in rows), tolerance_mm3=rows[0]["tolerance_mm3"],
-               worst_body_overlap_mm3=max(r["worst_body_overlap_mm3"] for r in rows),
-               min_body_gap_mm=float(np.min(out["body_gap_mm"])))
-    return out
-
-
-def _merge_approach(rows: list[dict], palm, parts) -> dict:
-    """Per-finger check_approach results (plus the fixed palm) -> one (m,3) report."""
-    vol = np.concatenate([np.asarray(r["overlap_mm3"]) for r in rows], axis=1)
-    gaps = np.concatenate([np.asarray(r["gap_mm"]) for r in rows], axis=1)
-    palm_vol = [collide.overlap(palm, p) for p in parts] if palm is not None else []
-    ok = all(r["ok"] for r in rows) and all(v <= collide.VOLUME_TOL for v in palm_vol)
-    return {"ok": bool(ok), "stroke_mm": rows[0]["stroke_mm"], "tolerance_mm3": collide.VOLUME_TOL,
-            "overlap_mm3": vol.tolist(), "gap_mm": gaps.tolist(), "palm_overlap_mm3": palm_vol,
-            "worst_overlap_mm3": float(max(vol.max(), max(palm_vol, default=0.0))), "min_gap_mm": float(gaps.min())}
-
-
-def _solid_check(fingers) -> dict:
-    """Each finger is one non-empty closed solid."""
-    pieces = [len(f.solid.decompose()) for f in fingers]
-    vols = [float(f.solid.volume()) for f in fingers]
-    return {"ok": all(p == 1 for p in pieces) and all(v > 0 for v in vols), "pieces": pieces, "volume_mm3": vols}
 
 
 # ----------------------------------------------------------------------------- design.json
@@ -151,21 +82,6 @@ def _safe_name(name: str, taken: set) -> str:
     return out
 
 
-def _failed(checks: dict) -> list[str]:
-    """One short phrase per failing check."""
-    words = {
-        "closing_in_cone": lambda c: f"a jaw closes {-c['margin_deg']:.1f} deg outside its friction cone",
-        "closed_contact_only_at_pads": lambda c: f"a finger body cuts a part ({c['worst_body_overlap_mm3']:.3g} mm^3)",
-        "pads_on_contacts": lambda c: (f"a contact misses its pad (in-plane {c['worst_in_plane_mm']:.2f} mm, "
-                                       f"normal {c['worst_normal_mm']:.2f} mm)"),
-        "jaw_travel": lambda c: "a part needs more jaw travel than the template allows",
-        "open_approach_clear": lambda c: f"open fingers hit a part on the approach ({c['worst_overlap_mm3']:.3g} mm^3)",
-        "fingers_apart": lambda c: "fingers hit each other",
-        "fingers_solid": lambda c: f"a finger falls apart into {max(c['pieces'])} pieces",
-    }
-    return [f"{k}: {words[k](c)}" for k, c in checks.items() if not c["ok"]]
-
-
 def design_document(design, template, build: GripperBuild, mu: float, files: dict, force: bool) -> dict:
     """design.json: `parts` [{part, transform (4x4 row-major, part mm -> gripper mm), verified_q, ...}],
     `fingers` (finger STL names), the configuration, template, jaw assignment, margins, clearances, checks."""
@@ -176,8 +92,14 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
         jaws.append({"finger": k + 1, "jaw": int(pose.jaw_of_finger[k]) + 1, "opening_direction": f.opening.tolist(),
                      "closing_direction": pose.directions[k].tolist(),
                      "azimuth_deg": math.degrees(math.atan2(f.opening[1], f.opening[0])),
-                     "pad_centre": f.centre.tolist(), "pad_normal": f.normal.tolist(), "riser_radius_mm": f.r_out,
-                     "jaw_frame": f.jaw_frame.tolist(), "volume_mm3": float(f.solid.volume())})
+                     "pad_centre": f.centre.tolist(), "pad_normal": f.normal.tolist(), "pad_radius_mm": f.pad_radius,
+                     "pad_thickness_mm": f.pad_thickness,
+                     "riser_radius_mm": f.r_out, "finger_origin": f.origin.tolist(),
+                     "jaw_frame": f.jaw_frame.tolist(), "volume_mm3": float(f.solid.volume()),
+                     "stroke_per_part_mm": build.strokes[:, k].tolist()})
+    for s in build.slides:
+        jaws[s.index]["slide"] = {"footprint": s.footprint.tolist(), "palm_screws": s.bolts.tolist(),
+                                  "carriage_span_mm": list(s.span)}
     parts = []
     for i, pg in enumerate(design.parts):
         parts.append({"part": pg.part, "part_id": int(pg.part_id), "grasp_id": int(pg.grasp_id),
@@ -185,11 +107,12 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
                       "verified_q": float(pg.verified_q), "q": float(pg.q),
                       "points_gripper": pose.points[i].tolist(), "normals_gripper": pose.normals[i].tolist(),
                       "closing_angles_deg": np.degrees(pose.angles[i]).tolist(),
-                      "jaw_closure_mm": float(build.closure[i]), "fit_rms_mm": float(pose.fit_rms[i]),
+                      "jaw_closure_mm": float(build.closure[i]), "finger_stroke_mm": build.strokes[i].tolist(),
+                      "fit_rms_mm": float(pose.fit_rms[i]),
                       "image": files["images"][i]})
     closed, approach, apart = (checks["closed_contact_only_at_pads"], checks["open_approach_clear"],
                                checks["fingers_apart"])
-    failed = _failed(checks)
+    failed = failed_checks(checks, template.name)
     return {
         "generator": GENERATOR, "design_id": int(design.id), "worst_q": float(design.worst_q),
         "features": {k: float(design.features[k]) for k in FEATURES if k in design.features},
@@ -200,6 +123,8 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
         "template": {"name": template.name, "kind": template.kind, "description": template.description,
                      "params": template.params(), "overridden": list(template.overridden)},
         "jaws": jaws, "jaw_assignment": [j["jaw"] for j in jaws],
+        "approach": {"axis_tilt_deg": math.degrees(pose.tilt), "axis_azimuth_deg": math.degrees(pose.azimuth),
+                     "side": pose.side, "search": build.search},
         "closing_margin": {"worst_margin_deg": math.degrees(pose.margin),
                            "worst_angle_deg": math.degrees(float(pose.angles.max())),
                            "friction_half_angle_deg": math.degrees(pose.alpha)},
@@ -208,7 +133,8 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
                       "gap_search_mm": collide.GAP_SEARCH, "template_clearance_mm": template.spec.clearance},
         "parts": parts, "fingers": files["fingers"], "palm": files.get("palm"),
         "assembly": {"stl": files["gripper"], "usd": files["usd"]},
-        "checks": checks, "passed": not failed, "failed": failed, "forced": bool(force and failed),
+        "checks": checks, "check_rules": CHECK_RULES, "passed": not failed, "failed": failed,
+        "forced": bool(force and failed),
     }
 
 
@@ -303,9 +229,10 @@ def usd_variant_names(names: list[str]) -> list[str]:
     return out
 
 
-def write_usd(path: Path, doc: dict, fingers: list, palm, parts: list) -> None:
+def write_usd(path: Path, doc: dict, fingers: list, palm, parts: list, slides: list | None = None) -> None:
     """The USD stage (module docstring). fingers: [(vertices, faces)] gripper frame; palm: the
-    same or None; parts: [(name, vertices part frame, faces, transform (4,4), verified_q)]."""
+    same or None; parts: [(name, vertices part frame, faces, transform (4,4), verified_q)];
+    slides: [(vertices, faces)] the palm's slide bodies (bought parts, shown as boxes)."""
     Gf, Sdf, Tf, Usd, UsdGeom, UsdPhysics, Vt = _pxr()
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageMetersPerUnit(stage, 0.001)
@@ -333,6 +260,12 @@ def write_usd(path: Path, doc: dict, fingers: list, palm, parts: list) -> None:
     if palm is not None:
         prim = _usd_mesh(stage, "/Gripper/Palm", palm[0], palm[1], _COLOURS["palm"], "convexDecomposition").GetPrim()
         UsdPhysics.RigidBodyAPI.Apply(prim).CreateKinematicEnabledAttr(True)
+    if slides:
+        UsdGeom.Xform.Define(stage, "/Gripper/Slides")
+        for k, (v, f) in enumerate(slides):
+            prim = _usd_mesh(stage, f"/Gripper/Slides/slide_{k + 1}", v, f, _COLOURS["slide"], "convexHull").GetPrim()
+            UsdPhysics.RigidBodyAPI.Apply(prim).CreateKinematicEnabledAttr(True)
+            _custom(prim, "finger", k + 1)
     _usd_parts(stage, parts)
     stage.GetRootLayer().Save()
 
@@ -483,10 +416,12 @@ def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict
     (stage / doc["assembly"]["stl"]).write_bytes(stl_bytes(*union_arrays(solids)))
     parts = [(pg.part, np.asarray(meshes[pg.part].vertices, dtype=np.float64), np.asarray(meshes[pg.part].faces),
               build.pose.transforms[i], pg.verified_q) for i, pg in enumerate(design.parts)]
-    write_usd(stage / doc["assembly"]["usd"], doc, fingers, palm, parts)
+    slides = [to_arrays(sl.solid) for sl in build.slides]
+    write_usd(stage / doc["assembly"]["usd"], doc, fingers, palm, parts, slides)
     pieces = [(v, f, _COLOURS["finger"][k]) for k, (v, f) in enumerate(fingers)]
     if palm is not None:
         pieces.append((palm[0], palm[1], _COLOURS["palm"]))
+    pieces += [(v, f, _COLOURS["slide"]) for v, f in slides]
     for i, (name, v, f, transform, q) in enumerate(parts):
         caption = f"design {design.id} / {template.name} / part {name} / verified Q {q:.3f}"
         (stage / doc["parts"][i]["image"]).write_bytes(picture_bytes(pieces, (_posed(v, transform), f),

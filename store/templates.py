@@ -3,7 +3,7 @@
 A template file is TOML data only (no code, nothing evaluated):
 ```
 name = "centric3"            # = the file's stem
-kind = "centric"             # "centric" (sliding jaws) or "palm" (fixed palm, flange)
+kind = "centric"             # "centric" (sliding jaws) or "palm" (fixed palm, flange, a slide per finger)
 description = "..."
 [params]                     # every parameter of the kind, mm and degrees
 stroke_mm = 6.0
@@ -25,14 +25,13 @@ from importlib import resources
 from pathlib import Path
 
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.fingers import GripperSpec, PalmSpec
+from gripdesign.engine.fingers import GripperSpec, PalmSpec, SlideSpec
 
 # name: (type, min, max, unit, meaning). Lengths mm, angles deg (TOML units).
 _COMMON = {
     "jaw_phase_deg": (float, -360.0, 360.0, "deg", "azimuth of jaw 1's opening direction from the gripper +x axis; "
                                                    "jaws 2 and 3 follow at +120 and +240 deg"),
     "stroke_mm": (float, 0.1, 200.0, "mm", "how far each finger backs off from the grasp for the approach"),
-    "jaw_radius_mm": (float, 0.0, 1000.0, "mm", "radius of the mount block's centre (jaw interface) at the grasp"),
     "block_length_mm": (float, 2.0, 300.0, "mm", "mount block length along the jaw (radial)"),
     "block_width_mm": (float, 2.0, 300.0, "mm", "mount block width across the jaw"),
     "block_height_mm": (float, 1.0, 200.0, "mm", "mount block height above the jaw face"),
@@ -42,8 +41,12 @@ _COMMON = {
     "bolt_depth_mm": (float, 0.5, 200.0, "mm", "blind hole depth"),
     "beam_width_mm": (float, 1.0, 200.0, "mm", "finger cross-section across the jaw"),
     "beam_thickness_mm": (float, 1.0, 200.0, "mm", "finger cross-section along the jaw and in height"),
-    "pad_radius_mm": (float, 0.5, 100.0, "mm", "fingertip pad radius"),
-    "pad_thickness_mm": (float, 0.2, 50.0, "mm", "fingertip pad thickness"),
+    "pad_radius_mm": (float, 0.5, 100.0, "mm", "least fingertip pad radius"),
+    "pad_radius_max_mm": (float, 0.5, 100.0, "mm", "largest pad radius the generator may give a finger so that "
+                                                   "every part's contact lands on its pad"),
+    "pad_thickness_mm": (float, 0.2, 50.0, "mm", "least fingertip pad thickness"),
+    "pad_thickness_max_mm": (float, 0.2, 50.0, "mm", "largest pad thickness the generator may give a finger so that "
+                                                     "the body behind the pad keeps the clearance from every part"),
     "clearance_mm": (float, 0.0, 50.0, "mm", "least gap between finger bodies and parts, and under the parts"),
     "contact_tol_mm": (float, 0.01, 20.0, "mm", "how far a part's contact may sit off its pad face"),
     "carve": (bool, None, None, "", "carve every posed part out of the pads so they conform"),
@@ -51,14 +54,22 @@ _COMMON = {
 _KINDS = {
     "centric": {
         **_COMMON,
+        "jaw_radius_mm": (float, 0.0, 1000.0, "mm", "radius of the mount block's centre (jaw interface) at the grasp"),
         "gripper_stroke_mm": (float, 0.1, 500.0, "mm", "the gripper's stroke per jaw (its data sheet)"),
         "grip_reserve_mm": (float, 0.0, 100.0, "mm", "jaw travel left past the grasp so the jaws keep squeezing"),
     },
     "palm": {
         **_COMMON,
-        "free_directions": (bool, None, None, "", "choose each fingertip's closing direction on its own "
+        "free_directions": (bool, None, None, "", "choose each finger's closing direction on its own "
                                                   "(else 120 deg apart from jaw_phase_deg)"),
-        "palm_radius_mm": (float, 5.0, 1000.0, "mm", "palm disc radius"),
+        "slide_stroke_mm": (float, 0.1, 500.0, "mm", "each finger slide's travel"),
+        "grip_reserve_mm": (float, 0.0, 100.0, "mm", "slide travel left past the grasp so the finger keeps squeezing"),
+        "slide_length_mm": (float, 5.0, 1000.0, "mm", "slide body length along its axis (the closing line)"),
+        "slide_width_mm": (float, 2.0, 500.0, "mm", "slide body width"),
+        "slide_height_mm": (float, 1.0, 500.0, "mm", "slide body height: palm top to carriage top"),
+        "slide_bolt_pitch_mm": (float, 0.0, 1000.0, "mm", "distance of the two palm screws under each slide"),
+        "palm_radius_mm": (float, 5.0, 1000.0, "mm", "radius of the palm plate's flange disc"),
+        "palm_rim_mm": (float, 0.0, 100.0, "mm", "palm plate rim around each slide body"),
         "palm_thickness_mm": (float, 1.0, 200.0, "mm", "palm disc thickness"),
         "flange_pcd_mm": (float, 5.0, 1000.0, "mm", "flange bolt pitch circle diameter (ISO 9409-1 d1)"),
         "flange_bolts": (int, 3, 16, "", "flange bolts on the pitch circle"),
@@ -184,6 +195,10 @@ def _cross_check(where: str, origin, kind: str, p: dict) -> None:
     _rule(p["beam_thickness_mm"] <= p["block_height_mm"], where, origin,
           "beam_thickness_mm must not exceed block_height_mm")
     _rule(p["contact_tol_mm"] < p["pad_radius_mm"], where, origin, "contact_tol_mm must be below pad_radius_mm")
+    _rule(p["pad_radius_mm"] <= p["pad_radius_max_mm"], where, origin,
+          "pad_radius_mm must not exceed pad_radius_max_mm")
+    _rule(p["pad_thickness_mm"] <= p["pad_thickness_max_mm"], where, origin,
+          "pad_thickness_mm must not exceed pad_thickness_max_mm")
     if kind == "centric":
         need = p["stroke_mm"] + p["grip_reserve_mm"]
         _rule(need <= p["gripper_stroke_mm"], where, origin,
@@ -203,16 +218,22 @@ def _palm_rules(where: str, origin, p: dict) -> None:
           "counterbores must leave 1 mm of palm_thickness_mm")
     _rule(p["spigot_mm"] < p["flange_pcd_mm"] - p["flange_hole_mm"], where, origin,
           "spigot_mm must lie inside the flange bolt holes")
-    inner = p["jaw_radius_mm"] - p["block_length_mm"] / 2
-    _rule(inner >= ring + 0.5, where, origin,
-          f"finger feet (from radius {inner:g} mm) would cover the flange bolts (out to {ring:g} mm)")
-    _rule(p["jaw_radius_mm"] + p["block_length_mm"] / 2 <= p["palm_radius_mm"], where, origin,
-          "finger feet overhang the palm (jaw_radius_mm + block_length_mm/2 > palm_radius_mm)")
+    need = p["stroke_mm"] + p["grip_reserve_mm"]
+    _rule(need <= p["slide_stroke_mm"], where, origin,
+          f"stroke_mm + grip_reserve_mm = {need:g} mm exceeds what the slides allow "
+          f"(slide_stroke_mm = {p['slide_stroke_mm']:g})")
+    _rule(p["block_length_mm"] + p["slide_stroke_mm"] <= p["slide_length_mm"], where, origin,
+          f"block_length_mm + slide_stroke_mm = {p['block_length_mm'] + p['slide_stroke_mm']:g} mm exceeds "
+          f"slide_length_mm = {p['slide_length_mm']:g} (the carriage must stay on the slide)")
+    _rule(p["slide_bolt_pitch_mm"] + p["foot_counterbore_mm"] <= p["slide_length_mm"], where, origin,
+          "slide_bolt_pitch_mm + foot_counterbore_mm must fit slide_length_mm")
+    _rule(p["foot_counterbore_mm"] <= p["slide_width_mm"], where, origin,
+          "foot_counterbore_mm must not exceed slide_width_mm")
 
 
 def _spec(kind: str, p: dict) -> GripperSpec:
     """The engine's GripperSpec (mm, rad) of validated parameters."""
-    palm = None
+    palm = slide = None
     if kind == "palm":
         palm = PalmSpec(radius=p["palm_radius_mm"], thickness=p["palm_thickness_mm"], flange_pcd=p["flange_pcd_mm"],
                         flange_bolts=p["flange_bolts"], flange_hole=p["flange_hole_mm"],
@@ -221,14 +242,18 @@ def _spec(kind: str, p: dict) -> GripperSpec:
                         spigot_height=p["spigot_height_mm"], pin=p["pin_mm"], foot_hole=p["foot_hole_mm"],
                         foot_counterbore=p["foot_counterbore_mm"],
                         foot_counterbore_depth=p["foot_counterbore_depth_mm"])
+        slide = SlideSpec(length=p["slide_length_mm"], width=p["slide_width_mm"], height=p["slide_height_mm"],
+                          stroke=p["slide_stroke_mm"], bolt_pitch=p["slide_bolt_pitch_mm"])
+    travel = p["gripper_stroke_mm"] if kind == "centric" else p["slide_stroke_mm"]
     return GripperSpec(
         kind=kind, jaw_phase=math.radians(p["jaw_phase_deg"]), free_directions=bool(p.get("free_directions", False)),
-        stroke=p["stroke_mm"], jaw_radius=p["jaw_radius_mm"], block_length=p["block_length_mm"],
+        stroke=p["stroke_mm"], jaw_radius=p.get("jaw_radius_mm", 0.0), block_length=p["block_length_mm"],
         block_width=p["block_width_mm"], block_height=p["block_height_mm"], bolt_count=p["bolt_count"],
         bolt_pitch=p["bolt_pitch_mm"], bolt_hole=p["bolt_hole_mm"], bolt_depth=p["bolt_depth_mm"],
         beam_width=p["beam_width_mm"], beam_thickness=p["beam_thickness_mm"], pad_radius=p["pad_radius_mm"],
         pad_thickness=p["pad_thickness_mm"], clearance=p["clearance_mm"], contact_tol=p["contact_tol_mm"],
-        carve=p["carve"], palm=palm)
+        carve=p["carve"], palm=palm, travel=travel, grip_reserve=p["grip_reserve_mm"],
+        pad_radius_max=p["pad_radius_max_mm"], pad_thickness_max=p["pad_thickness_max_mm"], slide=slide, palm_rim=p.get("palm_rim_mm", 0.0))
 
 
 def load_template(name: str, overrides: dict | None = None, origin: object | None = None) -> Template:

@@ -12,7 +12,7 @@ from PIL import Image
 from pxr import Usd, UsdGeom, UsdPhysics
 from typer.testing import CliRunner
 
-from export_cases import cylinder, design_of, moved, mushroom, radial, spool
+from export_cases import cylinder, design_of, moved, mushroom, prism, radial, spool
 from gripdesign.engine.errors import GripError
 from gripdesign.store.exporter import (build_gripper, export_design, read_usd_mesh, read_usd_part,
                                        usd_variant_names)
@@ -149,6 +149,69 @@ def test_palm_template_exports_a_palm(tmp_path, two_parts):
     assert doc["closing_margin"]["worst_margin_deg"] == pytest.approx(math.degrees(math.atan(MU)), abs=1e-3)
     stage = Usd.Stage.Open(str(tmp_path / "palm" / "gripper.usda"))
     assert stage.GetPrimAtPath("/Gripper/Palm").HasAPI(UsdPhysics.CollisionAPI)
+    for k in (1, 2, 3):
+        slide = stage.GetPrimAtPath(f"/Gripper/Slides/slide_{k}")
+        assert slide.HasAPI(UsdPhysics.CollisionAPI) and slide.HasAPI(UsdPhysics.RigidBodyAPI)
+        assert slide.GetAttribute("gripdesign:finger").Get() == k
+    # each finger closes on its own: the per-part strokes take up the 0.6 mm radius spread
+    strokes = np.array([p["finger_stroke_mm"] for p in doc["parts"]])
+    assert np.allclose(np.sort(strokes[:, 0]), [0.0, 0.6], atol=1e-6) and np.allclose(strokes, strokes[:, :1])
+    assert all("slide" in j and len(j["slide"]["footprint"]) == 4 for j in doc["jaws"])
+    assert set(doc["check_rules"]) == set(doc["checks"])
+    assert doc["approach"]["search"]["passed"] and doc["approach"]["search"]["tried"] >= 1
+
+
+def test_palm_slide_travel_is_checked(two_parts):
+    design, meshes = two_parts
+    # stroke 6 + closing 0.6 + reserve 1 = 7.6 mm of travel, the slides give 7
+    checks = build_gripper(design, meshes, load_template("palm3", {"slide_stroke_mm": 7.0}), MU, max_tries=1).checks
+    travel = checks["jaw_travel"]
+    assert not travel["ok"] and travel["travel_needed_mm"] == pytest.approx(7.6, abs=1e-6)
+    assert travel["travel_mm"] == 7.0
+    assert build_gripper(design, meshes, load_template("palm3", {"slide_stroke_mm": 7.6}), MU,
+                         max_tries=1).checks["jaw_travel"]["ok"]
+
+
+def _frustum(name="cone", r_mid=20.0, half_deg=15.0, height=40.0):
+    """A cone frustum about z grasped on its mid circle: normals tilted half_deg up."""
+    import manifold3d as m3
+    from gripdesign.engine.mesh import mesh_from_arrays
+
+    t = math.tan(math.radians(half_deg))
+    body = m3.Manifold.cylinder(height, r_mid + t * height / 2, r_mid - t * height / 2, circular_segments=96)
+    mesh = body.translate([0.0, 0.0, -height / 2]).to_mesh64()
+    pts, nrm = radial(r_mid, 0.0, math.radians(half_deg))
+    part = mesh_from_arrays(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64))
+    return name, part, pts, nrm
+
+
+def test_an_uncarved_flat_pad_must_seat_every_part():
+    # a cylinder and a cone: the pads face the mean normal, 7.5 deg off each part's
+    design, meshes = design_of([cylinder("can"), moved(_frustum(), 5)])
+    rigid = build_gripper(design, meshes, load_template("palm3", {"carve": False}), MU, max_tries=1).checks
+    depth = np.array(rigid["closed_contact_only_at_pads"]["pad_depth_mm"])
+    assert depth.min() > 0.5  # 5 mm pad radius x tan(7.5 deg) = 0.66 mm
+    pads = rigid["pads_on_contacts"]
+    assert not pads["ok"] and pads["worst_landing_mm"] == pytest.approx(depth.max(), abs=1e-9)
+    carved = build_gripper(design, meshes, load_template("palm3"), MU, max_tries=1).checks
+    assert carved["pads_on_contacts"]["ok"] and carved["pads_on_contacts"]["worst_landing_mm"] < 0.05
+    assert all(c["ok"] for c in carved.values())
+
+
+@pytest.mark.parametrize("case, check", [(spool, "open_approach_clear"),
+                                         (mushroom, "closed_contact_only_at_pads")])
+def test_palm_planted_collisions_are_caught_on_every_pose_tried(case, check):
+    design, meshes = design_of([case()])
+    build = build_gripper(design, meshes, load_template("palm3"), MU, max_tries=3)
+    assert not build.checks[check]["ok"] and not build.search["passed"]
+    assert build.search["tried"] == 3 and all(check in r["failed"] for r in build.search["rows"])
+
+
+def test_palm_slides_that_meet_are_caught():
+    # three 20 mm wide slides around a 24 mm prism reach into each other near the axis
+    design, meshes = design_of([prism(), cylinder("c", radius=12.4)])
+    apart = build_gripper(design, meshes, load_template("palm3"), MU, max_tries=2).checks["fingers_apart"]
+    assert not apart["ok"] and max(p["slide_overlap_mm3"] for p in apart["pairs"]) > 1.0
 
 
 @pytest.mark.parametrize("case, check", [(spool, "open_approach_clear"),
@@ -169,7 +232,9 @@ def test_jaws_outside_the_friction_cone_are_refused_but_a_palm_fits(tmp_path):
     name, mesh, _, _ = cylinder()
     pts, nrm = radial(20.0, angles=np.radians([0.0, 90.0, 180.0]))
     design, meshes = design_of([(name, mesh, pts, nrm)])
-    with pytest.raises(GripError, match=r"closing_in_cone: a jaw closes 3\.4 deg outside its friction cone"):
+    with pytest.raises(GripError, match=r"closing_in_cone: a jaw closes 3\.4 deg outside its friction cone "
+                                        r"\(centric3's jaws close along fixed directions 120 deg apart, while this "
+                                        r"design's contacts push along azimuths"):
         export_design(design, meshes, load_template("centric3"), tmp_path / "c", mu=0.5)
     doc = export_design(design, meshes, load_template("palm3"), tmp_path / "p", mu=0.5)
     assert doc["passed"] and doc["closing_margin"]["worst_margin_deg"] == pytest.approx(math.degrees(math.atan(0.5)),

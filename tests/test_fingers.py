@@ -167,3 +167,82 @@ def test_two_similar_parts_share_pads_within_tolerance(centric):
     assert pads["worst_in_plane_mm"] < 1.0
     assert build.closure[0] == pytest.approx(-build.closure[1], abs=1e-9)  # 0.6 mm radius spread, split
     assert abs(build.closure[0]) == pytest.approx(0.3, abs=1e-6)
+
+
+# ----------------------------------------------------------------------------- palm: a slide per finger
+
+@pytest.fixture(scope="module")
+def palm():
+    return load_template("palm3")
+
+
+@pytest.fixture(scope="module")
+def palm_build(palm):
+    """Two cylinders, radius 20 and 20.6 mm (the second in another frame), on palm3."""
+    design, meshes = design_of([cylinder("a"), moved(cylinder("b", radius=20.6, height=50), 7)])
+    return build_gripper(design, meshes, palm, MU)
+
+
+def test_palm_strokes_take_up_the_normal_gap_per_part(palm_build, palm):
+    build = palm_build
+    # the larger part meets the nominal pads; the fingers close 0.6 mm further on the smaller one
+    assert np.allclose(build.strokes[1], 0.0, atol=1e-9)
+    assert np.allclose(build.strokes[0], 0.6, atol=1e-6)
+    pads = build.checks["pads_on_contacts"]
+    assert pads["ok"] and pads["worst_normal_mm"] < 1e-9 and pads["worst_in_plane_mm"] < 1e-6
+    assert pads["worst_landing_mm"] < 1e-3
+    travel = build.checks["jaw_travel"]
+    assert travel["ok"] and travel["travel_needed_mm"] == pytest.approx(palm.spec.stroke + 0.6 + palm.spec.grip_reserve)
+    assert all(c["ok"] for c in build.checks.values()), [k for k, c in build.checks.items() if not c["ok"]]
+
+
+def test_palm_fingers_ride_their_slides_behind_their_pads(palm_build, palm):
+    s = palm.spec
+    for f, slide in zip(palm_build.fingers, palm_build.slides):
+        # the finger frame sits under the pad centre, its x axis along the opening direction
+        assert np.allclose(f.origin, [f.centre[0], f.centre[1], 0.0], atol=1e-12)
+        assert abs(f.opening[2]) < 1e-12 and f.opening @ f.normal > 0.9
+        # the riser stands behind the pad's back face, on the mount block, on the carriage
+        assert f.r_out >= s.pad_thickness + s.beam_thickness / 2
+        assert f.block_x == f.r_out
+        lo, hi = np.asarray(slide.solid.bounding_box()).reshape(2, 3)[:, 2]
+        assert lo == pytest.approx(s.palm.thickness) and hi == pytest.approx(s.base_z)
+        block_top = f.jaw_frame[:3, 3] + [0.0, 0.0, 0.5]
+        assert _inside(f.solid, block_top) and _inside(slide.solid, block_top - [0.0, 0.0, 1.0])
+        # the slide body holds the carriage from the most closed grasp to the open pose
+        along = (np.asarray(slide.footprint) - f.origin[:2]) @ f.opening[:2]
+        assert along.min() <= slide.span[0] - s.block_length / 2 + 1e-9
+        assert along.max() >= slide.span[1] + s.block_length / 2 - 1e-9
+        # the palm plate lies under the whole slide
+        centre = np.r_[np.asarray(slide.footprint).mean(axis=0), s.palm.thickness / 2]
+        assert _inside(palm_build.palm, centre + [0.0, 0.0, 0.3 * s.palm.thickness])
+
+
+def test_palm_pads_grow_until_every_contact_lands_on_them():
+    name, mesh, _, _ = cylinder("c2")
+    pts, nrm = radial(20.0, angles=np.radians([0.0, 140.0, 240.0]))  # a differently shaped triangle
+    design, meshes = design_of([cylinder("c1"), moved((name, mesh, pts, nrm), 3)])
+    build = build_gripper(design, meshes, load_template("palm3", {"pad_radius_mm": 1.0}), MU, max_tries=1)
+    pads = build.checks["pads_on_contacts"]
+    radii = np.array([f.pad_radius for f in build.fingers])
+    offsets = np.array(pads["in_plane_offset_mm"]).max(axis=0)
+    assert (radii > 1.0).any() and pads["ok"]
+    assert (offsets <= radii - 0.5 + 1e-9).all() and (radii - 0.5 < offsets + 0.5 + 1e-9).all()  # smallest 0.5 step
+    capped = build_gripper(design, meshes, load_template("palm3", {"pad_radius_mm": 1.0, "pad_radius_max_mm": 1.0}),
+                           MU, max_tries=1)
+    assert not capped.checks["pads_on_contacts"]["ok"]
+    assert capped.checks["pads_on_contacts"]["worst_rim_margin_mm"] < 0.0
+
+
+@settings(max_examples=4, deadline=None, derandomize=True)
+@given(st.integers(min_value=0, max_value=10_000))
+def test_palm_build_does_not_depend_on_the_part_frame(seed):
+    tmpl = load_template("palm3")
+    a = build_gripper(*design_of([cylinder("a"), cylinder("b", radius=20.6, height=50)]), tmpl, MU)
+    b = build_gripper(*design_of([moved(cylinder("a"), seed), moved(cylinder("b", radius=20.6, height=50), seed + 1)]),
+                      tmpl, MU)
+    assert a.search["passed"] and b.search["passed"]
+    assert b.pose.margin == pytest.approx(a.pose.margin, abs=1e-6)
+    assert np.allclose(np.sort(b.strokes, axis=1), np.sort(a.strokes, axis=1), atol=1e-6)
+    va, vb = sorted(f.solid.volume() for f in a.fingers), sorted(f.solid.volume() for f in b.fingers)
+    assert vb == pytest.approx(va, rel=1e-5)

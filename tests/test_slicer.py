@@ -14,12 +14,13 @@ SLICER = shutil.which("prusa-slicer")
 pytestmark = pytest.mark.skipif(SLICER is None, reason="PrusaSlicer not installed (.ci/run installs it)")
 
 
-def test_every_finger_slices_to_gcode(tmp_path):
+@pytest.mark.parametrize("template", ["centric3", "palm3"])
+def test_every_finger_slices_to_gcode(tmp_path, template):
     design, meshes = design_of([cylinder("can a"), moved(cylinder("can-b", radius=20.6, height=50), 11)],
                                design_id=4)
-    doc = export_design(design, meshes, load_template("centric3"), tmp_path / "jaws", mu=0.6)
+    doc = export_design(design, meshes, load_template(template), tmp_path / "jaws", mu=0.6)
     assert len(doc["fingers"]) == 3
-    for name in doc["fingers"]:
+    for name in doc["fingers"] + ([doc["palm"]] if doc.get("palm") else []):
         stl = tmp_path / "jaws" / name
         gcode = tmp_path / (stl.stem + ".gcode")
         res = subprocess.run([SLICER, "--export-gcode", str(stl), "--output", str(gcode)],

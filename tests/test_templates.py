@@ -34,12 +34,18 @@ def test_centric3_is_a_three_jaw_centric_gripper():
     assert s.bolt_count >= 1 and s.pad_radius > 0 and s.pad_thickness > 0 and s.clearance >= 0
 
 
-def test_palm3_has_an_iso_9409_1_50_4_m6_flange():
-    s = load_template("palm3").spec
-    assert s.kind == "palm" and s.free_directions
+def test_palm3_has_an_iso_9409_1_50_4_m6_flange_and_a_slide_per_finger():
+    t = load_template("palm3")
+    s = t.spec
+    assert s.kind == "palm" and s.free_directions and not s.synchronized
     assert s.palm.flange_pcd == 50.0 and s.palm.flange_bolts == 4
     assert 6.0 < s.palm.flange_hole < 7.0  # M6 clearance
-    assert s.base_z == s.palm.thickness
+    # the fingers' mount blocks ride on the slides' carriages, on the palm top
+    assert s.base_z == s.palm.thickness + s.slide.height
+    assert s.travel == s.slide.stroke == t.params()["slide_stroke_mm"]
+    assert s.stroke + s.grip_reserve <= s.travel
+    assert s.block_length + s.slide.stroke <= s.slide.length
+    assert s.pad_radius <= s.pad_radius_max
 
 
 def test_overrides_apply_and_are_listed():
@@ -82,12 +88,16 @@ def test_bad_override_is_one_clear_line(overrides, words):
 
 
 def test_palm_rules():
-    with pytest.raises(GripError, match="would cover the flange bolts"):
-        load_template("palm3", {"jaw_radius_mm": 30.0})
-    with pytest.raises(GripError, match="overhang the palm"):
-        load_template("palm3", {"jaw_radius_mm": 44.0})
+    with pytest.raises(GripError, match="exceeds what the slides allow"):
+        load_template("palm3", {"stroke_mm": 25.0})
+    with pytest.raises(GripError, match="the carriage must stay on the slide"):
+        load_template("palm3", {"slide_length_mm": 40.0})
     with pytest.raises(GripError, match="flange bolt circle does not fit"):
         load_template("palm3", {"palm_radius_mm": 28.0})
+    with pytest.raises(GripError, match="unknown parameter 'jaw_radius_mm'"):
+        load_template("palm3", {"jaw_radius_mm": 40.0})  # the feet sit where the fingers need them
+    with pytest.raises(GripError, match="pad_radius_mm must not exceed pad_radius_max_mm"):
+        load_template("palm3", {"pad_radius_mm": 14.0})
 
 
 def test_unknown_template_names_the_known_ones():
@@ -105,8 +115,9 @@ def test_unknown_template_names_the_known_ones():
 @given(st.floats(min_value=-200.0, max_value=200.0, allow_nan=False))
 def test_pad_radius_range_is_enforced_exactly(value):
     ok = 0.5 <= value <= 100.0 and value > 0.5  # contact_tol_mm (0.5) must stay below the radius
+    over = {"pad_radius_mm": value, "pad_radius_max_mm": 100.0}
     if ok:
-        assert load_template("centric3", {"pad_radius_mm": value}).spec.pad_radius == value
+        assert load_template("centric3", over).spec.pad_radius == value
     else:
         with pytest.raises(GripError):
-            load_template("centric3", {"pad_radius_mm": value})
+            load_template("centric3", over)
