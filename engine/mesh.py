@@ -32,8 +32,10 @@ from __future__ import annotations
 import contextlib
 import os
 import re
+import stat
 import sys
 import tempfile
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +46,8 @@ from .errors import GripError
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 MAX_FILE_BYTES = 512 * 1024 * 1024
 MAX_FACES = 5_000_000
+MAX_COORD_MM = 1e6             # |coordinate| limit after scaling to mm (1 km): beyond it, wrong units
+MIN_SIZE_MM = 1e-3             # bounding-box diagonal limit (1 um): below it, wrong units
 MERGE_TOL_REL = 1e-6          # vertex merge radius / bounding-box diagonal
 HOLE_MAX_EDGES = 16
 HOLE_MAX_PERIMETER_REL = 0.05  # hole perimeter / bounding-box diagonal
@@ -102,10 +106,12 @@ def load_part(path, units: str = "mm", allow_open: bool = False) -> PartMesh:
     filling the hull); ``repairs`` then says so. Closed meshes are unaffected.
 
     Raises GripError (message names the file) for: a missing file, a
-    directory, an unreadable or empty file, a file over 512 MiB, an unknown
-    extension, unknown units, a garbage or truncated file, more than 5,000,000
-    faces, NaN/inf coordinates, fewer than 4 usable faces, a non-orientable or
-    (without ``allow_open``) non-watertight mesh, zero or negative volume.
+    directory or other non-regular file (FIFO, device), an unreadable or empty
+    file, a file over 512 MiB, an unknown extension, unknown units, a garbage
+    or truncated file, more than 5,000,000 faces, NaN/inf coordinates, a
+    coordinate beyond 1e6 mm or a part smaller than 1e-3 mm across (after
+    units), fewer than 4 usable faces, a non-orientable or (without
+    ``allow_open``) non-watertight mesh, zero or negative volume.
     """
     path = Path(path)
     ext = _check_file(path)
@@ -120,6 +126,8 @@ def load_part(path, units: str = "mm", allow_open: bool = False) -> PartMesh:
     else:
         if ext == ".stl":
             _check_stl(path)
+        elif ext == ".obj":
+            _check_obj(path)
         vertices, faces = _read_trimesh(path, _MESH_TYPES[ext])
         vertices = vertices * UNITS_TO_MM[units]
     return _build(vertices, faces, str(path), allow_open, notes)
@@ -142,26 +150,31 @@ def mesh_from_arrays(vertices, faces, source: str = "<arrays>",
 
 def _check_file(path: Path) -> str:
     """Existence, kind, size and extension checks; returns the lower-case extension."""
-    if not path.exists():
-        raise GripError("no such file", path=path)
-    if path.is_dir():
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise GripError("no such file", path=path) from None
+    except OSError as exc:
+        raise GripError(f"cannot read file ({exc.strerror or exc})", path=path) from None
+    if stat.S_ISDIR(st.st_mode):
         raise GripError("is a directory, not a part file", path=path)
+    if not stat.S_ISREG(st.st_mode):  # a FIFO would block the read, a device never ends
+        raise GripError("is not a regular file (a pipe, socket or device)", path=path)
     ext = path.suffix.lower()
     if ext not in _MESH_TYPES and ext not in _STEP_TYPES:
         known = ", ".join(sorted({*_MESH_TYPES, *_STEP_TYPES}))
         raise GripError(f"unknown part format {ext or '(no extension)'!r} (known: {known})",
                         path=path)
+    if st.st_size == 0:
+        raise GripError("file is empty", path=path)
+    if st.st_size > MAX_FILE_BYTES:
+        raise GripError(f"file is {st.st_size / 2**20:.1f} MiB, over the "
+                        f"{MAX_FILE_BYTES / 2**20:.0f} MiB limit", path=path)
     try:
-        size = path.stat().st_size
         with open(path, "rb") as fh:
             fh.read(1)
     except OSError as exc:
         raise GripError(f"cannot read file ({exc.strerror or exc})", path=path) from None
-    if size == 0:
-        raise GripError("file is empty", path=path)
-    if size > MAX_FILE_BYTES:
-        raise GripError(f"file is {size / 2**20:.1f} MiB, over the "
-                        f"{MAX_FILE_BYTES / 2**20:.0f} MiB limit", path=path)
     return ext
 
 
@@ -191,6 +204,20 @@ def _check_stl(path: Path) -> None:
                     f"({84 + 50 * declared} bytes) but the file has {size} bytes", path=path)
 
 
+_OBJ_ZERO_INDEX = re.compile(rb"(?m)^[ \t]*f[ \t][^\n]*?(?<=[ \t])0(?=[/ \t\r\n]|$)")
+
+
+def _check_obj(path: Path) -> None:
+    """Refuse an OBJ face with vertex index 0: OBJ counts from 1 (negative = from the end), and
+    a 0 would silently become the last vertex."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    hit = _OBJ_ZERO_INDEX.search(data)
+    if hit is not None:
+        line = data.count(b"\n", 0, hit.start()) + 1
+        raise GripError(f"OBJ face on line {line} uses vertex index 0 (OBJ indices start at 1)", path=path)
+
+
 def _read_trimesh(path: Path, file_type: str, what: str | None = None):
     """Read every triangle geometry of a file through trimesh, scene transforms applied.
 
@@ -200,7 +227,10 @@ def _read_trimesh(path: Path, file_type: str, what: str | None = None):
 
     what = what or file_type.upper()
     try:
-        scene = trimesh.load_scene(str(path), file_type=file_type, process=False)
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            # NaN/inf and degenerate input is refused with a message below, not a numpy warning
+            warnings.simplefilter("ignore", RuntimeWarning)
+            scene = trimesh.load_scene(str(path), file_type=file_type, process=False)
         parts_v, parts_f, offset = [], [], 0
         for node in scene.graph.nodes_geometry:
             transform, name = scene.graph[node]
@@ -208,7 +238,8 @@ def _read_trimesh(path: Path, file_type: str, what: str | None = None):
             if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
                 continue
             t = np.asarray(transform, dtype=np.float64)
-            v = np.asarray(geom.vertices, dtype=np.float64) @ t[:3, :3].T + t[:3, 3]
+            with np.errstate(all="ignore"):  # NaN/inf vertices are refused (with a message) later
+                v = np.asarray(geom.vertices, dtype=np.float64) @ t[:3, :3].T + t[:3, 3]
             f = np.asarray(geom.faces, dtype=np.int64)
             if np.linalg.det(t[:3, :3]) < 0:  # mirrored instance: keep the winding outward
                 f = f[:, [0, 2, 1]]
@@ -348,6 +379,15 @@ def _validate_arrays(vertices: np.ndarray, faces: np.ndarray, source: str):
     if bad.any():
         raise GripError(f"{int(bad.sum())} vertices have NaN or infinite coordinates",
                         path=source)
+    used = vertices[np.unique(faces)]
+    far = float(np.max(np.abs(used)))
+    if far > MAX_COORD_MM:
+        raise GripError(f"a vertex lies {far:.3g} mm from the origin, beyond the {MAX_COORD_MM:.0e} mm "
+                        "limit (wrong --units?)", path=source)
+    size = float(np.linalg.norm(used.max(0) - used.min(0)))
+    if size < MIN_SIZE_MM:
+        raise GripError(f"the part is {size:.3g} mm across, under the {MIN_SIZE_MM:.0e} mm limit "
+                        "(wrong --units?)", path=source)
     return vertices + 0.0, faces  # + 0.0 turns -0.0 into 0.0 and copies
 
 

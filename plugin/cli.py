@@ -3,15 +3,49 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import sys
 from pathlib import Path
 from typing import Optional
 
 import typer
 from rich.table import Table
+from typer.core import TyperGroup
 
-from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, err_console, out_console, print_json, user_errors
+from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, err_console, fail, out_console, print_json, user_errors
+
+try:  # typer >= 0.20 carries its own copy of click
+    from typer._click import exceptions as _cx
+except ImportError:  # older typer runs on click itself
+    from click import exceptions as _cx
+
+_NO_ARGS = getattr(_cx, "NoArgsIsHelpError", ())
+_ABORT = tuple({typer.Abort, getattr(_cx, "Abort", typer.Abort)})
+
+
+class OneLineErrors(TyperGroup):
+    """The command group: a usage mistake (unknown option, a value of the wrong type) is reported like
+    a GripError, one "error: ..." line on stderr and exit code 2, instead of click's framed panel."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        try:
+            rv = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except _NO_ARGS as exc:  # bare `gripdesign`: the help text, as before
+            sys.stdout.write(exc.format_message() + "\n")
+            sys.exit(exc.exit_code)
+        except _cx.UsageError as exc:
+            hint = f" (see `{exc.ctx.command_path} --help`)" if exc.ctx is not None else ""
+            sys.exit(fail(exc.format_message() + hint, code=exc.exit_code).exit_code)
+        except _cx.ClickException as exc:
+            sys.exit(fail(exc.format_message(), code=exc.exit_code).exit_code)
+        except _ABORT:
+            sys.exit(fail("aborted", code=1).exit_code)
+        sys.exit(rv if isinstance(rv, int) else 0)
+
 
 app = typer.Typer(
+    cls=OneLineErrors,
     name="gripdesign",
     help="Design ONE 3-finger gripper that grasps a whole family of parts.\n\n"
          "Example:  gripdesign init line-7 && cd line-7 && gripdesign add-part bracket.stl",
@@ -96,7 +130,7 @@ def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
     """
     from gripdesign.store.parts import list_parts
 
-    rows = list_parts(project)
+    rows = list_parts(project, message=lambda t: err_console.print(t, markup=False, soft_wrap=True))
     if as_json:
         print_json({"parts": rows})
         return

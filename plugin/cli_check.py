@@ -32,8 +32,12 @@ def register(app: typer.Typer) -> None:
                 out_console.print(f"debris: {line}", markup=False)
             for line in rep["repaired"]:
                 out_console.print(f"repaired: {line}", markup=False)
+            for line in rep.get("remaining", []):
+                out_console.print(f"still: {line}", markup=False)
             if rep["ok"] and not rep["problems"] and not rep["debris"]:
                 out_console.print("project is sound")
+            elif rep["ok"]:
+                out_console.print("project is sound now")
             elif not repair:
                 out_console.print("run `gripdesign check --repair` to remove debris and damaged parts")
         if not rep["ok"]:

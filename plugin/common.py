@@ -43,7 +43,8 @@ def user_errors(fn):
         except GripError as exc:
             raise fail(str(exc)) from None
         except KeyboardInterrupt:
-            err_console.print("interrupted; the project is unchanged")
+            err_console.print("interrupted; no half-written part is visible (`gripdesign check --repair` "
+                              "removes any leftover files)")
             raise typer.Exit(code=130) from None
 
     return wrapper

@@ -1,32 +1,24 @@
 """`gripdesign check`: verify a project's catalog against its files, and remove debris.
 
 Checks (each problem one line): every part's shard and mesh files exist and
-match the checksums in the catalog; row counts of the fcgs / labelings views
-and of contacts match the parts table; files under fcgs/, labels/ and
-meshes/ that no part references (a crash's leftovers, temporary names) are
-debris. ``repair`` deletes debris and empty partition folders, drops parts
-whose files are missing or corrupt (they must be added again) and rebuilds
-the views, all under the project lock and in one transaction.
+match the sha256 checksums in the catalog; row counts of the fcgs / labelings
+views and of contacts match the parts table; no contacts belong to a part that
+is not catalogued; the stored views list exactly this folder's committed files
+(a moved or copied project, or a view edited by hand, needs them rewritten).
+Files under fcgs/, labels/ and meshes/ that no part references (a crash's
+leftovers, temporary names, anything put there by hand) are debris.
+``repair`` deletes debris and empty partition folders, drops parts whose files
+are missing or corrupt (they must be added again) and orphaned contacts, and
+rewrites the views, all under the project lock and in one transaction.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 from gripdesign.store import schema
-from gripdesign.store.catalog import Project, project_lock, sha256_file
+from gripdesign.store.catalog import Project, project_lock
 
-_FILE_KEYS = (("fcgs_file", "fcgs_sha256"), ("labels_file", "labels_sha256"), ("mesh_file", "mesh_sha256"))
-
-
-def _part_problems(pr: Project, row: dict) -> list[str]:
-    problems = []
-    for fkey, hkey in _FILE_KEYS:
-        path = pr.path / row[fkey]
-        if not path.is_file():
-            problems.append(f"part {row['name']!r}: missing {row[fkey]}")
-        elif sha256_file(path) != row[hkey]:
-            problems.append(f"part {row['name']!r}: {row[fkey]} does not match its checksum")
-    return problems
+_DIRS = (schema.FCGS_DIR, schema.LABELS_DIR, schema.MESH_DIR)
 
 
 def _count_problems(pr: Project, row: dict) -> list[str]:
@@ -42,50 +34,80 @@ def _count_problems(pr: Project, row: dict) -> list[str]:
     return out
 
 
+def _orphans(pr: Project) -> list[int]:
+    """part_ids that have contacts but no parts row."""
+    got = pr.con.execute("SELECT DISTINCT part_id FROM contacts WHERE part_id NOT IN (SELECT part_id FROM parts) "
+                         "ORDER BY part_id").fetchall()
+    return [int(r[0]) for r in got]
+
+
 def _debris(pr: Project, rows: list[dict]) -> list[Path]:
-    referenced = {pr.path / r[k] for r in rows for k, _ in _FILE_KEYS}
+    referenced = {pr.path / r[k] for r in rows for k in ("fcgs_file", "labels_file", "mesh_file")}
     found = []
-    for sub in (schema.FCGS_DIR, schema.LABELS_DIR, schema.MESH_DIR):
+    for sub in _DIRS:
         base = pr.path / sub
         if base.is_dir():
-            found += [p for p in sorted(base.rglob("*")) if p.is_file() and p not in referenced]
+            found += [p for p in sorted(base.rglob("*")) if not p.is_dir() and p not in referenced]
     return found
 
 
+def _inspect(pr: Project) -> tuple[dict, set[int]]:
+    """The report of check_project, and the part_ids whose files are damaged."""
+    rows = pr.parts()
+    problems, broken = [], set()
+    for row in rows:
+        lines = pr.file_problems(row)
+        problems += lines
+        if lines:
+            broken.add(int(row["part_id"]))
+    if not problems:  # the views read every listed file: count only when all are sound
+        for row in rows:
+            lines = _count_problems(pr, row)
+            problems += lines
+            if lines:
+                broken.add(int(row["part_id"]))
+    problems += [f"contacts of part_id {pid}, which is not in the catalog" for pid in _orphans(pr)]
+    if not broken:
+        problems += [f"the stored view {v} does not list exactly the committed files of {pr.path} (moved or copied "
+                     "project?)" for v in pr.stale_views()]
+    debris = [str(p.relative_to(pr.path)) for p in _debris(pr, rows)]
+    report = {"ok": not problems and not debris, "problems": problems, "debris": debris, "repaired": []}
+    return report, broken
+
+
 def check_project(project_dir: Path | None, repair: bool = False, message=None) -> dict:
-    """Return {"ok", "problems", "debris", "repaired"}; with repair, fix what can be fixed."""
-    with Project.open(project_dir, read_only=True) as pr:
+    """Return {"ok", "problems", "debris", "repaired"}; with repair, fix what can be fixed.
+
+    Without repair the project is only read (nothing on disk changes). With repair, "problems"
+    and "debris" are what was found, "remaining" what a second look still finds (empty when
+    repaired) and "ok" whether the project is sound now.
+    """
+    with Project.open(project_dir, read_only=True, message=message) as pr:
         root = pr.path
-    if not repair:
-        with Project.open(root, read_only=True) as pr:
-            return _inspect(pr)
+        if not repair:
+            return _inspect(pr)[0]
     with project_lock(root, message):
-        with Project.open(root) as pr:
-            report = _inspect(pr)
-            broken = {p.split("'")[1] for p in report["problems"] if p.startswith("part '")}
+        with Project.open(root, message=message) as pr:
+            report, broken = _inspect(pr)
+            names = {int(r["part_id"]): r["name"] for r in pr.parts()}
+            orphans = _orphans(pr)
             with pr.transaction() as con:
-                for name in sorted(broken):
-                    pid = pr.part(name)["part_id"]
+                for pid in sorted(broken) + orphans:
                     con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
                     con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
                 pr._refresh_views()
-            rows = pr.parts()
-            debris = _debris(pr, rows)
+            debris = _debris(pr, pr.parts())
             for path in debris:
                 path.unlink()
-            for sub in (schema.FCGS_DIR, schema.LABELS_DIR, schema.MESH_DIR):
+            for sub in _DIRS:
                 for d in sorted((root / sub).glob("part_id=*")):
                     if d.is_dir() and not any(d.iterdir()):
                         d.rmdir()
             repaired = [f"removed debris {p.relative_to(root)}" for p in debris]
-            repaired += [f"dropped damaged part {n!r} (add it again)" for n in sorted(broken)]
-            return {"ok": True, "problems": report["problems"], "debris": report["debris"], "repaired": repaired}
-
-
-def _inspect(pr: Project) -> dict:
-    rows = pr.parts()
-    problems = [p for row in rows for p in _part_problems(pr, row)]
-    if not problems:  # the views read every listed file: count only when all are sound
-        problems = [p for row in rows for p in _count_problems(pr, row)]
-    debris = [str(p.relative_to(pr.path)) for p in _debris(pr, rows)]
-    return {"ok": not problems and not debris, "problems": problems, "debris": debris, "repaired": []}
+            repaired += [f"dropped damaged part {names[pid]!r} (add it again)" for pid in sorted(broken)]
+            repaired += [f"dropped the contacts of part_id {pid}" for pid in orphans]
+            stale = [p for p in report["problems"] if p.startswith("the stored view")]
+            repaired += [f"rewrote the stored views fcgs, labelings for {root}"] if stale else []
+            after, _ = _inspect(pr)
+            return {"ok": after["ok"], "problems": report["problems"], "debris": report["debris"],
+                    "repaired": repaired, "remaining": after["problems"] + after["debris"]}

@@ -8,8 +8,10 @@ is reused, not recomputed.
 """
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import json
+import math
 import os
 import re
 import time
@@ -32,22 +34,31 @@ from gripdesign.store.settings import MAX_CONTACTS, MIN_CONTACTS, settings_diges
 
 ALGORITHM_VERSION = 1
 UNITS = ("mm", "cm", "m", "in")
-_NAME_RE = re.compile(r"^[\w][\w.\-+]{0,63}$")
+MAX_NAME = 64
+MAX_WORKERS = 256
+Q_MAX = math.sqrt(2.0)  # |w_ik| <= sqrt(2) (unit edges, torque / rho), so Q < sqrt(2) for every grasp
+_NAME_RE = re.compile(r"[\w][\w.\-+]{0,%d}" % (MAX_NAME - 1))
 
 
 def check_name(name: str, path: Path | None = None) -> str:
-    """A part name must be a plain file name: letters, digits, '_', '-', '.', '+', at most 64."""
+    """A part name must be a plain file name: letters, digits, '_', '-', '.', '+', at most 64.
+
+    Returns the NFC-normalised name (what the catalog stores). Names never become paths
+    (files are named by part_id); the rule keeps them safe to print, quote and type.
+    """
     norm = unicodedata.normalize("NFC", name)
-    if not _NAME_RE.match(norm) or ".." in norm or norm.startswith("."):
+    if not _NAME_RE.fullmatch(norm) or ".." in norm:
         raise GripError(f"part name {name!r} is not a plain file name (letters, digits, '_', '-', '.', '+'; "
                         "at most 64; no '/', '..' or spaces)", path)
     return norm
 
 
 def default_name(path: Path) -> str:
+    """The part name taken from a file name: its stem with every other character run turned into '_'."""
     stem = unicodedata.normalize("NFC", path.stem)
-    clean = re.sub(r"[^\w.\-+]+", "_", stem).strip("._") or "part"
-    return clean[:64]
+    clean = re.sub(r"[^\w.\-+]+", "_", stem)
+    clean = re.sub(r"\.{2,}", ".", clean).lstrip("._-+")[:MAX_NAME].rstrip("._") or "part"
+    return check_name(clean, path)
 
 
 @dataclass(frozen=True)
@@ -81,6 +92,8 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
         raise GripError(f"--mass {req.mass} must be a positive number of kg", path)
     if not np.isfinite(req.accel) or req.accel < 0:
         raise GripError(f"--accel {req.accel} must be a non-negative number of m/s^2", path)
+    if req.workers is not None and not 1 <= req.workers <= MAX_WORKERS:
+        raise GripError(f"--workers {req.workers} is out of range (1 to {MAX_WORKERS})", path)
     name = check_name(req.name, path) if req.name is not None else default_name(path)
     return name, n
 
@@ -143,21 +156,30 @@ def summary(row: dict, reused: bool = False, repairs: tuple = ()) -> dict:
 
 
 def env_hook():
-    """Test-only pause point from the environment: GRIPDESIGN_TEST_PAUSE=enumerate|shards|commit.
+    """Test-only pause point from the environment: GRIPDESIGN_TEST_PAUSE=enumerate|shards|commit|cleanup.
 
-    On reaching that phase the process writes GRIPDESIGN_TEST_PAUSE_FILE (if set) and sleeps, so a
-    test can kill it there. Unset (always, for users): no hook.
+    On first reaching that phase the process writes GRIPDESIGN_TEST_PAUSE_FILE (if set) and
+    sleeps up to GRIPDESIGN_TEST_PAUSE_S seconds (default 3600), or until the file
+    GRIPDESIGN_TEST_RESUME_FILE exists (if set), so a test can kill it there or let it go on.
+    Unset (always, for users): no hook.
     """
     phase = os.environ.get("GRIPDESIGN_TEST_PAUSE")
     if not phase:
         return None
     marker = os.environ.get("GRIPDESIGN_TEST_PAUSE_FILE")
+    resume = os.environ.get("GRIPDESIGN_TEST_RESUME_FILE")
+    seconds = float(os.environ.get("GRIPDESIGN_TEST_PAUSE_S", "3600"))
+    done = []
 
     def hook(at: str) -> None:
-        if at == phase:
-            if marker:
-                Path(marker).write_text(at)
-            time.sleep(3600)
+        if at != phase or done:
+            return
+        done.append(at)
+        if marker:
+            Path(marker).write_text(at)
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline and not (resume and Path(resume).exists()):
+            time.sleep(0.05)
 
     return hook
 
@@ -167,25 +189,41 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
 
     progress(done, total) reports triplets decided; message(text) gets one-line notes;
     hook(phase) is a test-only pause point ("enumerate" after the first block of triplets,
-    "shards" after each file written, "commit" before COMMIT); default: env_hook().
+    "shards" after each file written, "commit" before COMMIT, "cleanup" after it, before a
+    replaced part's files are removed); default: env_hook().
+    The catalog is open for writing only while the rows are committed: the computation runs
+    unlocked, the files are written under the project lock (readers still see the old state).
     """
     t0 = time.perf_counter()
     hook = hook if hook is not None else env_hook()
-    with Project.open(project_dir, read_only=True) as pr:
+    with Project.open(project_dir, read_only=True, message=message) as pr:
         settings, root = pr.settings, pr.path
         existing = {p["name"]: p for p in pr.parts()}
-    name, n = _validate(req, settings)
+        name, n = _validate(req, settings)
+        old = existing.get(name)
+        damaged = bool(old is not None and pr.file_problems(old))
     g = settings.grasp
     q_part = q_bound(g.q_min, req.mass, req.accel, g.gravity, g.finger_force_n)
     file = Path(req.file)
+    before = _stamp(file)
     mesh = load_part(file, units=req.units, allow_open=req.allow_open)
-    sha = sha256_file(file)
+    try:
+        sha = sha256_file(file)
+    except OSError as exc:
+        raise GripError(f"cannot read file ({exc.strerror or exc})", file) from None
+    if _stamp(file) != before:
+        raise GripError("the file changed while it was read; add it again once it is written", file)
     shaping = _shaping(settings, req, n, q_part)
-    old = existing.get(name)
-    if old is not None and old["sha256"] == sha and old["shaping"] == shaping:
+    if old is not None and old["sha256"] == sha and old["shaping"] == shaping and not damaged:
         return summary(old, reused=True)
-    if old is not None and not req.replace:
+    if old is not None and not (req.replace or damaged):
         raise GripError(f"a part named {name!r} already exists (use --replace, or --name to pick another)", file)
+    if damaged and message is not None:
+        message(f"the stored files of part {name!r} are damaged; recomputing it")
+    if q_part >= Q_MAX and message is not None:  # legitimate (solve then names the part), but likely a slip
+        message(f"note: q_part = {q_part:.4g} is at least {Q_MAX:.4f}, which no grasp reaches: the FCGS of "
+                f"{name!r} will be empty (check --mass, --accel and finger_force_n)")
+
     def tick(done: int, total: int) -> None:
         if progress is not None:
             progress(done, total)
@@ -193,8 +231,22 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
             hook("enumerate")
 
     res = compute_fcgs(mesh, n, settings, q_part, workers=req.workers, progress=tick)
+    row = _part_row(name, file, sha, shaping, n, mesh, res, q_part, req)
+    return _store(root, file, row, res, mesh, req.replace or damaged, t0, message, hook)
+
+
+def _stamp(file: Path):
+    """(size, mtime_ns) of the file, or None: taken before loading and after hashing."""
+    try:
+        st = file.stat()
+    except OSError:
+        return None
+    return st.st_size, st.st_mtime_ns
+
+
+def _part_row(name, file, sha, shaping, n, mesh, res, q_part, req) -> dict:
     en = res["enumeration"]
-    row = {
+    return {
         "name": name, "source": str(file.absolute()), "sha256": sha, "shaping": shaping,
         "n_faces": int(len(mesh.faces)), "n_contacts": n, "n_triplets": en.n_triplets, "n_fc": en.n_fc,
         "n_grasps": int(len(en.quality)), "n_labelings": int(res["labels"].num_rows),
@@ -202,31 +254,56 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
         "com_x": float(mesh.com[0]), "com_y": float(mesh.com[1]), "com_z": float(mesh.com[2]),
         "rho": float(mesh.rho), "volume": float(mesh.volume), "q_part": float(q_part), "mass": req.mass,
         "accel": req.accel if req.mass is not None else None, "units": req.units,
-        "repairs": "\n".join(mesh.repairs), "added_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "repairs": "\n".join(mesh.repairs),
+        "added_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
+
+
+def _store(root: Path, file: Path, row: dict, res: dict, mesh, replace: bool, t0: float, message, hook) -> dict:
+    """Under the project lock: stage the files (catalog read-only), then commit them (read-write)."""
+    name = row["name"]
     blob = mesh_bytes(mesh.vertices, mesh.faces, mesh.com, mesh.rho, mesh.volume)
     with project_lock(root, message):
-        with Project.open(root) as pr:
+        with Project.open(root, read_only=True, message=message) as pr:
             cur = {p["name"]: p for p in pr.parts()}.get(name)
-            if cur is not None and not req.replace:
+            if cur is not None and cur["sha256"] == row["sha256"] and cur["shaping"] == row["shaping"] \
+                    and not pr.file_problems(cur):
+                return summary(cur, reused=True)  # an identical add-part committed while this one computed
+            if cur is not None and not replace:
                 raise GripError(f"a part named {name!r} already exists (use --replace)", file)
-            row["seconds"] = round(time.perf_counter() - t0, 3)
-            stored = pr.commit_part(row, _contact_columns(res["contacts"]), res["fcgs"], res["labels"], blob,
-                                    replace_id=None if cur is None else cur["part_id"], hook=hook)
+            staged = pr.stage_part(res["fcgs"], res["labels"], blob, None if cur is None else cur["part_id"], hook)
+        row["seconds"] = round(time.perf_counter() - t0, 3)
+        try:
+            pr = Project.open(root, message=message)
+        except GripError:  # e.g. the catalog stayed busy: take the staged files back
+            _remove_staged(root, staged)
+            raise
+        with pr:
+            stored = pr.commit_staged(row, _contact_columns(res["contacts"]), staged, hook=hook)
     return summary(stored, repairs=mesh.repairs)
 
 
+def _remove_staged(root: Path, staged: dict) -> None:
+    for key in ("fcgs_file", "labels_file", "mesh_file"):
+        path = root / staged[key]
+        with contextlib.suppress(OSError):
+            path.unlink()
+        with contextlib.suppress(OSError):
+            path.parent.rmdir()  # only when empty
+
+
 def remove_part(project_dir: Path | None, name: str, message=None) -> dict:
-    root = Project.open(project_dir, read_only=True)
-    path = root.path
-    root.close()
+    name = unicodedata.normalize("NFC", name)
+    with Project.open(project_dir, read_only=True, message=message) as pr:
+        path = pr.path
+        pr.part(name)  # refuse an unknown name before taking the lock
     with project_lock(path, message):
-        with Project.open(path) as pr:
+        with Project.open(path, message=message) as pr:
             return pr.remove_part(name)
 
 
-def list_parts(project_dir: Path | None) -> list[dict]:
-    with Project.open(project_dir, read_only=True) as pr:
+def list_parts(project_dir: Path | None, message=None) -> list[dict]:
+    with Project.open(project_dir, read_only=True, message=message) as pr:
         return [summary(p) for p in pr.parts()]
 
 

@@ -19,6 +19,8 @@ from gripdesign.engine.errors import GripError
 TOML_NAME = "gripdesign.toml"
 MAX_CONTACTS = 5000  # C(5000, 3) = 2.1e10 triplets: beyond that nothing finishes
 MIN_CONTACTS = 3
+MIN_MU = 0.01  # mu = 0: three frictionless contacts never hold a part (and "auto" tolerances would be 0)
+MIN_TOL = 0.01  # smallest tolerance, % or deg: finer is below mesh precision, and grid keys stay int32
 
 
 def default_eps_angle(mu: float) -> float:
@@ -112,13 +114,13 @@ min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
 
 _SCHEMA = {
     "grasp": {
-        "mu": (float, 0.0, 5.0), "cone_sides": (int, 3, 64), "q_min": (float, 0.0, 10.0),
+        "mu": (float, MIN_MU, 5.0), "cone_sides": (int, 3, 64), "q_min": (float, 0.0, 10.0),
         "contacts_per_part": (int, MIN_CONTACTS, MAX_CONTACTS), "seed": (int, 0, 2**63 - 1),
         "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4),
     },
     "tolerances": {
-        "eps_d_pct": (float, 1e-9, 100.0), "eps_gamma_deg": (float, 1e-9, 90.0),
-        "eps_phi_deg": (float, 1e-9, 90.0), "eps_theta_deg": (float, 1e-9, 90.0),
+        "eps_d_pct": (float, MIN_TOL, 100.0), "eps_gamma_deg": (float, MIN_TOL, 90.0),
+        "eps_phi_deg": (float, MIN_TOL, 90.0), "eps_theta_deg": (float, MIN_TOL, 90.0),
         "label_margin_pct": (float, 0.0, 100.0),
     },
     "gripper": {
@@ -151,7 +153,7 @@ def _section(path: Path, data: dict, name: str) -> dict:
     for key, value in raw.items():
         spec = _SCHEMA[name].get(key)
         if spec is None:
-            raise GripError(f"unknown setting {name}.{key}", path)
+            raise GripError(f"unknown setting {name}.{key} (known: {', '.join(_SCHEMA[name])})", path)
         if value == "auto" and key in ("eps_phi_deg", "eps_theta_deg"):
             out[key] = "auto"
             continue
@@ -165,9 +167,12 @@ def parse_settings(path: Path, text: str) -> Settings:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise GripError(f"not valid TOML ({exc})", path) from None
-    for key in data:
+    for key, value in data.items():
         if key not in _SCHEMA and key != "template":
-            raise GripError(f"unknown section [{key}]", path)
+            if not isinstance(value, dict):
+                raise GripError(f"unknown top-level setting {key!r} (settings belong in [grasp], [tolerances], "
+                                "[gripper] or [template.NAME])", path)
+            raise GripError(f"unknown section [{key}] (known: grasp, tolerances, gripper, template.NAME)", path)
     grasp = GraspSettings(**_section(path, data, "grasp"))
     tol = _section(path, data, "tolerances")
     auto = default_eps_angle(grasp.mu)
