@@ -338,7 +338,7 @@ class Project:
         a clear error when read (reading other parts still works).
         """
         if not rows:
-            return schema.view_sql("v", [], sch).split(" AS ", 1)[1]
+            return schema.empty_select(sch)
         cols = ", ".join(f"CAST({f.name} AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
         nulls = ", ".join(f"CAST(NULL AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
         branches = []

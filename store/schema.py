@@ -2,7 +2,8 @@
 
 Nothing outside store/ spells a column name. The catalog is DuckDB
 (gripdesign.duckdb); FCGS and labelings live in hive-partitioned parquet shards
-(fcgs/part_id=<id>/g<generation>.parquet, labels/part_id=<id>/...).
+(fcgs/part_id=<id>/g<generation>.parquet, labels/part_id=<id>/...); each view reads
+exactly the committed files, with part_id as a literal (store/catalog.py).
 """
 from __future__ import annotations
 
@@ -99,11 +100,6 @@ def _empty_select(schema: pa.Schema) -> str:
     return f"SELECT {', '.join(cols)} WHERE false"
 
 
-def view_sql(view: str, files: list[str], schema: pa.Schema) -> str:
-    """CREATE OR REPLACE VIEW over exactly the committed shard files (absolute paths)."""
-    names = ", ".join(["part_id"] + [f.name for f in schema])
-    if not files:
-        return f"CREATE OR REPLACE VIEW {view} AS {_empty_select(schema)}"
-    quoted = ", ".join("'" + f.replace("'", "''") + "'" for f in files)
-    return (f"CREATE OR REPLACE VIEW {view} AS SELECT {names} FROM read_parquet([{quoted}], "
-            f"hive_partitioning = true, hive_types = {{'part_id': BIGINT}})")
+def empty_select(schema: pa.Schema) -> str:
+    """A typed SELECT with no rows: what the views read when a project has no parts."""
+    return _empty_select(schema)
