@@ -199,7 +199,8 @@ def summary(con, top: int | None = None) -> dict | None:
         "tolerances": {k: solve[k] for k in ("eps_d", "eps_gamma", "eps_phi", "eps_theta")},
         "n_designs": solve["n_designs"],
         "n_taking": solve["n_taking"],
-        "stats": {k: solve[k] for k in ("subsets_searched", "max_states", "max_candidates", "seconds")},
+        "seconds": solve["seconds"],
+        "stats": {k: solve[k] for k in ("subsets_searched", "max_states", "max_candidates")},
     }
 
 

@@ -9,7 +9,7 @@ Search (exact, bounded):
    with their home cells on a grid of the six selective dimensions (gamma1,
    gamma2, ln d, theta1..3; cell = 4 eps, theta in N equal circular cells).
 2. Pairwise reduction: a pivot labeling without a partner in some other part is
-   dropped, then every other part's labelings without a pivot partner.
+   dropped (the parts are then searched most selective first).
 3. Rounds over the still undecided pivot grasps: states (pivot grasp, running
    hull, path) grow part by part (hash join on the cells a hull can still
    reach + exact residual filter); a round with cap K keeps per pivot grasp the
@@ -34,6 +34,7 @@ from gripdesign.engine.errors import GripError
 
 ROUNDS = (1, 16, 256, None)  # state caps per pivot grasp; None = exhaustive
 CELL_MARGIN = 1e-9  # cells; widens each probed range so rounding never drops a cell
+CELL_EPS = 4.0  # grid cell width in tolerances: a hull probes at most 2 cells per dimension
 _PARAM = re.compile(r"\$([A-Za-z_]\w*)")
 
 
@@ -56,17 +57,23 @@ def _statements(sql: str) -> list[str]:
     return [s.strip() for s in body.split(";\n") if s.strip().rstrip(";").strip()]
 
 
-def grid_params(tol) -> dict:
-    """SQL parameters of the solution condition and of its grid (tolerances ``tol``)."""
+def grid_params(tol, cell: float = CELL_EPS) -> dict:
+    """SQL parameters of the solution condition and of its grid (tolerances ``tol``).
+
+    Cells are ``cell`` eps wide (d: in ln d); theta has N equal circular cells of
+    at least that width, or is not gridded when N would not exceed the cells one
+    hull can probe (so that those never wrap onto each other).
+    """
     two_pi = 2.0 * math.pi
     eps_ln = math.log1p(tol.eps_d)
-    nt = int(math.floor(two_pi / (4.0 * tol.eps_theta)))
+    nt = int(math.floor(two_pi / (cell * tol.eps_theta)))
+    nt_min = math.ceil(4.0 / cell) + 3  # more than the cells one hull can probe
     return {
         "pi": math.pi, "tp": two_pi, "eps_d": tol.eps_d,
         "tg": 2.0 * tol.eps_gamma, "tf": 2.0 * tol.eps_phi, "tt": 2.0 * tol.eps_theta,
         "rd": (1.0 + tol.eps_d) ** 2, "lnr": 2.0 * eps_ln,
-        "wg": 4.0 * tol.eps_gamma, "wd": 4.0 * eps_ln,
-        "nt": nt if nt >= 3 else 0, "wt": two_pi / nt if nt >= 3 else two_pi,
+        "wg": cell * tol.eps_gamma, "wd": cell * eps_ln,
+        "nt": nt if nt >= nt_min else 0, "wt": two_pi / nt if nt >= nt_min else two_pi,
         "dl": CELL_MARGIN,
     }
 
@@ -138,20 +145,31 @@ def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> 
     prm = grid_params(tol)
     stats = SearchStats()
     tick = progress or (lambda *a: None)
+    saved = con.execute("SELECT current_setting('disabled_optimizers')").fetchone()[0]
     try:
+        # build every hash table on the labelings (the join's right side), never on the probe
+        # expansion: DuckDB's estimate of the unnested probe side is far too low
+        con.execute(f"SET disabled_optimizers = '{_with_opt(con, saved, 'build_side_probe_side')}'")
         run_sql(con, sql_text("solve_macros"), prm)
         run_sql(con, sql_text("solve_labels"), {**prm, "part_ids": order})
         stats.labels = _label_counts(con, order)
-        steps = _reduce(con, order, prm, tick)
+        chain = [0] + _reduce(con, order, prm, tick)
         stats.reduced = _label_counts(con, order)
-        chain = [0] + sorted(steps, key=lambda i: (stats.reduced[order[i]], i))
         _search_rounds(con, chain, prm, rounds, stats, tick)
         witnesses = _read_witnesses(con, order)
     finally:
-        for t in ("sv_lab", "sv_state", "sv_agg", "sv_keep", "sv_points", "sv_todo", "sv_trunc", "sv_wit"):
+        con.execute(f"SET disabled_optimizers = '{saved}'")
+        for t in ("sv_lab", "sv_state", "sv_agg", "sv_keep", "sv_todo", "sv_trunc", "sv_wit"):
             con.execute(f"DROP TABLE IF EXISTS {t}")
     stats.seconds = time.perf_counter() - t0
     return SearchResult(tuple(order), pivot, witnesses, stats)
+
+
+def _with_opt(con, current: str, name: str) -> str:
+    """``current`` disabled optimizers plus ``name`` (when this DuckDB has it)."""
+    names = [n.strip() for n in (current or "").split(",") if n.strip()]
+    known = {r[0] for r in con.execute("SELECT name FROM duckdb_optimizers()").fetchall()}
+    return ",".join(names + ([name] if name in known and name not in names else []))
 
 
 def _label_counts(con, order) -> dict:
@@ -159,27 +177,32 @@ def _label_counts(con, order) -> dict:
     return {pid: int(rows.get(i, 0)) for i, pid in enumerate(order)}
 
 
-def _join_sql(states: str, join: str, select: str) -> str:
-    return sql_text("solve_join").replace("{states}", states).replace("{join}", join).replace("{select}", select)
+def _join_sql(states: str, select: str) -> str:
+    return sql_text("solve_join").replace("{states}", states).replace("{select}", select)
 
 
 def _reduce(con, order, prm, tick) -> list[int]:
-    """Pairwise reduction: pivot against every part, then every part against the pivot."""
+    """Pairwise reduction of the pivot's labelings against every other part, in order.
+
+    Returns the other parts in search order: ascending count of pivot labelings
+    left right after the reduction against them (the most selective first).
+    """
     others = list(range(1, len(order)))
-    pairs = [(0, j) for j in others] + [(j, 0) for j in others]
-    semi = _join_sql("sv_points", "SEMI JOIN", "s.pg")
-    for n, (src, dst) in enumerate(pairs):
-        run_sql(con, sql_text("solve_points"), {"src": src})
-        run_sql(con, sql_text("solve_reduce").replace("{semi}", semi), {**prm, "src": src, "pidx": dst})
-        tick("reduce", n + 1, len(pairs))
-    return others
+    semi = sql_text("solve_reduce").replace("{semi}", sql_text("solve_reduce_join"))
+    left = {}
+    for n, dst in enumerate(others):
+        if con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0] > 0:
+            run_sql(con, semi, {**prm, "src": 0, "pidx": dst})
+        left[dst] = con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0]
+        tick("reduce", n + 1, len(others))
+    return sorted(others, key=lambda j: (left[j], j))
 
 
 def _search_rounds(con, chain, prm, rounds, stats, tick):
     """Drive the capped rounds until every pivot grasp is decided (see module docstring)."""
     con.execute("CREATE OR REPLACE TEMP TABLE sv_todo AS SELECT DISTINCT grasp_id AS pg FROM sv_lab WHERE pidx = 0")
     run_sql(con, sql_text("solve_tables"), prm)
-    grown = _join_sql("sv_state", "JOIN", sql_text("solve_grown").split("\n", 1)[1])
+    grown = _join_sql("sv_state", sql_text("solve_grown").split("\n", 1)[1])
     for r, cap in enumerate(rounds):
         n_todo = con.execute("SELECT count(*) FROM sv_todo").fetchone()[0]
         if n_todo == 0:
@@ -227,3 +250,343 @@ def _read_witnesses(con, order) -> list[SearchWitness]:
                                       float(r[9]), np.array(r[10:19], dtype=np.float64)) for r in group}
         out.append(SearchWitness(int(pg), float(first[1]), labels, hull[:, 0].copy(), hull[:, 1].copy()))
     return out
+
+
+# ============================================================================ the solve
+MAX_WITNESSES = 10  # witnesses of one design tried in verification (DESIGN.md)
+MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
+PARTIAL_PER_SUBSET = 20  # designs of one subset search that are verified and kept
+
+
+@dataclass(frozen=True)
+class SolveRequest:
+    """``gripdesign solve`` options: part names (None = all), list length, tolerance overrides."""
+
+    parts: tuple[str, ...] | None = None
+    top: int | None = None
+    eps_d_pct: float | None = None
+    eps_gamma_deg: float | None = None
+    eps_phi_deg: float | None = None
+    eps_theta_deg: float | None = None
+
+
+def resolve_tolerances(settings, req: SolveRequest):
+    """This solve's tolerances: the project's, with the request's overrides (validated)."""
+    from gripdesign.store.settings import Tolerances
+
+    base = settings.tolerances
+
+    def pick(value, flag, scale, default, upper):
+        if value is None:
+            return default
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value < upper):
+            raise GripError(f"--{flag} must be a number in (0, {upper:g}), got {value!r}")
+        return float(value) * scale
+
+    tol = Tolerances(
+        eps_d=pick(req.eps_d_pct, "eps-d", 0.01, base.eps_d, 100.0),
+        eps_gamma=pick(req.eps_gamma_deg, "eps-gamma", math.pi / 180.0, base.eps_gamma, 90.0),
+        eps_phi=pick(req.eps_phi_deg, "eps-phi", math.pi / 180.0, base.eps_phi, 90.0),
+        eps_theta=pick(req.eps_theta_deg, "eps-theta", math.pi / 180.0, base.eps_theta, 90.0),
+    )
+    if tol.eps_d > settings.label_margin * (1.0 + 1e-12):
+        raise GripError(f"--eps-d {tol.eps_d * 100:g} % exceeds label_margin_pct = {settings.label_margin * 100:g} "
+                        "%, the edge tolerance the stored labelings were built with; raise label_margin_pct in "
+                        "gripdesign.toml and add the parts again")
+    if min(tol.eps_d, tol.eps_gamma, tol.eps_phi, tol.eps_theta) <= 0:
+        raise GripError("tolerances must be positive")
+    if tol.eps_theta >= math.pi / 2:
+        raise GripError("eps_theta must be below 90 deg (two matched normals' in-plane angles)")
+    return tol
+
+
+def select_parts(rows: list[dict], names) -> list[dict]:
+    """The solved parts (all, or those named), checked: at least 2, none with an empty FCGS."""
+    if names is not None:
+        by_name = {r["name"]: r for r in rows}
+        wanted = list(dict.fromkeys(n.strip() for n in names if n.strip()))
+        unknown = [n for n in wanted if n not in by_name]
+        if unknown:
+            known = ", ".join(by_name) or "none"
+            raise GripError(f"unknown part {unknown[0]!r} (parts: {known})")
+        rows = [by_name[n] for n in wanted]
+    if len(rows) < 2:
+        raise GripError(f"solve needs at least 2 parts, got {len(rows)}" + ("" if names else
+                        " (add parts with `gripdesign add-part FILE`)"))
+    for r in rows:
+        if int(r["n_grasps"]) == 0:
+            raise GripError(f"part {r['name']!r} has an empty FCGS (no grasp with Q > {r['q_part']:g}): no design "
+                            "can hold it; leave it out with --parts or add it with more contacts")
+    return sorted(rows, key=lambda r: int(r["part_id"]))
+
+
+@dataclass
+class PartResult:
+    """A witness verified on one part."""
+
+    row: LabelRow
+    verified_q: float
+    points: np.ndarray  # (3, 3)
+    normals: np.ndarray  # (3, 3)
+    rms: float
+    covered: bool
+
+
+@dataclass
+class Design:
+    """A cluster of taking-part pivot grasps of one search, and its verification."""
+
+    searched: tuple[int, ...]
+    pivot: int
+    members: list  # SearchWitness, in the order they are tried (at most MAX_WITNESSES)
+    size: int = 1  # taking-part pivot grasps in the cluster
+    tried: int = 0
+    chosen: SearchWitness | None = None
+    results: dict = field(default_factory=dict)  # part_id -> PartResult of ``chosen``
+    key: tuple = (-1,)
+
+    @property
+    def covered(self) -> list[int]:
+        return [p for p in self.searched if p in self.results and self.results[p].covered]
+
+    @property
+    def holds(self) -> bool:
+        """Verified on every part it was searched on."""
+        return len(self.covered) == len(self.searched)
+
+    @property
+    def worst_q(self) -> float:
+        c = self.covered
+        return min(self.results[p].verified_q for p in c) if c else 0.0
+
+    @property
+    def stored_q(self) -> float:
+        c = self.covered
+        return min(self.results[p].row.q for p in c) if c else 0.0
+
+
+class Verifier:
+    """Meshes, contacts and bounds of the solved parts; verifies designs in batches."""
+
+    def __init__(self, project, parts: list[dict]):
+        self.project = project
+        self.rows = {int(p["part_id"]): p for p in parts}
+        self._mesh, self._contacts = {}, {}
+        g = project.settings.grasp
+        self.mu, self.s = g.mu, g.cone_sides
+
+    def mesh(self, pid):
+        if pid not in self._mesh:
+            self._mesh[pid] = self.project.mesh(pid)
+        return self._mesh[pid]
+
+    def contacts(self, pid):
+        if pid not in self._contacts:
+            self._contacts[pid] = self.project.contacts(pid).points
+        return self._contacts[pid]
+
+    def verify(self, designs: list[Design], tick=None) -> None:
+        """Try each design's witnesses in order (at most MAX_WITNESSES) until one holds every part."""
+        from gripdesign.engine.verify import verify
+
+        for r in range(MAX_WITNESSES):
+            todo = [d for d in designs if not d.holds and len(d.members) > r]
+            if not todo:
+                break
+            trial = {id(d): {} for d in todo}
+            for pid in sorted({p for d in todo for p in d.searched}):
+                batch = [d for d in todo if pid in d.searched]
+                rows = [d.members[r].rows[pid] for d in batch]
+                feats = np.stack([d.members[r].configuration for d in batch])
+                pts = self.contacts(pid)[np.array([w.contacts for w in rows], dtype=np.int64)]
+                v = verify(self.mesh(pid), feats, pts, self.mu, self.s)
+                bound = float(self.rows[pid]["q_part"])
+                for i, d in enumerate(batch):
+                    trial[id(d)][pid] = PartResult(rows[i], float(v.q[i]), v.points[i], v.normals[i],
+                                                   float(v.rms[i]), bool(v.q[i] > bound))
+            for d in todo:
+                res = trial[id(d)]
+                covered = [p for p in d.searched if res[p].covered]
+                worst = min((res[p].verified_q for p in covered), default=0.0)
+                key = (len(covered), worst, d.members[r].score)
+                d.tried = r + 1
+                if key > d.key:
+                    d.key, d.chosen, d.results = key, d.members[r], res
+            if tick:
+                tick("verify", r + 1, MAX_WITNESSES)
+
+
+def designs_of(search: SearchResult, tol, limit: int | None = None) -> list[Design]:
+    """Designs of a search: single-linkage clusters of its taking-part pivot grasps.
+
+    Members of a design are tried in descending worst-part stored Q (ties:
+    pivot grasp id); designs come in the order of their best member. ``limit``
+    keeps that many designs.
+    """
+    from gripdesign.engine.match import cluster
+
+    w = search.witnesses
+    if not w:
+        return []
+    labels = cluster(np.stack([x.rows[search.pivot].features for x in w]), tol)
+    groups: dict[int, list] = {}
+    for lab, x in zip(labels, w):
+        groups.setdefault(int(lab), []).append(x)
+    out = []
+    for members in groups.values():
+        members.sort(key=lambda x: (-x.score, x.pivot_grasp))
+        out.append(Design(tuple(sorted(search.part_ids)), search.pivot, members[:MAX_WITNESSES], len(members)))
+    out.sort(key=lambda d: (-d.members[0].score, d.members[0].pivot_grasp))
+    return out if limit is None else out[:limit]
+
+
+def single_part_designs(con, pids: list[int]) -> list[Design]:
+    """For each part, a design of its best stored grasp alone (a cover's last resort)."""
+    out = []
+    for pid in pids:
+        rows = run_sql(con, sql_text("solve_best"), {"part_id": pid, "n": MAX_WITNESSES}).fetchall()
+        members = []
+        for r in rows:
+            f = np.array(r[6:15], dtype=np.float64)
+            from gripdesign.engine.match import normalize_theta
+
+            f = normalize_theta(f[None])[0]
+            row = LabelRow(pid, int(r[0]), int(r[1]), (int(r[2]), int(r[3]), int(r[4])), float(r[5]), f)
+            members.append(SearchWitness(int(r[0]), float(r[5]), {pid: row}, f.copy(), f.copy()))
+        if members:
+            out.append(Design((pid,), pid, members))
+    return out
+
+
+def _partial_designs(con, parts, tol, verifier, have: list[Design], tick) -> tuple[list[Design], int]:
+    """Designs of part subsets (largest first), when no design covers every part.
+
+    A subset inside the coverage of a design found so far is skipped (that design
+    covers it); at most MAX_SUBSETS searches. Returns the designs and the count.
+    """
+    import itertools
+
+    pids = [int(p["part_id"]) for p in parts]
+    masks = [frozenset(d.covered) for d in have]
+    out, searched = [], 0
+    for size in range(len(pids) - 1, 1, -1):
+        for sub in itertools.combinations(pids, size):
+            if searched >= MAX_SUBSETS or any(set(sub) <= m for m in masks):
+                continue
+            searched += 1
+            res = search_common(con, [p for p in parts if int(p["part_id"]) in sub], tol)
+            found = designs_of(res, tol, limit=PARTIAL_PER_SUBSET)
+            verifier.verify(found)
+            out += found
+            masks += [frozenset(d.covered) for d in found]
+            tick("subsets", searched, min(MAX_SUBSETS, 2 ** len(pids)))
+    return out, searched
+
+
+def _rank(designs: list[Design], n_parts: int) -> list[Design]:
+    """Complete designs (covering all ``n_parts``) by worst verified Q, then worst stored Q;
+    then partial ones by parts covered; designs covering nothing are dropped."""
+    full = [d for d in designs if len(d.covered) == n_parts]
+    part = [d for d in designs if 0 < len(d.covered) < n_parts]
+    tie = lambda d: (d.pivot, d.chosen.pivot_grasp, d.searched)  # noqa: E731
+    full.sort(key=lambda d: (-d.worst_q, -d.stored_q) + tie(d))
+    part.sort(key=lambda d: (-len(d.covered), -d.worst_q, -d.stored_q, -len(d.searched)) + tie(d))
+    return full + part
+
+
+def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
+    """Search, verify, rank and store the common designs; returns designs.summary().
+
+    ``progress(step, done, total)``; ``message(text)`` gets one-line notes. A
+    GripError leaves the project unchanged; a solve that finds nothing is not
+    an error (the summary then holds the partial designs and the cover).
+    """
+    from gripdesign.store import designs as store_designs
+    from gripdesign.store.catalog import Project, project_lock
+
+    if req.top is not None and req.top < 1:
+        raise GripError(f"--top must be at least 1, got {req.top}")
+    tick = progress or (lambda *a: None)
+    t0 = time.perf_counter()
+    with Project.open(project_dir, read_only=True) as pr:
+        tol = resolve_tolerances(pr.settings, req)
+        parts = select_parts(pr.parts(), req.parts)
+        pids = [int(p["part_id"]) for p in parts]
+        gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
+        verifier = Verifier(pr, parts)
+        full, ranked, subsets = _find_designs(pr.con, parts, tol, verifier, tick)
+    row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
+    rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
+    root = verifier.project.path
+    with project_lock(root, message):
+        with Project.open(root) as pr:
+            if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:
+                raise GripError("the parts changed while solving (add-part or remove-part ran); solve again",
+                                pr.path)
+            store_designs.write_solve(pr.con, row, rows_d, rows_p)
+            return store_designs.summary(pr.con, req.top)
+
+
+def _find_designs(con, parts, tol, verifier, tick):
+    """The full search's verified designs; when none covers every part, also partial designs
+    of part subsets and single-part designs. Returns (full search, ranked designs, subsets)."""
+    pids = [int(p["part_id"]) for p in parts]
+    full = search_common(con, parts, tol, progress=tick)
+    found = designs_of(full, tol)
+    verifier.verify(found, tick)
+    subsets = 0
+    if not any(len(d.covered) == len(pids) for d in found):
+        more, subsets = _partial_designs(con, parts, tol, verifier, found, tick)
+        found += more
+        covered = {p for d in found for p in d.covered}
+        singles = single_part_designs(con, [p for p in pids if p not in covered])
+        verifier.verify(singles)
+        found += singles
+    return full, _rank(found, len(pids)), subsets
+
+
+def _solve_row(parts, tol, full: SearchResult, ranked: list, subsets: int, seconds: float) -> dict:
+    """The ``solves`` row, with the smallest cover of the ranked designs (ids are ranks)."""
+    from gripdesign.engine.match import smallest_cover
+
+    pids = [int(p["part_id"]) for p in parts]
+    bit = {pid: i for i, pid in enumerate(pids)}
+    cover = smallest_cover([sum(1 << bit[p] for p in d.covered) for d in ranked], len(pids))
+    return {
+        "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "part_ids": pids,
+        "parts": [p["name"] for p in parts], "pivot_part_id": full.pivot, "eps_d": tol.eps_d,
+        "eps_gamma": tol.eps_gamma, "eps_phi": tol.eps_phi, "eps_theta": tol.eps_theta,
+        "n_taking": len(full.witnesses), "n_designs": len(ranked),
+        "n_complete": sum(len(d.covered) == len(pids) for d in ranked),
+        "cover": [] if cover is None else [i + 1 for i in cover.chosen],
+        "cover_exact": None if cover is None else cover.exact,
+        "cover_lower_bound": None if cover is None else cover.lower_bound,
+        "cover_ratio_bound": None if cover is None else cover.ratio_bound, "subsets_searched": subsets,
+        "max_states": full.stats.max_states, "max_candidates": full.stats.max_candidates,
+        "seconds": round(seconds, 3),
+    }
+
+
+def _design_rows(ranked: list[Design], names: dict, verifier: Verifier, n_parts: int) -> tuple[list, list]:
+    from gripdesign.store.designs import FEATURES
+
+    rows_d, rows_p = [], []
+    for i, d in enumerate(ranked, start=1):
+        conf = d.chosen.configuration
+        rows_d.append({"design_id": i, "complete": len(d.covered) == n_parts, "n_covered": len(d.covered),
+                       "worst_q": d.worst_q, "stored_q": d.stored_q, "pivot_part_id": d.pivot,
+                       "pivot_grasp_id": d.chosen.pivot_grasp, "n_pivot_grasps": d.size,
+                       "witnesses_tried": d.tried, "searched": list(d.searched),
+                       **{f: float(conf[k]) for k, f in enumerate(FEATURES)}})
+        for pid in d.searched:
+            r = d.results[pid]
+            row = {"design_id": i, "part_id": pid, "part": names[pid], "grasp_id": r.row.grasp_id,
+                   "perm": r.row.perm, "c1": r.row.contacts[0], "c2": r.row.contacts[1], "c3": r.row.contacts[2],
+                   "q": r.row.q, "verified_q": r.verified_q, "q_part": float(verifier.rows[pid]["q_part"]),
+                   "covered": r.covered, "fit_rms": r.rms}
+            for k in range(3):
+                for a, axis in enumerate("xyz"):
+                    row[f"{axis}{k + 1}"] = float(r.points[k, a])
+                    row[f"n{axis}{k + 1}"] = float(r.normals[k, a])
+            rows_p.append(row)
+    return rows_d, rows_p

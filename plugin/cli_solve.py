@@ -1,0 +1,122 @@
+"""`gripdesign solve` and `gripdesign designs`: the common-design search and its results."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.markup import escape
+from rich.table import Table
+
+from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, out_console, print_json, user_errors
+
+FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+
+
+def register(app: typer.Typer) -> None:
+    """Add the commands to the main app (called by plugin/cli.py)."""
+    app.command("solve")(solve)
+    app.command("designs")(designs)
+
+
+@user_errors
+def solve(
+    parts: Optional[str] = typer.Option(None, "--parts", help="Comma-separated part names (default: all parts)."),
+    top: int = typer.Option(10, "--top", "-k", help="How many designs to list."),
+    eps_d: Optional[float] = typer.Option(None, "--eps-d", help="Edge-length tolerance in % (default: the "
+                                                                "project's eps_d_pct)."),
+    eps_gamma: Optional[float] = typer.Option(None, "--eps-gamma", help="Triangle-angle tolerance in degrees."),
+    eps_phi: Optional[float] = typer.Option(None, "--eps-phi", help="Normal-to-plane angle tolerance in degrees."),
+    eps_theta: Optional[float] = typer.Option(None, "--eps-theta", help="In-plane normal angle tolerance in "
+                                                                        "degrees (circular)."),
+    project: Optional[Path] = ProjectOpt,
+    as_json: bool = JsonOpt,
+):
+    """Find the gripper designs common to the parts, verify them on every part, rank and store them.
+
+    Example:  gripdesign solve --parts bracket,housing --top 5 --eps-d 5
+    """
+    from gripdesign.store.solve import SolveRequest
+    from gripdesign.store.solve import solve as run
+
+    names = None if parts is None else tuple(n for n in parts.split(",") if n.strip())
+    req = SolveRequest(parts=names, top=top, eps_d_pct=eps_d, eps_gamma_deg=eps_gamma, eps_phi_deg=eps_phi,
+                       eps_theta_deg=eps_theta)
+    with Bar("solving", quiet=as_json) as bar:
+        def progress(step: str, done: int, total: int) -> None:
+            if bar.progress is not None:
+                bar.progress.update(bar.task, description=step, completed=done, total=total)
+
+        res = run(project, req, progress=progress, message=bar.note)
+    if as_json:
+        print_json(res)
+        return
+    print_summary(res)
+
+
+@user_errors
+def designs(
+    top: Optional[int] = typer.Option(None, "--top", "-k", help="How many designs to list (default: all)."),
+    project: Optional[Path] = ProjectOpt,
+    as_json: bool = JsonOpt,
+):
+    """List the designs of the last solve (the ids `export` takes).
+
+    Example:  gripdesign designs --json
+    """
+    from gripdesign.engine.errors import GripError
+    from gripdesign.store import designs as store
+    from gripdesign.store.catalog import Project
+
+    if top is not None and top < 1:
+        raise GripError(f"--top must be at least 1, got {top}")
+    with Project.open(project, read_only=True) as pr:
+        res = store.summary(pr.con, top)
+    if res is None:
+        raise GripError("no designs yet: run `gripdesign solve` first")
+    if as_json:
+        print_json(res)
+        return
+    print_summary(res)
+
+
+def _deg(x: float) -> str:
+    return f"{math.degrees(x):.1f}"
+
+
+def _config(f: dict) -> str:
+    return (f"d {f['d']:.1f} mm, gamma {_deg(f['gamma1'])}/{_deg(f['gamma2'])}, "
+            f"phi {_deg(f['phi1'])}/{_deg(f['phi2'])}/{_deg(f['phi3'])}, "
+            f"theta {_deg(f['theta1'])}/{_deg(f['theta2'])}/{_deg(f['theta3'])}")
+
+
+def _table(rows: list[dict], title: str) -> Table:
+    t = Table("id", "worst Q", "configuration (deg, mm)", escape("parts: grasp [contacts] stored Q -> verified Q"),
+              title=title, title_justify="left")
+    for d in rows:
+        per = "\n".join(f"{p['part']}: {p['grasp_id']} {p['contacts']} {p['q']:.3f} -> {p['verified_q']:.3f}"
+                        for p in d["parts"])
+        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", _config(d["features"]), escape(per))
+    return t
+
+
+def print_summary(res: dict) -> None:
+    """The rich rendering of designs.summary()."""
+    n = len(res["parts"])
+    if res["designs"]:
+        out_console.print(_table(res["designs"], f"designs common to all {n} parts ({', '.join(res['parts'])})"))
+        out_console.print(f"{res['n_taking']:,} pivot grasps take part; best design: {res['designs'][0]['id']} "
+                          "(use `gripdesign export ID`)", markup=False)
+        return
+    out_console.print(f"no design covers all {n} parts ({', '.join(res['parts'])}).", markup=False)
+    if res["partial"]:
+        out_console.print(_table(res["partial"], "best partial designs (each covers the parts listed)"))
+    if res["cover"]:
+        how = ("exact" if res["cover_exact"] else
+               f"greedy: at most {res['cover_ratio_bound']:.2f} x the fewest, and no fewer than "
+               f"{res['cover_lower_bound']} exist")
+        out_console.print(f"smallest set of designs covering every part ({len(res['cover'])}, {how}): "
+                          + ", ".join(str(i) for i in res["cover"]), markup=False)
+    else:
+        out_console.print("no set of designs covers every part: some part has no verified grasp.", markup=False)

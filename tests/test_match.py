@@ -1,0 +1,191 @@
+"""engine/match.py: solution boxes, their centre, the brute force, clustering, set cover."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from gripdesign.engine.match import (
+    PartLabels, brute_force, cluster, covers, hull_add, hull_centre, normalize_theta, pivot_index,
+    shortest_arc, smallest_cover, within,
+)
+from gripdesign.store.settings import Tolerances
+
+TOL = Tolerances(eps_d=0.04, eps_gamma=math.radians(4.0), eps_phi=math.radians(17.5), eps_theta=math.radians(17.5))
+EPS = np.array([TOL.eps_gamma] * 2 + [math.log1p(TOL.eps_d)] + [TOL.eps_phi] * 3 + [TOL.eps_theta] * 3)
+BASE = np.array([1.0, 0.7, 40.0, 1.5, 1.6, 1.7, 0.3, -2.0, 3.1])
+
+
+def grow(points: np.ndarray):
+    """Hull of ``points (k, 9)`` grown one by one; ok is False once it stops fitting."""
+    lo = hi = points[:1]
+    ok = True
+    for p in points[1:]:
+        lo, hi, good = hull_add(lo, hi, p[None], TOL)
+        ok &= bool(good[0])
+    return lo, hi, ok
+
+
+def cloud(rng, k: int, spread: float) -> np.ndarray:
+    """k vectors around BASE, each coordinate within +-spread tolerances of it (d in ln space)."""
+    off = rng.uniform(-spread, spread, (k, 9)) * EPS
+    pts = BASE + off
+    pts[:, 2] = BASE[2] * np.exp(off[:, 2])
+    pts[:, 6:] = np.mod(pts[:, 6:] + math.pi, 2 * math.pi) - math.pi  # theta3 = 3.1 straddles the seam
+    return normalize_theta(pts)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 32 - 1), k=st.integers(2, 6))
+def test_hull_is_min_max_and_shortest_arc(seed, k):
+    rng = np.random.default_rng(seed)
+    pts = cloud(rng, k, 1.0)  # every pair within 2 eps: always fits
+    lo, hi, ok = grow(pts)
+    assert ok
+    lin = [0, 1, 2, 3, 4, 5]
+    np.testing.assert_array_equal(lo[0, lin], pts[:, lin].min(axis=0))
+    np.testing.assert_array_equal(hi[0, lin], pts[:, lin].max(axis=0))
+    arc = np.mod(hi[0, 6:] - lo[0, 6:], 2 * math.pi)
+    np.testing.assert_allclose(arc, shortest_arc(pts[:, 6:].T), atol=1e-12)
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 32 - 1), k=st.integers(2, 6))
+def test_hull_fits_iff_every_dimension_spans_at_most_two_eps(seed, k):
+    rng = np.random.default_rng(seed)
+    pts = cloud(rng, k, 1.6)
+    _, _, ok = grow(pts)
+    span = pts.max(axis=0) - pts.min(axis=0)
+    span[2] = math.log(pts[:, 2].max() / pts[:, 2].min())
+    span[6:] = shortest_arc(pts[:, 6:].T)
+    margin = 2 * EPS - span
+    if np.all(margin > 1e-12):
+        assert ok
+    if np.any(margin < -1e-12):
+        assert not ok
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 32 - 1), k=st.integers(1, 6))
+def test_centre_covers_every_point_of_a_fitting_hull(seed, k):
+    rng = np.random.default_rng(seed)
+    pts = cloud(rng, k, 1.0)
+    lo, hi, ok = grow(pts)
+    assert ok
+    v = hull_centre(lo, hi)
+    assert np.all(covers(np.repeat(v, k, 0), pts, TOL, slack=1e-12))
+    assert -math.pi < v[0, 6:].min() and v[0, 6:].max() <= math.pi
+
+
+def test_centre_is_not_one_of_the_vectors():
+    """Three parts spread by 1.8 eps in gamma1: only the middle of the box covers all three."""
+    pts = np.stack([BASE, BASE, BASE])
+    pts[:, 0] += np.array([-0.9, 0.9, 0.2]) * EPS[0]
+    lo, hi, ok = grow(pts)
+    v = hull_centre(lo, hi)[0]
+    assert ok and v[0] == pytest.approx(BASE[0], abs=1e-15)
+    for p in pts:  # no part's own vector covers the other two
+        assert not np.all(covers(np.repeat(p[None], 3, 0), pts, TOL))
+    assert np.all(covers(np.repeat(v[None], 3, 0), pts, TOL, slack=1e-12))
+
+
+def test_theta_seam():
+    a, b = BASE.copy(), BASE.copy()
+    a[6], b[6] = math.pi - 0.1, -math.pi + 0.1  # 0.2 rad apart across the seam
+    lo, hi, ok = hull_add(a[None], a[None], b[None], TOL)
+    assert ok[0]
+    assert abs(abs(hull_centre(lo, hi)[0, 6]) - math.pi) < 1e-12
+    assert within(a[None], b[None], TOL)[0]
+    c = BASE.copy()
+    c[6] = 0.0  # 3 rad from both: the arc would be long
+    assert not hull_add(lo, hi, c[None], TOL)[2][0]
+
+
+def test_minus_pi_is_pi():
+    x = BASE.copy()
+    x[7] = -math.pi
+    assert normalize_theta(x[None])[0, 7] == math.pi
+
+
+def part(pid: int, feats, q=None, grasp_id=None, n_grasps=None) -> PartLabels:
+    feats = np.atleast_2d(np.asarray(feats, dtype=np.float64))
+    r = len(feats)
+    q = np.full(r, 0.3) if q is None else np.asarray(q, np.float64)
+    gid = np.arange(r) if grasp_id is None else np.asarray(grasp_id)
+    return PartLabels(pid, n_grasps or len(np.unique(gid)), gid, np.zeros(r, np.int64), q, feats)
+
+
+def test_brute_force_witness_is_the_best_solution():
+    p1 = part(1, [BASE])
+    near = [BASE + 0.5 * EPS * s for s in (1.0, -1.0)]
+    near[0][2] = BASE[2] * math.exp(0.5 * EPS[2])
+    near[1][2] = BASE[2] * math.exp(-0.5 * EPS[2])
+    p2 = part(2, near, q=[0.2, 0.4], n_grasps=5)
+    out = brute_force([p1, p2], TOL)
+    assert list(out) == [0]
+    w = out[0]
+    assert w.rows == (0, 1) and w.score == 0.3 and w.part_ids == (1, 2)
+
+
+def test_brute_force_finds_nothing_when_a_part_is_far():
+    far = BASE.copy()
+    far[2] *= 1.2  # 20 % longer edge
+    assert brute_force([part(1, [BASE]), part(2, [BASE]), part(3, [far])], TOL) == {}
+
+
+def test_pivot_is_fewest_grasps_then_lowest_id():
+    ps = [part(3, [BASE] * 2, grasp_id=[0, 1]), part(2, [BASE] * 2, grasp_id=[0, 1]), part(5, [BASE] * 3)]
+    assert pivot_index(ps) == 1
+
+
+def test_cluster_single_linkage_chains_and_separates():
+    step = BASE.copy()
+    a = np.stack([BASE, BASE, BASE, BASE])
+    a[1, 0] += 0.9 * EPS[0]  # a0-a1 within eps, a1-a2 within eps, a0-a2 not: one chain
+    a[2, 0] += 1.8 * EPS[0]
+    a[3, 0] += 5.0 * EPS[0]  # far: its own cluster
+    assert not within(a[:1], a[2:3], TOL)[0]
+    assert cluster(a, TOL).tolist() == [0, 0, 0, 1]
+    b = a[[3, 0, 1, 2]]
+    assert cluster(b, TOL).tolist() == [0, 1, 1, 1]  # numbered by first member
+    step[6] = math.pi - 0.05
+    seam = np.stack([step, step])
+    seam[1, 6] = -math.pi + 0.05
+    assert cluster(seam, TOL).tolist() == [0, 0]
+    assert cluster(np.zeros((0, 9)), TOL).tolist() == []
+
+
+def test_cluster_is_exact_at_the_tolerance():
+    a = np.stack([BASE, BASE])
+    a[1, 3] = a[0, 3] + TOL.eps_phi * (1 - 1e-9)
+    assert cluster(a, TOL).tolist() == [0, 0]
+    a[1, 3] = a[0, 3] + TOL.eps_phi * (1 + 1e-6)
+    assert cluster(a, TOL).tolist() == [0, 1]
+
+
+def test_smallest_cover_exact_prefers_rank_order():
+    # parts 0..3; candidates in rank order
+    masks = [0b0011, 0b1100, 0b0110, 0b1001, 0b0001]
+    c = smallest_cover(masks, 4)
+    assert c.chosen == (0, 1) and c.exact and c.ratio_bound == 1.0 and c.lower_bound == 2
+    assert smallest_cover([0b0111, 0b0001], 3).chosen == (0,)
+
+
+def test_smallest_cover_none_when_a_part_is_uncovered():
+    assert smallest_cover([0b001, 0b010], 3) is None
+
+
+def test_smallest_cover_greedy_fallback_states_its_bound():
+    rng = np.random.default_rng(3)
+    masks = [int(m) for m in rng.integers(1, 2 ** 12, 40)]
+    greedy = smallest_cover(masks, 12, exact_limit=10)
+    exact = smallest_cover(masks, 12)
+    assert not greedy.exact and exact.exact
+    assert greedy.lower_bound <= len(exact.chosen) <= len(greedy.chosen)
+    assert len(greedy.chosen) <= greedy.ratio_bound * len(exact.chosen)
+    full = 0
+    for i in greedy.chosen:
+        full |= masks[i]
+    assert full == 2 ** 12 - 1
