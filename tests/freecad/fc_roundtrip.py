@@ -96,7 +96,9 @@ def insert_and_check(index, out):
         close(finger.Placement.toMatrix().A, want.A, 1e-7, "finger %d placement" % k)
         assert finger.Shape.isValid() and finger.Shape.ShapeType == "Solid"
         mesh_volume = Mesh.Mesh(os.path.join(out, stl)).Volume
-        close(finger.Shape.Volume / mesh_volume, 1.0, 1e-6, "finger %d volume vs %s" % (k, stl))
+        # 1e-5 relative: the STL stores float32 coordinates and Part.Shape.makeShapeFromMesh + sewing
+        # moves a vertex by up to ~1e-6 relative on the fingers' many small faces.
+        close(finger.Shape.Volume / mesh_volume, 1.0, 1e-5, "finger %d volume vs %s" % (k, stl))
         # finger k's pad is on contact k: that point lies on the part and on the finger
         point = want.multiply(FreeCAD.Vector(*entry["points_gripper"][k - 1]))
         on_part = obj.Shape.distToShape(Part.Vertex(point))[0]
