@@ -30,29 +30,9 @@ from gripdesign.store import schema
 from gripdesign.store.catalog import LOCK_NAME, Project
 from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.settings import TOML_NAME
+from cli_checks import error_line as _error_line, ok as _ok
 
 N = 20  # contacts per part: C(20, 3) = 1,140 triplets, a few milliseconds
-
-
-def _error_line(result, *names) -> str:
-    """Exit 2, exactly one stderr line 'error: ...' holding each of names, no traceback."""
-    out = result.stdout + result.stderr
-    assert result.exit_code == 2, (result.exit_code, out, result.exception)
-    assert isinstance(result.exception, SystemExit), repr(result.exception)
-    assert "Traceback" not in out
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error: "), lines[0]
-    for name in names:
-        assert str(name) in lines[0], (name, lines[0])
-    return lines[0]
-
-
-def _ok(result):
-    out = result.stdout + result.stderr
-    assert result.exit_code == 0, (result.exit_code, out, result.exception)
-    assert "Traceback" not in out
-    return result
 
 
 def _parts(run_cli, project) -> list[dict]:

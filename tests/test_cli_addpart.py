@@ -15,29 +15,9 @@ import pytest
 import trimesh
 
 from gripdesign.store.parts import list_parts
+from cli_checks import error_line as _error_line, ok as _ok
 
 N = 40  # --contacts for these tests
-
-
-def _ok(result):
-    assert result.exit_code == 0, (result.exit_code, result.stdout, result.stderr, result.exception)
-    assert "Traceback" not in result.stdout + result.stderr
-    return result
-
-
-def _error_line(result, *names) -> str:
-    """The refusal convention: exit 2, one stderr line 'error: ...' naming each of names, no traceback."""
-    out = result.stdout + result.stderr
-    assert result.exit_code == 2, (result.exit_code, out, result.exception)
-    assert isinstance(result.exception, SystemExit), repr(result.exception)
-    assert "Traceback" not in out
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, result.stderr
-    line = lines[0]
-    assert line.startswith("error: "), line
-    for name in names:
-        assert str(name) in line, (name, line)
-    return line
 
 
 @pytest.fixture

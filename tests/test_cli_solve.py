@@ -14,26 +14,10 @@ import pytest
 import trimesh
 
 from gripdesign.engine.contacts import closest_surface
+from cli_checks import error_line as _error_line, ok as _ok
 
 N = 30  # --contacts
 FEATURES = ["gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3"]
-
-
-def _ok(result):
-    assert result.exit_code == 0, (result.exit_code, result.stdout, result.stderr, result.exception)
-    assert "Traceback" not in result.stdout + result.stderr
-    return result
-
-
-def _error_line(result, *words) -> str:
-    out = result.stdout + result.stderr
-    assert result.exit_code == 2, (result.exit_code, out, result.exception)
-    assert "Traceback" not in out
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    for w in words:
-        assert w in lines[0], (w, lines[0])
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
