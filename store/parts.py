@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
-import json
 import math
 import os
 import re
@@ -305,18 +304,3 @@ def remove_part(project_dir: Path | None, name: str, message=None) -> dict:
 def list_parts(project_dir: Path | None, message=None) -> list[dict]:
     with Project.open(project_dir, read_only=True, message=message) as pr:
         return [summary(p) for p in pr.parts()]
-
-
-def dumps(obj) -> str:
-    return json.dumps(obj, indent=2, default=_json_default)
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(type(o).__name__)
-
