@@ -407,6 +407,28 @@ def pair_scan(i, j, rt, ut, lim, ok):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _in_limits(tri, ru, span):
+    """The triplet's edges lie within the gripper limits span = (rho mm, max_span_mm,
+    min_spacing_mm; 0 = off), exactly (squared lengths in r units times rho^2)."""
+    if span[1] <= 0.0 and span[2] <= 0.0:
+        return True
+    a, b, c = tri[0], tri[1], tri[2]
+    l1 = _sq(ru, a, b)
+    l2 = _sq(ru, a, c)
+    l3 = _sq(ru, b, c)
+    rho = span[0]
+    if span[1] > 0.0 and max(l1, max(l2, l3)) * rho * rho > span[1] * span[1]:
+        return False
+    return not (span[2] > 0.0 and min(l1, min(l2, l3)) * rho * rho < span[2] * span[2])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _sq(ru, a, b):
+    d0, d1, d2 = ru[b, R, 0] - ru[a, R, 0], ru[b, R, 1] - ru[a, R, 1], ru[b, R, 2] - ru[a, R, 2]
+    return d0 * d0 + d1 * d1 + d2 * d2
+
+
+@njit(cache=True, nogil=True, inline="always")
 def prefilter(tri, ru, fv, sin_a, span, s3):
     """DESIGN.md's necessary conditions for force closure as a margin: the smallest of
     sin(alpha) - |u_i . n_f| and the straddle margins max_k f_ik . n_f, -min_k f_ik . n_f (< 0: not
@@ -415,14 +437,9 @@ def prefilter(tri, ru, fv, sin_a, span, s3):
     a, b, c = tri[0], tri[1], tri[2]
     d10, d11, d12 = ru[b, R, 0] - ru[a, R, 0], ru[b, R, 1] - ru[a, R, 1], ru[b, R, 2] - ru[a, R, 2]
     d20, d21, d22 = ru[c, R, 0] - ru[a, R, 0], ru[c, R, 1] - ru[a, R, 1], ru[c, R, 2] - ru[a, R, 2]
-    d30, d31, d32 = ru[c, R, 0] - ru[b, R, 0], ru[c, R, 1] - ru[b, R, 1], ru[c, R, 2] - ru[b, R, 2]
     l1 = d10 * d10 + d11 * d11 + d12 * d12
     l2 = d20 * d20 + d21 * d21 + d22 * d22
-    l3 = d30 * d30 + d31 * d31 + d32 * d32
-    rho = span[0]
-    if span[1] > 0.0 and max(l1, max(l2, l3)) * rho * rho > span[1] * span[1]:
-        return -np.inf
-    if span[2] > 0.0 and min(l1, min(l2, l3)) * rho * rho < span[2] * span[2]:
+    if not _in_limits(tri, ru, span):
         return -np.inf
     n0, n1, n2 = d11 * d22 - d12 * d21, d12 * d20 - d10 * d22, d10 * d21 - d11 * d20
     nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
@@ -550,10 +567,61 @@ def _decide(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss):
 
 
 @njit(cache=True, nogil=True)
-def _decide_block(i0, i1, j0, ru_, fv_, ft_, ck_, cos_a, sin_a, span, q_keep, out_tri, out_q, s3_, ss_, tri_):
+def pair_scan_q(i, j, rt, ut, lim, tq, ok):
+    """ok[k] (k > j): (i, j, k) may have Q > q (engine.quality, "Pruning by the bound"): for each
+    contact c, sin(alpha) |N x u_c| - cos(alpha) |N . u_c| >= tq |e_c| (N = d x e, e_c the edge
+    opposite c), looser by 1e-13 |d| |e| than exact arithmetic (the terms are well conditioned:
+    |N x u| is not formed as a difference); plus pair_scan's collinearity and gripper limits.
+    tq = q (1 - 1e-9). Vectorised, branch-free."""
+    sin_a, coll, hi, lo = lim  # sin(alpha) + 1e-9: looser
+    cos_a = math.sqrt(1.0 - sin_a * sin_a)
+    n = rt.shape[1]
+    d0, d1, d2 = rt[0, j] - rt[0, i], rt[1, j] - rt[1, i], rt[2, j] - rt[2, i]
+    l1 = d0 * d0 + d1 * d1 + d2 * d2
+    tk = tq * math.sqrt(l1)
+    for k in range(j + 1, n):
+        e0, e1, e2 = rt[0, k] - rt[0, i], rt[1, k] - rt[1, i], rt[2, k] - rt[2, i]
+        f0, f1, f2 = rt[0, k] - rt[0, j], rt[1, k] - rt[1, j], rt[2, k] - rt[2, j]
+        n0, n1, n2 = d1 * e2 - d2 * e1, d2 * e0 - d0 * e2, d0 * e1 - d1 * e0
+        l2 = e0 * e0 + e1 * e1 + e2 * e2
+        l3 = f0 * f0 + f1 * f1 + f2 * f2
+        nl = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        de = math.sqrt(l1 * l2)
+        slack = 1e-13 * de
+        mi = _cone_slack(n0, n1, n2, ut[0, i], ut[1, i], ut[2, i], sin_a, cos_a) - tq * math.sqrt(l3)
+        mj = _cone_slack(n0, n1, n2, ut[0, j], ut[1, j], ut[2, j], sin_a, cos_a) - tq * math.sqrt(l2)
+        mk = _cone_slack(n0, n1, n2, ut[0, k], ut[1, k], ut[2, k], sin_a, cos_a) - tk
+        ok[k] = ((min(mi, min(mj, mk)) >= -slack) & (nl > coll * de) & (max(l1, max(l2, l3)) <= hi)
+                 & (min(l1, min(l2, l3)) >= lo))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cone_slack(n0, n1, n2, u0, u1, u2, sin_a, cos_a):
+    """|N| sin(alpha - beta) for a unit u at angle beta = asin(|u . N| / |N|) out of the plane
+    normal to N (can be < 0): sin(alpha) |N x u| - cos(alpha) |N . u|."""
+    c0, c1, c2 = n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0
+    return sin_a * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2) - cos_a * abs(n0 * u0 + n1 * u1 + n2 * u2)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _decide_kept(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss):
+    """The kept decision alone (no force-closure count), after pair_scan_q: a value
+    > max(q_keep, 1e-9) iff Q is, and then it is the exact Q. The gripper limits exactly, then the
+    candidate loop stopping at the bound (a grasp not in force closure has a candidate with
+    v <= 0; prefilter's other tests are implied by pair_scan_q and the first candidates)."""
+    if not _in_limits(tri, ru, span):
+        return 0.0
+    return triplet_q(tri, ru, fv, ft, ck, cos_a, max(q_keep, FC_EPS), s3, ss)
+
+
+@njit(cache=True, nogil=True)
+def _decide_block(i0, i1, j0, ru_, fv_, ft_, ck_, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, s3_, ss_,
+                  tri_):
     """Decide every triplet i < j < k with i in [i0, i1), in lexicographic order, from pair (i0, j0).
 
-    Triplets failing pair_scan (a looser copy of prefilter's tests) are not FC and not kept.
+    count_fc: also decide force closure of every triplet (n_fc; pair_scan, then _decide), else
+    decide only "Q > q_keep" (n_fc = -1; pair_scan_q, then _decide_kept): the same kept set.
+    Triplets failing the scan are not kept (and not FC when counting).
     Writes kept triplets (Q > q_keep) to out_tri (cap, 3) int32 / out_q (cap,), cap >= n.
     Returns (n_kept, n_fc, i, j): the block ended (i = i1) or the buffer might not hold pair
     (i, j), which is then undecided: resume there. s3_, ss_, tri_: engine.quality._block_scratch().
@@ -562,24 +630,31 @@ def _decide_block(i0, i1, j0, ru_, fv_, ft_, ck_, cos_a, sin_a, span, q_keep, ou
     s3, ss, tri = raw_view(s3_), raw_view(ss_), raw_view(tri_)
     n = ru.shape[0]
     kept = 0
-    n_fc = 0
+    n_fc = 0 if count_fc else -1
     cap = out_q.shape[0]
     rt, ut = np.ascontiguousarray(ru[:, 0, :].T), np.ascontiguousarray(ru[:, 1, :].T)
     lim = scan_limits(sin_a, span)
+    tq = max(q_keep, FC_EPS) * (1.0 - _SCAN_SLACK)
     ok = np.zeros(n, dtype=np.bool_)
     for i in range(i0, i1):
         for j in range(j0 if i == i0 else i + 1, n):
             if kept + n - j - 1 > cap:
                 return kept, n_fc, i, j
-            pair_scan(i, j, rt, ut, lim, ok)
+            if count_fc:
+                pair_scan(i, j, rt, ut, lim, ok)
+            else:
+                pair_scan_q(i, j, rt, ut, lim, tq, ok)
             for k in range(j + 1, n):
                 if not ok[k]:
                     continue
                 tri[0], tri[1], tri[2] = i, j, k
-                q, fc = _decide(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss)
-                if fc:
-                    n_fc += 1
-                if q > q_keep and fc:
+                if count_fc:
+                    q, fc = _decide(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss)
+                    n_fc += fc
+                    q = q if fc else 0.0
+                else:
+                    q = _decide_kept(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss)
+                if q > q_keep and q > FC_EPS:
                     out_tri[kept, 0], out_tri[kept, 1], out_tri[kept, 2] = i, j, k
                     out_q[kept] = q
                     kept += 1
@@ -597,3 +672,22 @@ def _decide_many(tris, q_keep, ru_, fv_, ft_, ck_, cos_a, sin_a, s3_, ss_, tri_)
         tri[0], tri[1], tri[2] = tris[i, 0], tris[i, 1], tris[i, 2]
         vals[i], fcs[i] = _decide(tri, ru, fv, ft, ck, cos_a, sin_a, _NO_SPAN, q_keep, s3, ss)
     return vals, fcs
+
+
+@njit(cache=True, nogil=True)
+def _kept_many(tris, q_keep, ru_, fv_, ft_, ck_, cos_a, sin_a, s3_, ss_, tri_):
+    """The enumeration's kept-only decision (pair_scan_q, then _decide_kept) on each row of tris
+    (m, 3) int64 with i < j < k: (m,) values, > max(q_keep, 1e-9) exactly for the kept."""
+    ru, fv, ft, ck = raw_view(ru_), raw_view(fv_), raw_view(ft_), raw_view(ck_)
+    s3, ss, tri = raw_view(s3_), raw_view(ss_), raw_view(tri_)
+    rt, ut = np.ascontiguousarray(ru[:, 0, :].T), np.ascontiguousarray(ru[:, 1, :].T)
+    lim = scan_limits(sin_a, _NO_SPAN)
+    tq = max(q_keep, FC_EPS) * (1.0 - _SCAN_SLACK)
+    ok = np.zeros(ru.shape[0], dtype=np.bool_)
+    vals = np.zeros(tris.shape[0])
+    for r in range(tris.shape[0]):
+        tri[0], tri[1], tri[2] = tris[r, 0], tris[r, 1], tris[r, 2]
+        pair_scan_q(tri[0], tri[1], rt, ut, lim, tq, ok)
+        if ok[tri[2]]:
+            vals[r] = _decide_kept(tri, ru, fv, ft, ck, cos_a, sin_a, _NO_SPAN, q_keep, s3, ss)
+    return vals

@@ -52,6 +52,33 @@ exceed 1e-7 (robustly not FC: done, no candidate loop), then the candidate loop
 down to q_keep; FC of the not-kept is the planar test's when robust, else the
 loop's down to 1e-9.
 
+Pruning by the bound (the default enumeration; count_fc=False). Only "Q > q" is decided,
+never force closure, so a triplet may be dropped as soon as an upper bound on Q is <= q.
+Rule 1 (edge rotation): take the twist about the line through two contacts a, b, i.e. the
+direction A = (-(e x r_a), e) with e = unit(r_b - r_a). Its velocity field v(r) = e x (r - r_a)
+vanishes at a and b, so A . w = 0 on their 2s wrenches, and on contact c it is
+A . w_ck = f_ck . v(r_c) = h_c (n . f_ck), h_c = the distance of r_c from the line (the
+triangle's altitude at c) and n = +-n_f. Hence min(h(A), h(-A)) = h_c min(max_k n . f_ck,
+max_k -n . f_ck) and Q <= h_c sigma_c / |A|, |A| = sqrt(1 + |e x r_a|^2) >= 1.
+Rule 2 (cone slack): the tips lie on the Coulomb cone of half-angle alpha about u_c; if u_c
+is at angle beta = asin|u_c . n_f| from the plane, the cone's largest values of n . f and
+-n . f are sin(alpha + beta) and sin(alpha - beta), so sigma_c <= sin(alpha - beta) (<= 0 when
+beta >= alpha: not FC, DESIGN.md's necessary condition). So Q > q needs, for every contact c,
+h_c sin(alpha - beta_c) > q, i.e. with N = (r_j - r_i) x (r_k - r_i), |N| = h_c |e_c| (e_c the
+edge opposite c): sin(alpha) |N x u_c| - cos(alpha) |N . u_c| > q |e_c|. pair_scan_q tests it
+for each pair (i, j) on all k at once (vectorised), looser by a relative 1e-9 in q and
+1e-13 |d| |e| absolute, far above the rounding of these well-conditioned terms, so it never
+drops a triplet with Q > q (tests compare with the exhaustive path and with Qhull). With
+q = 0 it is exactly the "normal within alpha of the plane" condition. It halves (box-like) to
+quarters (bottle-like) the triplets that reach the candidate loop. Rule 1 with the exact
+pyramid and the exact |A| is the loop's first three candidates (polygon + polygon), so
+the loop itself starts with the sharpest form of this bound. Kept-only triplets skip the
+planar force-closure test: the loop stopping at q decides "Q > q" alone (a grasp not in
+force closure has a candidate with v <= 0). Gripper limits (max_span_mm, min_spacing_mm)
+drop triplets whose edges fall outside them, as before.
+With count_fc the enumeration decides force closure of every triplet too (the parts table's
+n_fc) by the exhaustive path below; the kept set is the same either way.
+
 Cost and layout (engine._qkernel). Every compiled call or inlined body pays an
 atomic reference-count pair per array it receives, shared by the worker threads, so
 the data travels in four arrays (pack) and the loops work on raw views without a
@@ -67,11 +94,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripdesign.engine._qkernel import FC_EPS, _decide_block, _decide_many
+from gripdesign.engine._qkernel import FC_EPS, _decide_block, _decide_many, _kept_many
 from gripdesign.engine.cones import contact_frames, pyramid, pyramid_angles
 
-__all__ = ["FC_EPS", "ContactData", "Enumeration", "contact_data", "enumerate_fcgs", "grasp_quality",
-           "triplet_blocks", "triplet_decisions", "triplet_quality"]
+__all__ = ["FC_EPS", "ContactData", "Enumeration", "ThreadExecutor", "block_size", "contact_data", "decide_range",
+           "enumerate_blocks", "enumerate_fcgs", "grasp_quality", "kept_decisions", "triplet_blocks",
+           "triplet_decisions", "triplet_quality"]
 _CHUNK = 1 << 20  # kept triplets per output buffer (16 MB); a block resumes in a new one when full
 
 
@@ -165,9 +193,20 @@ def triplet_quality(cd: "ContactData", triplets: np.ndarray) -> np.ndarray:
 
 
 def triplet_decisions(cd: "ContactData", triplets: np.ndarray, q_keep: float) -> tuple[np.ndarray, np.ndarray]:
-    """The enumeration's per-triplet decisions (value, is_fc) for triplets (m, 3): for tests and benchmarks."""
+    """The enumeration's per-triplet decisions (value, is_fc) for triplets (m, 3), as with
+    count_fc (every triplet decided): for tests and benchmarks."""
     tris = np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
     return _decide_many(tris, q_keep, *pack(cd), *_block_scratch(cd.tips.shape[1]))
+
+
+def kept_decisions(cd: "ContactData", triplets: np.ndarray, q_keep: float) -> np.ndarray:
+    """The default enumeration's per-triplet values (pruned scan, then the kept-only decision) for
+    sorted triplets (m, 3) (i < j < k): (m,) float64, > max(q_keep, 1e-9) exactly for the kept
+    grasps, and then the exact Q. For tests and benchmarks."""
+    tris = np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
+    if len(tris) and not (np.all(tris[:, 0] < tris[:, 1]) and np.all(tris[:, 1] < tris[:, 2])):
+        raise ValueError("kept_decisions needs sorted triplets (i < j < k)")
+    return _kept_many(tris, q_keep, *pack(cd), *_block_scratch(cd.tips.shape[1]))
 
 
 def grasp_quality(points, normals, tangents, com, rho, mu, s) -> np.ndarray:
@@ -190,13 +229,13 @@ class Enumeration:
 
     triplets: (k, 3) int32 contact ids i < j < k in lexicographic order;
     quality: (k,) float64 exact Q (> q_keep); n_triplets: C(n, 3); n_fc: number
-    with Q > 1e-9 (among those inside the gripper limits).
+    with Q > 1e-9 (among those inside the gripper limits), None when not counted.
     """
 
     triplets: np.ndarray
     quality: np.ndarray
     n_triplets: int
-    n_fc: int
+    n_fc: int | None
 
 
 def triplet_blocks(n: int, target: int = 200_000) -> list[tuple[int, int]]:
@@ -213,42 +252,95 @@ def triplet_blocks(n: int, target: int = 200_000) -> list[tuple[int, int]]:
     return blocks
 
 
-def enumerate_fcgs(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0, min_spacing_mm: float = 0.0,
-                   rho: float = 1.0, workers: int | None = None, progress=None) -> Enumeration:
-    """Decide all C(n,3) triplets; keep those with Q > q_keep (exact).
+def block_size(n: int, block: tuple[int, int]) -> int:
+    """Number of triplets i < j < k of range(n) whose first index i lies in block = [i0, i1)."""
+    return sum((n - i - 1) * (n - i - 2) // 2 for i in range(block[0], block[1]))
 
-    cd: ContactData of the part's n contacts; rho: the torque scale in mm (for the
-    gripper limits, in mm; 0 = off); workers: threads (default: all cores);
-    progress(done_triplets, total) is called after each block, in block order.
+
+def decide_range(shared: tuple, block: tuple[int, int]) -> Enumeration:
+    """Decide every triplet whose first contact lies in block = [i0, i1) (lexicographic order).
+
+    shared = (packed, span, q_keep, count_fc): pack(cd), (rho mm, max_span_mm, min_spacing_mm),
+    the bound, and whether to count the force-closure triplets too (slower). A module-level
+    function of picklable arguments, so that any executor (threads,
+    processes, Ray tasks) runs it; its result depends on its arguments alone.
+    Returns an Enumeration of the block (n_triplets = its triplet count).
     """
-    n, s = cd.tips.shape[:2]
+    packed, span, q_keep, count_fc = shared
+    n, s = packed[0].shape[0], packed[1].shape[2]
+    i0, i1 = block
+    size = block_size(n, block)
+    cap = max(n, min(size, _CHUNK))
+    tri_parts, q_parts, n_fc, i, j = [], [], 0, i0, i0 + 1
+    while i < i1:  # chunks end on pair boundaries: the decisions are the same in any chunking
+        out_tri, out_q = np.empty((cap, 3), dtype=np.int32), np.empty(cap)
+        kept, f, i, j = _decide_block(i, i1, j, *packed, span, float(q_keep), bool(count_fc), out_tri, out_q,
+                                     *_block_scratch(s))
+        tri_parts.append(out_tri[:kept].copy())
+        q_parts.append(out_q[:kept].copy())
+        n_fc += f
+    tris = np.concatenate(tri_parts) if tri_parts else np.empty((0, 3), dtype=np.int32)
+    qs = np.concatenate(q_parts) if q_parts else np.empty(0)
+    return Enumeration(triplets=tris, quality=qs, n_triplets=size, n_fc=int(n_fc) if count_fc else None)
+
+
+class ThreadExecutor:
+    """The default, embedded executor: ``workers`` threads in this process (the kernel releases the GIL).
+
+    The executor protocol enumerate_blocks needs: run(fn, shared, items, window) yields
+    fn(shared, item) for each item, in item order, with at most ``window`` items in flight.
+    """
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+
+    def run(self, fn, shared, items, window: int):
+        items = list(items)
+        with ThreadPoolExecutor(max_workers=self.workers) as pool:
+            pending = [pool.submit(fn, shared, it) for it in items[:window]]
+            for k in range(len(items)):
+                got = pending.pop(0).result()
+                if k + window < len(items):
+                    pending.append(pool.submit(fn, shared, items[k + window]))
+                yield got
+
+
+def enumerate_blocks(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0, min_spacing_mm: float = 0.0,
+                     rho: float = 1.0, workers: int | None = None, executor=None, count_fc: bool = False):
+    """Decide all C(n,3) triplets block by block: yields one Enumeration per triplet_blocks(n) entry, in order.
+
+    cd: ContactData of the part's n contacts; rho: the torque scale in mm (for the gripper
+    limits, in mm; 0 = off); executor: an object with run(fn, shared, items, window) (see
+    ThreadExecutor; default ThreadExecutor(workers)); count_fc: also count the triplets in
+    force closure (every one decided; slower), else n_fc is None. At most a few blocks per worker are
+    held at once, so memory stays bounded whatever the part. The blocks (and so every
+    result) depend on n alone, never on the executor or the number of workers.
+    """
+    n = cd.tips.shape[0]
+    shared = (pack(cd), (float(rho), float(max_span_mm), float(min_spacing_mm)), float(q_keep), bool(count_fc))
+    executor = executor if executor is not None else ThreadExecutor(workers)
+    window = 4 * max(1, int(getattr(executor, "workers", 1) or 1))
+    yield from executor.run(decide_range, shared, triplet_blocks(n), window)
+
+
+def enumerate_fcgs(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0, min_spacing_mm: float = 0.0,
+                   rho: float = 1.0, workers: int | None = None, progress=None, executor=None,
+                   count_fc: bool = False) -> Enumeration:
+    """Decide all C(n,3) triplets; keep those with Q > q_keep (exact), all in memory.
+
+    Arguments as enumerate_blocks; progress(done_triplets, total) is called after each
+    block, in block order.
+    """
+    n = cd.tips.shape[0]
     total = n * (n - 1) * (n - 2) // 6
-    args = pack(cd)
-    span = (float(rho), float(max_span_mm), float(min_spacing_mm))
-
-    def run(block):
-        i0, i1 = block
-        size = sum((n - i - 1) * (n - i - 2) // 2 for i in range(i0, i1))
-        cap = max(n, min(size, _CHUNK))
-        tri_parts, q_parts, n_fc, i, j = [], [], 0, i0, i0 + 1
-        while i < i1:  # chunks end on pair boundaries: the decisions are the same in any chunking
-            out_tri, out_q = np.empty((cap, 3), dtype=np.int32), np.empty(cap)
-            kept, f, i, j = _decide_block(i, i1, j, *args, span, float(q_keep), out_tri, out_q, *_block_scratch(s))
-            tri_parts.append(out_tri[:kept].copy())
-            q_parts.append(out_q[:kept].copy())
-            n_fc += f
-        return np.concatenate(tri_parts), np.concatenate(q_parts), n_fc, size
-
-    workers = workers or os.cpu_count() or 1
     tris, qs, fc, done = [], [], 0, 0
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        for t, q, f, size in pool.map(run, triplet_blocks(n)):
-            tris.append(t)
-            qs.append(q)
-            fc += f
-            done += size
-            if progress is not None:
-                progress(done, total)
+    for b in enumerate_blocks(cd, q_keep, max_span_mm, min_spacing_mm, rho, workers, executor, count_fc):
+        tris.append(b.triplets)
+        qs.append(b.quality)
+        fc += b.n_fc or 0
+        done += b.n_triplets
+        if progress is not None:
+            progress(done, total)
     triplets = np.concatenate(tris) if tris else np.empty((0, 3), dtype=np.int32)
     quality = np.concatenate(qs) if qs else np.empty(0)
-    return Enumeration(triplets=triplets, quality=quality, n_triplets=total, n_fc=int(fc))
+    return Enumeration(triplets=triplets, quality=quality, n_triplets=total, n_fc=int(fc) if count_fc else None)

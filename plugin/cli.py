@@ -85,24 +85,40 @@ def add_part(
     allow_open: bool = typer.Option(False, "--allow-open", help="Accept an open mesh; its centre of mass and volume "
                                                                 "then come from its convex hull."),
     workers: Optional[int] = typer.Option(None, "--workers", help="Threads for the enumeration (default: all cores)."),
+    count_fc: bool = typer.Option(False, "--count-fc", help="Also count the triplets in force closure (the parts "
+                                                            "table's n_fc): slower, the kept grasps are the same."),
+    executor: str = typer.Option("local", "--executor", help="Where the triplets are decided: local (threads here), "
+                                                             "ray (RAY_ADDRESS's cluster, else an embedded Ray) or "
+                                                             "ray=ADDRESS (a running cluster: auto, HOST:PORT or "
+                                                             "ray://HOST:PORT). Ray needs the ray extra; the shards "
+                                                             "are the same either way."),
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
     """Load a part, decide every contact triplet exactly and store its FCGS.
 
     Example:  gripdesign add-part housing.stl --units mm --mass 0.4
+
+    On a Ray cluster:  gripdesign add-part housing.stl --executor ray=auto
     """
     from gripdesign.store.parts import AddRequest
     from gripdesign.store.parts import add_part as run
 
     req = AddRequest(file=file, name=name, units=units, contacts=contacts, mass=mass, accel=accel, replace=replace,
-                     allow_open=allow_open, workers=workers)
+                     allow_open=allow_open, workers=workers, executor=executor, count_fc=count_fc)
     with Bar(f"deciding triplets of {file.name}", quiet=as_json) as bar:
         res = run(project, req, progress=bar.update, message=bar.note)
     if as_json:
         print_json(res)
         return
     _print_part_summary(res)
+
+
+def _fc_text(n_fc, short: bool = False) -> str:
+    """The force-closure count, or why there is none."""
+    if n_fc is not None:
+        return f"{n_fc:,}"
+    return "-" if short else "not counted (add-part --count-fc counts it)"
 
 
 def _print_part_summary(res: dict) -> None:
@@ -112,7 +128,7 @@ def _print_part_summary(res: dict) -> None:
         out_console.print(f"  repaired: {r}", markup=False)
     best = "-" if res["best_q"] is None else f"{res['best_q']:.4f}"
     rows = [("faces", f"{res['n_faces']:,}"), ("contacts", f"{res['n_contacts']:,}"),
-            ("triplets decided", f"{res['n_triplets']:,}"), ("force closure", f"{res['n_fc']:,}"),
+            ("triplets decided", f"{res['n_triplets']:,}"), ("force closure", _fc_text(res["n_fc"])),
             (f"kept (Q > {res['q_part']:.4g})", f"{res['n_grasps']:,}"), ("best Q", best),
             ("seconds", f"{res['seconds']:.2f}")]
     table = Table(show_header=False, box=None, pad_edge=False)
@@ -141,7 +157,8 @@ def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
     for r in rows:
         best = "-" if r["best_q"] is None else f"{r['best_q']:.4f}"
         table.add_row(str(r["part_id"]), r["name"], f"{r['n_faces']:,}", f"{r['n_contacts']:,}",
-                      f"{r['n_triplets']:,}", f"{r['n_fc']:,}", f"{r['n_grasps']:,}", best, f"{r['q_part']:.3g}",
+                      f"{r['n_triplets']:,}", _fc_text(r["n_fc"], short=True), f"{r['n_grasps']:,}", best,
+                      f"{r['q_part']:.3g}",
                       f"{r['seconds']:.2f}")
     out_console.print(table)
 

@@ -43,7 +43,8 @@ def _report(rep: dict) -> None:
     table = Table("part", "contacts", "triplets", "force closure", "kept (Q > 0.1)", "best Q", "seconds")
     for p in rep["parts"]:
         best = "-" if p["best_q"] is None else f"{p['best_q']:.3f}"
-        table.add_row(p["name"], f"{p['n_contacts']:,}", f"{p['n_triplets']:,}", f"{p['n_fc']:,}",
+        fc = "-" if p["n_fc"] is None else f"{p['n_fc']:,}"
+        table.add_row(p["name"], f"{p['n_contacts']:,}", f"{p['n_triplets']:,}", fc,
                       f"{p['n_grasps']:,}", best, f"{p['seconds']:.1f}")
     out_console.print(table)
     paper = rep["paper"]

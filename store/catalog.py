@@ -103,12 +103,54 @@ def _sql_str(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
 
 
-def parquet_bytes(table: pa.Table) -> bytes:
-    """Deterministic parquet bytes of a table (no timestamps, fixed options)."""
-    buf = io.BytesIO()
-    pq.write_table(table, buf, compression="zstd", row_group_size=1 << 20, write_statistics=True,
-                   store_schema=False)
-    return buf.getvalue()
+_PARQUET_OPTS = dict(compression="zstd", write_statistics=True, store_schema=False)
+_ROW_GROUP = 1 << 20
+
+
+class Spool:
+    """A shard written a chunk at a time under a temporary name in its final folder.
+
+    Spool(root, folder, sch): the file root/folder/.tmp-<pid>-<token>.parquet (debris for
+    ``check`` once this process is gone); write(table) appends its rows (row groups of at
+    most 2^20 rows, fixed options and no timestamps, so the bytes depend on the rows and
+    on how they were chunked only); close() flushes and fsyncs; discard() removes it.
+    Project.stage_part renames a closed spool into place.
+    """
+
+    def __init__(self, root: Path, folder: str, sch: pa.Schema):
+        (root / folder).mkdir(parents=True, exist_ok=True)
+        self.path = root / folder / f".tmp-{os.getpid()}-{os.urandom(6).hex()}.parquet"
+        self.rows = 0
+        self._writer = pq.ParquetWriter(str(self.path), sch, **_PARQUET_OPTS)
+
+    def write(self, table: pa.Table) -> None:
+        self._writer.write_table(table, row_group_size=_ROW_GROUP)
+        self.rows += table.num_rows
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+            with open(self.path, "rb+") as fh:
+                os.fsync(fh.fileno())
+
+    def discard(self) -> None:
+        with contextlib.suppress(OSError, pa.ArrowException):
+            self.close()
+        with contextlib.suppress(OSError):
+            self.path.unlink()
+
+
+def spool_table(root: Path, folder: str, table: pa.Table) -> Spool:
+    """A closed Spool holding table (written at once)."""
+    sp = Spool(root, folder, table.schema)
+    try:
+        sp.write(table)
+        sp.close()
+    except BaseException:
+        sp.discard()
+        raise
+    return sp
 
 
 def mesh_bytes(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, rho: float, volume: float) -> bytes:
@@ -453,9 +495,11 @@ class Project:
         top = self.con.execute("SELECT max(generation) FROM parts").fetchone()[0]
         return max(meta, 1 if top is None else int(top) + 1)
 
-    def stage_part(self, fcgs: pa.Table, labels: pa.Table, mesh: bytes, replace_id: int | None, hook=None) -> dict:
-        """Write a part's files under a fresh generation without touching the catalog.
+    def stage_part(self, fcgs, labels, mesh: bytes, replace_id: int | None, hook=None) -> dict:
+        """Put a part's files in place under a fresh generation without touching the catalog.
 
+        fcgs, labels: closed Spools (or arrow tables, spooled here) in schema.FCGS_SCHEMA /
+        LABELS_SCHEMA; each is renamed to its final name (atomic, then the folder fsynced).
         The caller holds project_lock (the generation and part id stay free until it commits).
         Returns the file and checksum columns plus part_id and generation. An OSError removes
         what was written and raises GripError; hook(phase) ("shards" after each file) may pause.
@@ -467,22 +511,29 @@ class Project:
             "labels_file": f"{schema.LABELS_DIR}/part_id={pid}/g{gen}.parquet",
             "mesh_file": f"{schema.MESH_DIR}/part_id={pid}/g{gen}.npy",
         }
-        blobs = {"fcgs_file": parquet_bytes(fcgs), "labels_file": parquet_bytes(labels), "mesh_file": mesh}
         written: list[Path] = []
-        for key, rel in files.items():
-            target = self.path / rel
-            try:
+        sums = {}
+        try:
+            for key, src in (("fcgs_file", fcgs), ("labels_file", labels), ("mesh_file", mesh)):
+                target = self.path / files[key]
                 if not target.parent.is_dir():
+                    target.parent.mkdir(parents=True)
                     written.append(target.parent)
-                atomic_write_bytes(target, blobs[key])
+                if isinstance(src, bytes):
+                    atomic_write_bytes(target, src)
+                else:
+                    sp = src if isinstance(src, Spool) else spool_table(self.path, str(target.parent.relative_to(
+                        self.path)), src)
+                    os.replace(sp.path, target)
+                    _fsync_dir(target.parent)
                 written.append(target)
-            except OSError as exc:
-                _remove_paths(written)
-                raise GripError(f"cannot write {rel} ({exc.strerror or exc})", self.path) from None
-            if hook:
-                hook("shards")
-        return dict(part_id=pid, generation=gen, **files, fcgs_sha256=sha256_bytes(blobs["fcgs_file"]),
-                    labels_sha256=sha256_bytes(blobs["labels_file"]), mesh_sha256=sha256_bytes(mesh))
+                sums[key.replace("_file", "_sha256")] = sha256_file(target)
+                if hook:
+                    hook("shards")
+        except OSError as exc:
+            _remove_paths(written)
+            raise GripError(f"cannot write {files[key]} ({exc.strerror or exc})", self.path) from None
+        return dict(part_id=pid, generation=gen, **files, **sums)
 
     def commit_staged(self, row: dict, contacts: dict, staged: dict, hook=None) -> dict:
         """Catalogue staged files (stage_part) in one transaction, replacing the row of the same part_id.
@@ -497,6 +548,7 @@ class Project:
         old = self.part_by_id(pid) if old is not None else None
         try:
             with self.transaction() as con:
+                self._upgrade(con)
                 if old is not None:
                     con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
                     con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
@@ -531,6 +583,15 @@ class Project:
         """
         staged = self.stage_part(fcgs, labels, mesh, replace_id, hook)
         return self.commit_staged(row, contacts, staged, hook)
+
+    @staticmethod
+    def _upgrade(con) -> None:
+        """Bring a catalog of an older schema_version to this one, inside the caller's transaction."""
+        have = int(con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0])
+        if have < 2:  # version 2: n_fc NULL when not counted
+            con.execute("ALTER TABLE parts ALTER COLUMN n_fc DROP NOT NULL")
+        if have < schema.SCHEMA_VERSION:
+            con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", [str(schema.SCHEMA_VERSION)])
 
     def _new_part_id(self) -> int:
         got = self.con.execute("SELECT max(part_id) FROM parts").fetchone()[0]

@@ -13,12 +13,15 @@ rewrites the views, all under the project lock and in one transaction.
 """
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project, project_lock
 
 _DIRS = (schema.FCGS_DIR, schema.LABELS_DIR, schema.MESH_DIR)
+_TEMP_RE = re.compile(r"\.tmp-(\d{1,9})-")
 
 
 def _count_problems(pr: Project, row: dict) -> list[str]:
@@ -42,13 +45,29 @@ def _orphans(pr: Project) -> list[int]:
 
 
 def _debris(pr: Project, rows: list[dict]) -> list[Path]:
+    """Unreferenced files, except the temporary files of a live process (an add-part spooling its
+    shards while it computes: .tmp-<pid>-...)."""
     referenced = {pr.path / r[k] for r in rows for k in ("fcgs_file", "labels_file", "mesh_file")}
     found = []
     for sub in _DIRS:
         base = pr.path / sub
         if base.is_dir():
-            found += [p for p in sorted(base.rglob("*")) if not p.is_dir() and p not in referenced]
+            found += [p for p in sorted(base.rglob("*"))
+                      if not p.is_dir() and p not in referenced and not _live_temp(p.name)]
     return found
+
+
+def _live_temp(name: str) -> bool:
+    m = _TEMP_RE.match(name)
+    if m is None:
+        return False
+    try:
+        os.kill(int(m.group(1)), 0)
+    except (ProcessLookupError, OverflowError):  # gone (or no such pid)
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
 
 
 def _inspect(pr: Project) -> tuple[dict, set[int]]:

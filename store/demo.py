@@ -116,7 +116,8 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dic
     for name in PAPER_PARTS:
         say(f"adding {name} ({contacts} contacts) ...")
         tick = (lambda d, t, n=name: progress(f"add-part {n}", d, t)) if progress else None
-        parts.append(add_part(proj, AddRequest(file=example_file(name), contacts=contacts), progress=tick))
+        parts.append(add_part(proj, AddRequest(file=example_file(name), contacts=contacts, count_fc=True),
+                              progress=tick))
     say("solving ...")
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
     export = _export_best(proj, [d["id"] for d in sol["designs"]], Path(out).expanduser().absolute() / "export", say)

@@ -26,15 +26,17 @@ from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
 from gripdesign.engine.grid import cell_indices
 from gripdesign.engine.mesh import load_part
-from gripdesign.engine.quality import contact_data, enumerate_fcgs
+from gripdesign.engine.quality import Enumeration, contact_data, enumerate_blocks
+from gripdesign.store.executors import make_executor, parse_executor
 from gripdesign.store import schema
-from gripdesign.store.catalog import Project, mesh_bytes, project_lock, sha256_file
+from gripdesign.store.catalog import Project, Spool, mesh_bytes, project_lock, sha256_file
 from gripdesign.store.settings import MAX_CONTACTS, MIN_CONTACTS, settings_digest
 
 ALGORITHM_VERSION = 1
 UNITS = ("mm", "cm", "m", "in")
 MAX_NAME = 64
 MAX_WORKERS = 256
+STREAM_GRASPS = 1 << 20  # kept grasps turned into rows and written at a time (bounds memory)
 Q_MAX = math.sqrt(2.0)  # |w_ik| <= sqrt(2) (unit edges, torque / rho), so Q < sqrt(2) for every grasp
 _NAME_RE = re.compile(r"[\w][\w.\-+]{0,%d}" % (MAX_NAME - 1))
 
@@ -71,6 +73,8 @@ class AddRequest:
     replace: bool = False
     allow_open: bool = False
     workers: int | None = None
+    executor: str = "local"  # "local" (threads here) or "ray" / "ray=ADDRESS" (store.executors)
+    count_fc: bool = False  # also count the force-closure triplets (n_fc; slower)
 
 
 def q_bound(q_min: float, mass: float | None, accel: float, gravity: float, force: float) -> float:
@@ -93,6 +97,7 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
         raise GripError(f"--accel {req.accel} must be a non-negative number of m/s^2", path)
     if req.workers is not None and not 1 <= req.workers <= MAX_WORKERS:
         raise GripError(f"--workers {req.workers} is out of range (1 to {MAX_WORKERS})", path)
+    parse_executor(req.executor, path)
     name = check_name(req.name, path) if req.name is not None else default_name(path)
     return name, n
 
@@ -103,25 +108,109 @@ def _shaping(settings, req: AddRequest, n: int, q_part: float) -> str:
     return settings_digest(shaping)
 
 
-def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=None) -> dict:
-    """Contacts, kept grasps, labelings and keys of a loaded part (pure computation).
+def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=None, executor=None, root=None,
+                 count_fc: bool = False) -> dict:
+    """Contacts, kept grasps, labelings and keys of a loaded part, streamed a chunk at a time.
 
-    Returns a dict with contacts (engine Contacts), enumeration, fcgs and labels arrow tables.
+    The kept grasps arrive block by block (engine.quality.enumerate_blocks) and every
+    STREAM_GRASPS of them become FCGS and labelings rows at once (features, admissible
+    labelings, grid keys), so memory stays bounded whatever the part. root: the project
+    folder: the rows go to Spools there (store.catalog), else into arrow tables.
+    Returns contacts, n_triplets, n_fc (None unless count_fc), n_grasps, n_labelings,
+    best_q, and fcgs / labels (Spools, or tables with the Enumeration as "enumeration").
     """
     g = settings.grasp
     contacts = sample_contacts(mesh, n, g.seed)
     cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, mesh.rho, g.mu, g.cone_sides)
     lim = settings.gripper
-    en = enumerate_fcgs(cd, q_part, lim.max_span_mm, lim.min_finger_spacing_mm, rho=mesh.rho, workers=workers,
-                        progress=progress)
-    labels, feats = canonical_features(contacts.points, contacts.normals, en.triplets)
-    grasp_ids = np.arange(len(labels), dtype=np.int64)
+    blocks = enumerate_blocks(cd, q_part, lim.max_span_mm, lim.min_finger_spacing_mm, rho=mesh.rho,
+                              workers=workers, executor=executor, count_fc=count_fc)
+    out = _Rows(root)
+    total, done, fc = math.comb(n, 3), 0, 0
+    try:
+        pend_t, pend_q = [], []
+        for b in blocks:
+            pend_t.append(b.triplets)
+            pend_q.append(b.quality)
+            fc += b.n_fc or 0
+            done += b.n_triplets
+            if sum(len(q) for q in pend_q) >= STREAM_GRASPS:
+                tris, qs = np.concatenate(pend_t), np.concatenate(pend_q)
+                cut = len(qs) - len(qs) % STREAM_GRASPS
+                for lo in range(0, cut, STREAM_GRASPS):
+                    out.add(contacts, settings, tris[lo:lo + STREAM_GRASPS], qs[lo:lo + STREAM_GRASPS])
+                pend_t, pend_q = [tris[cut:]], [qs[cut:]]
+            if progress is not None:
+                progress(done, total)
+        if pend_q:
+            out.add(contacts, settings, np.concatenate(pend_t), np.concatenate(pend_q))
+        out.close()
+    except BaseException:
+        out.discard()
+        raise
+    res = dict(out.result(), contacts=contacts, n_triplets=total, n_fc=fc if count_fc else None)
+    if "enumeration" in res:
+        res["enumeration"] = Enumeration(res["enumeration"].triplets, res["enumeration"].quality, total, res["n_fc"])
+    return res
+
+
+class _Rows:
+    """compute_fcgs's sink: FCGS and labelings rows of consecutive chunks of kept grasps."""
+
+    def __init__(self, root):
+        self.root, self.n_grasps, self.n_labelings, self.best_q = root, 0, 0, None
+        self.tables: tuple[list, list] = ([], [])
+        self.raw: tuple[list, list] = ([], [])
+        self.spools = None if root is None else (Spool(root, schema.FCGS_DIR, schema.FCGS_SCHEMA),
+                                                 Spool(root, schema.LABELS_DIR, schema.LABELS_SCHEMA))
+
+    def add(self, contacts, settings, triplets: np.ndarray, quality: np.ndarray) -> None:
+        if not len(quality) and self.n_grasps:
+            return
+        fcgs, labels = chunk_tables(contacts, settings, triplets, quality, self.n_grasps)
+        self.n_grasps += len(quality)
+        self.n_labelings += labels.num_rows
+        if len(quality):
+            top = float(quality.max())
+            self.best_q = top if self.best_q is None else max(self.best_q, top)
+        for k, tab in enumerate((fcgs, labels)):
+            if self.spools is not None:
+                self.spools[k].write(tab)
+            else:
+                self.tables[k].append(tab)
+        if self.spools is None:
+            self.raw[0].append(triplets)
+            self.raw[1].append(quality)
+
+    def close(self) -> None:
+        for sp in self.spools or ():
+            sp.close()
+
+    def discard(self) -> None:
+        for sp in self.spools or ():
+            sp.discard()
+
+    def result(self) -> dict:
+        res = dict(n_grasps=self.n_grasps, n_labelings=self.n_labelings, best_q=self.best_q)
+        if self.spools is not None:
+            return dict(res, fcgs=self.spools[0], labels=self.spools[1])
+        tris = np.concatenate(self.raw[0]) if self.raw[0] else np.empty((0, 3), dtype=np.int32)
+        qs = np.concatenate(self.raw[1]) if self.raw[1] else np.empty(0)
+        en = Enumeration(triplets=tris, quality=qs, n_triplets=0, n_fc=None)
+        return dict(res, fcgs=pa.concat_tables(self.tables[0]), labels=pa.concat_tables(self.tables[1]),
+                    enumeration=en)
+
+
+def chunk_tables(contacts, settings, triplets: np.ndarray, quality: np.ndarray, first_id: int):
+    """FCGS and labelings arrow tables of kept grasps triplets (m, 3) / quality (m,), numbered from first_id."""
+    labels, feats = canonical_features(contacts.points, contacts.normals, triplets)
+    grasp_ids = np.arange(first_id, first_id + len(labels), dtype=np.int64)
     tol = settings.tolerances
-    fcgs = _table(schema.FCGS_SCHEMA, grasp_ids, None, labels, en.quality, feats, None, cell_indices(feats, tol))
-    gi, perm, lab, lfeat, lengths = labelings(contacts.points, contacts.normals, en.triplets, settings.label_margin)
-    ltab = _table(schema.LABELS_SCHEMA, grasp_ids[gi], perm, lab, en.quality[gi], lfeat, lengths,
+    fcgs = _table(schema.FCGS_SCHEMA, grasp_ids, None, labels, quality, feats, None, cell_indices(feats, tol))
+    gi, perm, lab, lfeat, lengths = labelings(contacts.points, contacts.normals, triplets, settings.label_margin)
+    ltab = _table(schema.LABELS_SCHEMA, grasp_ids[gi], perm, lab, quality[gi], lfeat, lengths,
                   cell_indices(lfeat, tol))
-    return {"contacts": contacts, "enumeration": en, "fcgs": fcgs, "labels": ltab}
+    return fcgs, ltab
 
 
 def _table(sch, grasp_ids, perm, labels, quality, feats, lengths, keys) -> pa.Table:
@@ -213,9 +302,9 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
     if _stamp(file) != before:
         raise GripError("the file changed while it was read; add it again once it is written", file)
     shaping = _shaping(settings, req, n, q_part)
-    if old is not None and old["sha256"] == sha and old["shaping"] == shaping and not damaged:
+    if _reusable(old, sha, shaping, req.count_fc) and not damaged:
         return summary(old, reused=True)
-    if old is not None and not (req.replace or damaged):
+    if old is not None and not (req.replace or damaged or _reusable(old, sha, shaping, False)):
         raise GripError(f"a part named {name!r} already exists (use --replace, or --name to pick another)", file)
     if damaged and message is not None:
         message(f"the stored files of part {name!r} are damaged; recomputing it")
@@ -229,9 +318,33 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
         if hook:
             hook("enumerate")
 
-    res = compute_fcgs(mesh, n, settings, q_part, workers=req.workers, progress=tick)
-    row = _part_row(name, file, sha, shaping, n, mesh, res, q_part, req)
-    return _store(root, file, row, res, mesh, req.replace or damaged, t0, message, hook)
+    try:
+        with make_executor(req.executor, req.workers, file, message) as executor:
+            res = compute_fcgs(mesh, n, settings, q_part, executor=executor, progress=tick, root=root,
+                               count_fc=req.count_fc)
+    except OSError as exc:  # the spools (a store folder that is a file, a full disk, ...)
+        raise GripError(f"cannot write {_where(root, exc)} ({exc.strerror or exc})", root) from None
+    try:
+        row = _part_row(name, file, sha, shaping, n, mesh, res, q_part, req)
+        return _store(root, file, row, res, mesh, req.replace or damaged, t0, message, hook)
+    finally:
+        res["fcgs"].discard()  # a no-op once staged (renamed into place)
+        res["labels"].discard()
+
+
+def _where(root: Path, exc: OSError) -> str:
+    """The project-relative path an OSError names, else "the FCGS shards"."""
+    try:
+        return str(Path(exc.filename).relative_to(root)) if exc.filename else "the FCGS shards"
+    except ValueError:
+        return str(exc.filename)
+
+
+def _reusable(old: dict | None, sha: str, shaping: str, count_fc: bool) -> bool:
+    """The stored part answers this request: same file bytes and FCGS-shaping settings (and its
+    force-closure count is stored when the request asks for one)."""
+    return (old is not None and old["sha256"] == sha and old["shaping"] == shaping
+            and not (count_fc and old["n_fc"] is None))
 
 
 def _stamp(file: Path):
@@ -244,12 +357,10 @@ def _stamp(file: Path):
 
 
 def _part_row(name, file, sha, shaping, n, mesh, res, q_part, req) -> dict:
-    en = res["enumeration"]
     return {
         "name": name, "source": str(file.absolute()), "sha256": sha, "shaping": shaping,
-        "n_faces": int(len(mesh.faces)), "n_contacts": n, "n_triplets": en.n_triplets, "n_fc": en.n_fc,
-        "n_grasps": int(len(en.quality)), "n_labelings": int(res["labels"].num_rows),
-        "best_q": float(en.quality.max()) if len(en.quality) else None,
+        "n_faces": int(len(mesh.faces)), "n_contacts": n, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
+        "n_grasps": res["n_grasps"], "n_labelings": res["n_labelings"], "best_q": res["best_q"],
         "com_x": float(mesh.com[0]), "com_y": float(mesh.com[1]), "com_z": float(mesh.com[2]),
         "rho": float(mesh.rho), "volume": float(mesh.volume), "q_part": float(q_part), "mass": req.mass,
         "accel": req.accel if req.mass is not None else None, "units": req.units,
@@ -265,10 +376,10 @@ def _store(root: Path, file: Path, row: dict, res: dict, mesh, replace: bool, t0
     with project_lock(root, message):
         with Project.open(root, read_only=True, message=message) as pr:
             cur = {p["name"]: p for p in pr.parts()}.get(name)
-            if cur is not None and cur["sha256"] == row["sha256"] and cur["shaping"] == row["shaping"] \
-                    and not pr.file_problems(cur):
+            counted = row["n_fc"] is not None
+            if _reusable(cur, row["sha256"], row["shaping"], counted) and not pr.file_problems(cur):
                 return summary(cur, reused=True)  # an identical add-part committed while this one computed
-            if cur is not None and not replace:
+            if cur is not None and not replace and not _reusable(cur, row["sha256"], row["shaping"], False):
                 raise GripError(f"a part named {name!r} already exists (use --replace)", file)
             staged = pr.stage_part(res["fcgs"], res["labels"], blob, None if cur is None else cur["part_id"], hook)
         row["seconds"] = round(time.perf_counter() - t0, 3)

@@ -15,7 +15,7 @@ DB_NAME = "gripdesign.duckdb"
 FCGS_DIR = "fcgs"
 LABELS_DIR = "labels"
 MESH_DIR = "meshes"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: parts.n_fc may be NULL (catalogs of version 1 are upgraded on their next write)
 
 KEY_NAMES = tuple(f"k_{f}" for f in FEATURE_NAMES)
 LENGTH_NAMES = ("len12", "len23", "len31")
@@ -29,7 +29,7 @@ PART_COLUMNS = (
     ("n_faces", "BIGINT NOT NULL"),
     ("n_contacts", "BIGINT NOT NULL"),
     ("n_triplets", "BIGINT NOT NULL"),
-    ("n_fc", "BIGINT NOT NULL"),
+    ("n_fc", "BIGINT"),  # NULL: not counted (add-part --count-fc counts it)
     ("n_grasps", "BIGINT NOT NULL"),
     ("n_labelings", "BIGINT NOT NULL"),
     ("best_q", "DOUBLE"),

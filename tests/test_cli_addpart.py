@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from gripdesign.store.catalog import Project
 from gripdesign.store.parts import list_parts
 from cli_checks import error_line as _error_line, ok as _ok
 
@@ -43,7 +44,7 @@ def test_init_twice_is_refused(project, run_cli, tree_digest):
 
 
 def test_add_part_prints_the_summary(project, part_files, run_cli):
-    r = _ok(run_cli("add-part", part_files["sphere"], "-p", project, "--contacts", N))
+    r = _ok(run_cli("add-part", part_files["sphere"], "-p", project, "--contacts", N, "--count-fc"))
     (row,) = list_parts(project)
     out = r.stdout
     assert "stored: part 'sphere'" in out
@@ -55,8 +56,33 @@ def test_add_part_prints_the_summary(project, part_files, run_cli):
     assert r.stderr == ""  # progress bars are off (GRIPDESIGN_PROGRESS=0)
 
 
+def test_force_closure_count_is_optional_and_recounted_on_request(project, part_files, run_cli):
+    """By default n_fc is not counted (NULL); --count-fc on the same file recounts it without
+    --replace, and the kept grasps are identical either way."""
+    r = _ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N))
+    line = next(ln for ln in r.stdout.splitlines() if ln.strip().startswith("force closure"))
+    assert "not counted" in line and "--count-fc" in line
+    (row,) = list_parts(project)
+    assert row["n_fc"] is None
+    with Project.open(project, read_only=True) as pr:
+        before = pr.fcgs_table(row["part_id"])
+    again = json.loads(_ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N, "--json")).stdout)
+    assert again["reused"] is True
+    counted = json.loads(_ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N, "--count-fc",
+                                     "--json")).stdout)
+    assert counted["reused"] is False and counted["n_fc"] >= counted["n_grasps"] == row["n_grasps"]
+    (row2,) = list_parts(project)
+    with Project.open(project, read_only=True) as pr:
+        assert pr.fcgs_table(row2["part_id"]).equals(before)
+    assert json.loads(_ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N, "--count-fc",
+                                  "--json")).stdout)["reused"] is True
+    table = _ok(run_cli("parts", "-p", project)).stdout
+    assert f"{counted['n_fc']:,}" in table
+
+
 def test_add_part_json_and_parts_json_agree(project, part_files, run_cli):
-    r = _ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N, "--name", "b1", "--json"))
+    r = _ok(run_cli("add-part", part_files["box"], "-p", project, "--contacts", N, "--name", "b1", "--json",
+                    "--count-fc"))
     res = json.loads(r.stdout)
     assert res["name"] == "b1" and res["reused"] is False and res["n_contacts"] == N
     assert res["n_triplets"] == math.comb(N, 3) and 0 <= res["n_grasps"] <= res["n_fc"] <= res["n_triplets"]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import signal
+from pathlib import Path
 
 import pytest
 from bad_inputs import procs
@@ -73,14 +74,15 @@ def test_kill_before_commit_leaves_the_previous_state(phase, stocked, files, tmp
     assert _state(stocked) == before  # not a row, shard row or contact of the brick is visible
     rep = check_project(stocked)
     assert rep["problems"] == []
-    if phase == "enumerate":  # nothing was written yet
-        assert rep["ok"] and rep["debris"] == []
-    else:  # its shards (one file when killed after the first, all three before COMMIT) are debris
-        assert not rep["ok"] and len(rep["debris"]) == (1 if phase == "shards" else 3)
-        assert all("part_id=2/" in d for d in rep["debris"]), rep["debris"]
-        fixed = check_project(stocked, repair=True)
-        assert fixed["ok"] and len(fixed["repaired"]) == len(rep["debris"])
-        assert check_project(stocked) == {"ok": True, "problems": [], "debris": [], "repaired": []}
+    # its files are debris: while enumerating, the two spools (temporary shards, streamed into);
+    # after the first file is staged, that file and the other spool; before COMMIT all three files
+    assert not rep["ok"] and len(rep["debris"]) == (3 if phase == "commit" else 2)
+    staged = [d for d in rep["debris"] if "part_id=2/" in d]
+    spools = [d for d in rep["debris"] if Path(d).name.startswith(".tmp-")]
+    assert (len(staged), len(spools)) == {"enumerate": (0, 2), "shards": (1, 1), "commit": (3, 0)}[phase], rep
+    fixed = check_project(stocked, repair=True)
+    assert fixed["ok"] and len(fixed["repaired"]) == len(rep["debris"])
+    assert check_project(stocked) == {"ok": True, "problems": [], "debris": [], "repaired": []}
     assert _state(stocked) == before
     res = add_part(stocked, AddRequest(file=files["brick"], contacts=N))  # the same add-part completes
     assert res["reused"] is False and res["part_id"] == 2

@@ -17,10 +17,9 @@ from bad_inputs import procs
 from gripdesign.engine.quality import triplet_blocks
 from gripdesign.store.catalog import Project, sha256_file
 from gripdesign.store.parts import AddRequest, add_part, remove_part
+from store_checks import FILES, TIMINGS, stored
 
 N = 120  # C(120, 3) = 280,840 triplets
-TIMINGS = ("seconds", "added_at")
-FILES = ("fcgs_file", "labels_file", "mesh_file")
 
 
 @pytest.fixture(scope="module")
@@ -36,17 +35,6 @@ def warm(tmp_path_factory, part_file):
     add_part(pr.path, AddRequest(file=part_file, contacts=10))
 
 
-def _stored(project) -> dict:
-    """Everything add-part stored that must not depend on the run: rows, contacts, grid, file bytes."""
-    with Project.open(project, read_only=True) as pr:
-        (row,) = pr.parts()
-        out = {"row": {k: v for k, v in row.items() if k not in TIMINGS}}
-        out["contacts"] = pr.con.execute("SELECT * FROM contacts ORDER BY ALL").fetchall()
-        out["grid"] = pr.con.execute("SELECT * FROM grid ORDER BY ALL").fetchall()
-        out["bytes"] = {k: (project / row[k]).read_bytes() for k in FILES}
-    return out
-
-
 def test_same_input_same_bytes_across_workers_and_hash_seeds(tmp_path, part_file, warm):
     assert len(triplet_blocks(N)) >= 2  # more than one block: two workers run in a different order
     runs = {"w1-seed0": ("1", "0"), "w2-seed4242": ("2", "4242"), "w2-seed7": ("2", "7")}
@@ -56,14 +44,14 @@ def test_same_input_same_bytes_across_workers_and_hash_seeds(tmp_path, part_file
         assert procs.run("init", proj).returncode == 0
         started[key] = (proj, procs.start("add-part", part_file, "-p", proj, "--contacts", N, "--workers", workers,
                                           PYTHONHASHSEED=seed))
-    stored = {}
+    got_by_run = {}
     for key, (proj, proc) in started.items():
         rc, out, err = procs.finish(proc, timeout=300)
         assert rc == 0 and err == "", (key, rc, out, err)
-        stored[key] = _stored(proj)
-    first = stored["w1-seed0"]
+        got_by_run[key] = stored(proj)
+    first = got_by_run["w1-seed0"]
     assert first["row"]["n_triplets"] == math.comb(N, 3) and first["row"]["n_grasps"] > 100
-    for key, got in stored.items():
+    for key, got in got_by_run.items():
         for k in FILES:
             assert got["bytes"][k] == first["bytes"][k], (key, k)
         assert got["row"] == first["row"], key

@@ -295,13 +295,15 @@ def brute(icosphere_mesh, sampled_contacts):
     return contact_data(*args), tris, reference_quality(*args, tris), mesh
 
 
+@pytest.mark.parametrize("count_fc", [True, False])
 @pytest.mark.parametrize("q_keep", KEEP_QS)
-def test_enumeration_equals_brute_force(brute, q_keep):
+def test_enumeration_equals_brute_force(brute, q_keep, count_fc):
+    """Both paths (exhaustive with the force-closure count, and pruned) keep Qhull's kept set."""
     cd, tris, ref, mesh = brute
-    en = enumerate_fcgs(cd, q_keep, rho=mesh.rho, workers=1)
+    en = enumerate_fcgs(cd, q_keep, rho=mesh.rho, workers=1, count_fc=count_fc)
     keep = ref > q_keep
     assert en.n_triplets == len(tris) == math.comb(BRUTE_CONTACTS, 3)
-    assert en.n_fc == int((ref > FC_EPS).sum())
+    assert en.n_fc == (int((ref > FC_EPS).sum()) if count_fc else None)
     assert en.triplets.dtype == np.int32 and en.triplets.shape == (int(keep.sum()), 3)
     assert keep.sum() >= 50
     assert np.array_equal(en.triplets, tris[keep].astype(np.int32))
@@ -325,16 +327,17 @@ def many_blocks(box_mesh, sampled_contacts):
     return cd, tris, triplet_decisions(cd, tris, 0.03), box_mesh
 
 
-def test_multi_block_enumeration_is_worker_independent_and_equals_decisions(many_blocks):
+@pytest.mark.parametrize("count_fc", [True, False])
+def test_multi_block_enumeration_is_worker_independent_and_equals_decisions(many_blocks, count_fc):
     cd, tris, (val, fc), mesh = many_blocks
     calls = {1: [], 2: []}
-    a, b = (enumerate_fcgs(cd, 0.03, rho=mesh.rho, workers=w, progress=lambda d, t, w=w: calls[w].append((d, t)))
-            for w in (1, 2))
+    a, b = (enumerate_fcgs(cd, 0.03, rho=mesh.rho, workers=w, progress=lambda d, t, w=w: calls[w].append((d, t)),
+                           count_fc=count_fc) for w in (1, 2))
     assert a.triplets.tobytes() == b.triplets.tobytes() and a.quality.tobytes() == b.quality.tobytes()
     keep = fc & (val > 0.03)
     assert np.array_equal(a.triplets, tris[keep].astype(np.int32))
     assert np.array_equal(a.quality, val[keep])
-    assert a.n_fc == b.n_fc == int(fc.sum())
+    assert a.n_fc == b.n_fc == (int(fc.sum()) if count_fc else None)
     for w in (1, 2):
         done = [d for d, _ in calls[w]]
         assert len(done) >= 2 and all(t == len(tris) for _, t in calls[w])
@@ -352,8 +355,9 @@ def _threshold_between(lengths: np.ndarray, quantile: float) -> float:
     return 0.5 * (u[i] + u[i + 1])
 
 
+@pytest.mark.parametrize("count_fc", [True, False])
 @pytest.mark.parametrize("which", ["span", "spacing", "both"])
-def test_gripper_limits_equal_edge_length_filtering(icosphere_mesh, sampled_contacts, which):
+def test_gripper_limits_equal_edge_length_filtering(icosphere_mesh, sampled_contacts, which, count_fc):
     mesh = icosphere_mesh
     c = sampled_contacts(mesh, 60, 0)
     cd = contact_data(c.points, c.normals, c.tangents, mesh.com, mesh.rho, MU, S)
@@ -369,10 +373,11 @@ def test_gripper_limits_equal_edge_length_filtering(icosphere_mesh, sampled_cont
     if spacing:
         inside &= edges.min(axis=1) >= spacing
     assert 0.5 < inside.mean() < 0.9
-    en = enumerate_fcgs(cd, 0.1, max_span_mm=span, min_spacing_mm=spacing, rho=mesh.rho, workers=2)
+    en = enumerate_fcgs(cd, 0.1, max_span_mm=span, min_spacing_mm=spacing, rho=mesh.rho, workers=2,
+                        count_fc=count_fc)
     keep = inside & fc & (val > 0.1)
     assert keep.sum() > 0 and (fc & ~inside).sum() > 0  # the limits do prune force-closure grasps
     assert np.array_equal(en.triplets, tris[keep].astype(np.int32))
     assert np.array_equal(en.quality, val[keep])
-    assert en.n_fc == int((fc & inside).sum())
+    assert en.n_fc == (int((fc & inside).sum()) if count_fc else None)
     assert en.n_triplets == len(tris)

@@ -220,7 +220,8 @@ def test_duplicate_and_collinear_contacts_are_not_fc():
     cd = contact_data(p, n, t, np.zeros(3), 25.0, MU, S)
     tris = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3]])
     assert np.all(triplet_quality(cd, tris) == 0.0)
-    assert enumerate_fcgs(cd, 0.0, workers=1).n_fc == 0
+    assert enumerate_fcgs(cd, 0.0, workers=1, count_fc=True).n_fc == 0
+    assert len(enumerate_fcgs(cd, 0.0, workers=1).quality) == 0
 
 
 def test_cad_box_grid_matches_qhull(cad_box_contacts, cad_box_mesh):
@@ -289,12 +290,14 @@ def test_enumeration_with_gripper_limits_equals_brute_force(parts):
     edges = np.stack([np.linalg.norm(p[tris[:, a]] - p[tris[:, b]], axis=1) for a, b in ((0, 1), (1, 2), (0, 2))])
     lo, hi = np.quantile(edges.min(axis=0), 0.2), np.quantile(edges.max(axis=0), 0.8)
     inside = (edges.max(axis=0) <= hi) & (edges.min(axis=0) >= lo)
-    for q_keep in (0.1, 0.02):
-        en = enumerate_fcgs(sub.cd, q_keep, max_span_mm=hi, min_spacing_mm=lo, rho=sub.mesh.rho, workers=2)
+    for q_keep, count_fc in itertools.product((0.1, 0.02), (True, False)):
+        en = enumerate_fcgs(sub.cd, q_keep, max_span_mm=hi, min_spacing_mm=lo, rho=sub.mesh.rho, workers=2,
+                            count_fc=count_fc)
         want = tris[inside & (ref > q_keep)]
         assert np.array_equal(en.triplets.astype(np.int64), want)
         assert np.abs(en.quality - ref[inside & (ref > q_keep)]).max(initial=0.0) <= Q_TOL
-        assert en.n_fc == int((inside & (ref > FC_EPS)).sum()) and en.n_triplets == len(tris)
+        assert en.n_fc == (int((inside & (ref > FC_EPS)).sum()) if count_fc else None)
+        assert en.n_triplets == len(tris)
     assert 0 < (inside & (ref > 0.02)).sum() < (ref > 0.02).sum()  # the limits really cut
 
 
@@ -305,13 +308,14 @@ def test_workers_and_buffers_do_not_change_results(name, monkeypatch):
     mesh = _primitive("sphere") if name == "sphere" else load_part(EXAMPLES / "bottle.stl")
     part = Part(mesh, 130)
     assert len(triplet_blocks(130)) >= 2
-    runs = [enumerate_fcgs(part.cd, 0.1, workers=w) for w in (1, 2, 3)]
+    runs = [enumerate_fcgs(part.cd, 0.1, workers=w, count_fc=True) for w in (1, 2, 3)]
     monkeypatch.setattr(quality, "_CHUNK", 1)
-    runs.append(enumerate_fcgs(part.cd, 0.1, workers=2))
+    runs.append(enumerate_fcgs(part.cd, 0.1, workers=2, count_fc=True))
+    runs.append(enumerate_fcgs(part.cd, 0.1, workers=2))  # pruned, small buffers
     for en in runs[1:]:
         assert en.triplets.tobytes() == runs[0].triplets.tobytes()
         assert en.quality.tobytes() == runs[0].quality.tobytes()
-        assert en.n_fc == runs[0].n_fc and en.n_triplets == runs[0].n_triplets
+        assert en.n_fc in (runs[0].n_fc, None) and en.n_triplets == runs[0].n_triplets
     assert len(runs[0].quality) > 0
     progress = []
     enumerate_fcgs(part.cd, 0.1, workers=2, progress=lambda d, t: progress.append((d, t)))

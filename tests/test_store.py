@@ -117,12 +117,12 @@ def test_views_work_on_a_project_with_no_parts(project):
 # ----------------------------------------------------------------------------- round trip
 def test_round_trip_is_bit_identical(project, part_files):
     file = part_files["sphere"]
-    res = _add(project, file, workers=2)
-    assert res["reused"] is False and res["n_contacts"] == N
+    res = _add(project, file, workers=2, count_fc=True)
+    assert res["reused"] is False and res["n_contacts"] == N and res["n_fc"] > res["n_grasps"]
     mesh = load_part(file)
     with Project.open(project, read_only=True) as pr:
         settings = pr.settings
-        comp = compute_fcgs(mesh, N, settings, settings.grasp.q_min, workers=1)
+        comp = compute_fcgs(mesh, N, settings, settings.grasp.q_min, workers=1, count_fc=True)
         pid = res["part_id"]
         en = comp["enumeration"]
         assert len(en.quality) > 100
@@ -295,15 +295,15 @@ def test_q_bound(q_min, mass, accel, force, want):
 
 
 def test_mass_raises_the_bound_and_keeps_exactly_the_grasps_above_it(project, part_files):
-    base = _add(project, part_files["sphere"], name="base")
-    heavy = _add(project, part_files["sphere"], name="heavy", mass=1.0, accel=10.19)
+    base = _add(project, part_files["sphere"], name="base", count_fc=True)
+    heavy = _add(project, part_files["sphere"], name="heavy", mass=1.0, accel=10.19, count_fc=True)
     assert base["q_part"] == 0.1 and heavy["q_part"] == pytest.approx(0.2, rel=1e-15)
     cols = "c1, c2, c3, quality, d, theta3"
     a = _view(project, f"SELECT {cols} FROM fcgs WHERE part_id = ? AND quality > ? ORDER BY grasp_id",
               [base["part_id"], heavy["q_part"]])
     b = _view(project, f"SELECT {cols} FROM fcgs WHERE part_id = ? ORDER BY grasp_id", [heavy["part_id"]])
     assert 0 < b.num_rows < base["n_grasps"] and a.equals(b)
-    assert heavy["n_fc"] == base["n_fc"]
+    assert heavy["n_fc"] == base["n_fc"] > 0
     light = _add(project, part_files["sphere"], name="light", mass=0.5)  # m a / F = 0.049 < q_min
     assert light["q_part"] == 0.1 and light["n_grasps"] == base["n_grasps"]
 
