@@ -25,13 +25,21 @@ PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 
 _PERP_EPS = 1e-12  # |u x n_f| below this: u is perpendicular to the plane, theta = 0
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (broadcast): the same products and differences as np.cross, so
+    the same bits, without its axis juggling (3x faster on (m, 3, 3) arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between vectors a and b (..., 3), radians in [0, pi], via atan2 for accuracy."""
-    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=-1), np.einsum("...j,...j->...", a, b))
+    return np.arctan2(np.linalg.norm(_cross(a, b), axis=-1), np.einsum("...j,...j->...", a, b))
 
 
 def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -46,13 +54,13 @@ def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
     gamma1 = _angle(e12, -e31)
     gamma2 = _angle(-e12, e23)
     d = np.linalg.norm(e12, axis=-1)
-    nf = _unit(np.cross(e12, -e31))
+    nf = _unit(_cross(e12, -e31))
     a = np.stack([_unit(e12), _unit(e23), _unit(e31)], axis=-2)  # (..., 3, 3)
     nfb = nf[..., None, :]
     un = np.einsum("...ij,...ij->...i", u, np.broadcast_to(nfb, u.shape))
-    perp = np.linalg.norm(np.cross(u, nfb), axis=-1)
+    perp = np.linalg.norm(_cross(u, nfb), axis=-1)
     phi = np.arctan2(perp, un)
-    b = np.cross(np.broadcast_to(nfb, a.shape), a)  # n_f x a_i, so n_f . (a_i x u_i) = u_i . b_i
+    b = _cross(np.broadcast_to(nfb, a.shape), a)  # n_f x a_i, so n_f . (a_i x u_i) = u_i . b_i
     theta = np.arctan2(np.einsum("...ij,...ij->...i", u, b), np.einsum("...ij,...ij->...i", u, a))
     theta = np.where(perp < _PERP_EPS, 0.0, theta)
     theta = np.where(theta <= -np.pi, np.pi, theta)
@@ -127,17 +135,19 @@ def canonical_features(points: np.ndarray, normals: np.ndarray, triplets: np.nda
     return labels, feats
 
 
-def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, margin: float):
+def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, margin: float, canonical=None):
     """Every labeling admissible within the relative edge tolerance ``margin``.
 
     Returns (grasp (r,) int64 row index into triplets, perm (r,) int8 index into
     PERMS applied to the canonical labels, labels (r, 3) int32, features (r, 9),
     lengths (r, 3) = |p1p2|, |p2p3|, |p3p1| mm); rows ordered by grasp then perm;
-    perm 0 (the canonical labeling) is always present.
+    perm 0 (the canonical labeling) is always present. canonical: canonical_features() of
+    the same triplets when the caller has it (then not computed again; perm 0 rows take its
+    features, the same numbers features_of gives them).
     """
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
-    canon, _ = canonical_features(points, normals, triplets)
+    canon, cfeat = canonical if canonical is not None else canonical_features(points, normals, triplets)
     canon = canon.astype(np.int64)
     out = ([], [], [], [], [])
     for lo in range(0, len(canon), _CHUNK):
@@ -147,8 +157,12 @@ def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, mar
         ok[:, 0] = True
         grasp, perm = np.nonzero(ok)
         ids = c[grasp][np.arange(len(grasp))[:, None], PERMS[perm]]
-        for lst, val in zip(out, (grasp + lo, perm.astype(np.int8), ids.astype(np.int32),
-                                  _labeled(points, normals, ids), lengths[grasp, perm])):
+        feats = np.empty((len(grasp), 9))
+        other = perm != 0
+        feats[~other] = cfeat[lo:lo + _CHUNK]  # one perm-0 row per grasp, in grasp order
+        feats[other] = _labeled(points, normals, ids[other])
+        for lst, val in zip(out, (grasp + lo, perm.astype(np.int8), ids.astype(np.int32), feats,
+                                  lengths[grasp, perm])):
             lst.append(val)
     if not out[0]:
         z = np.empty(0, dtype=np.int64)

@@ -36,7 +36,7 @@ ALGORITHM_VERSION = 1
 UNITS = ("mm", "cm", "m", "in")
 MAX_NAME = 64
 MAX_WORKERS = 256
-STREAM_GRASPS = 1 << 20  # kept grasps turned into rows and written at a time (bounds memory)
+STREAM_GRASPS = 1 << 18  # kept grasps turned into rows and written at a time (bounds memory)
 Q_MAX = math.sqrt(2.0)  # |w_ik| <= sqrt(2) (unit edges, torque / rho), so Q < sqrt(2) for every grasp
 _NAME_RE = re.compile(r"[\w][\w.\-+]{0,%d}" % (MAX_NAME - 1))
 
@@ -207,7 +207,8 @@ def chunk_tables(contacts, settings, triplets: np.ndarray, quality: np.ndarray, 
     grasp_ids = np.arange(first_id, first_id + len(labels), dtype=np.int64)
     tol = settings.tolerances
     fcgs = _table(schema.FCGS_SCHEMA, grasp_ids, None, labels, quality, feats, None, cell_indices(feats, tol))
-    gi, perm, lab, lfeat, lengths = labelings(contacts.points, contacts.normals, triplets, settings.label_margin)
+    gi, perm, lab, lfeat, lengths = labelings(contacts.points, contacts.normals, triplets, settings.label_margin,
+                                              canonical=(labels, feats))
     ltab = _table(schema.LABELS_SCHEMA, grasp_ids[gi], perm, lab, quality[gi], lfeat, lengths,
                   cell_indices(lfeat, tol))
     return fcgs, ltab
