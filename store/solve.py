@@ -1,258 +1,37 @@
-"""The common-design search in DuckDB SQL, and the solve that stores designs.
+"""`gripdesign solve`: search the designs common to the parts, verify them on every part, store them.
 
-DESIGN.md, "Matching" / "A solution" / "Every design is then verified". The
-cross-part match runs in SQL (store/sql/solve_*.sql); Python prepares the
-parameters, drives the steps and reads the results.
-
-Search (exact, bounded):
-1. ``sv_lab``: the solved parts' labelings admissible under this solve's eps_d,
-   with their home cells on a grid of the six selective dimensions (gamma1,
-   gamma2, ln d, theta1..3; cell = 4 eps, theta in N equal circular cells).
-2. Pairwise reduction: a pivot labeling without a partner in some other part is
-   dropped (the parts are then searched most selective first).
-3. Rounds over the still undecided pivot grasps: states (pivot grasp, running
-   hull, path) grow part by part (hash join on the cells a hull can still
-   reach + exact residual filter); a round with cap K keeps per pivot grasp the
-   K states of highest worst-part stored Q. A pivot grasp with a full chain
-   takes part (its best chain is its witness); one that found none and was
-   never truncated does not; truncated ones go to the next round with a larger
-   cap, the last round being exhaustive (states with equal hulls merged). So
-   the taking-part set is exactly the brute force's, while the states kept are
-   at most K per pivot grasp in all but the last round.
+DESIGN.md, "A solution" / "Every design is then verified". The search itself (exact,
+bounded, in DuckDB SQL on its own connection off the catalog) is store.search; this
+module clusters its witnesses into designs, verifies each on the real surfaces, ranks
+them, finds partial covers when nothing covers all parts, and stores the solve.
 """
 from __future__ import annotations
 
+import itertools
 import math
-import re
 import time
 from dataclasses import dataclass, field
-from importlib import resources
 
+import duckdb
 import numpy as np
 
 from gripdesign.engine.errors import GripError
+from gripdesign.store.search import (  # noqa: F401 (also re-exported: tests and benchmarks import them here)
+    LabelRow,
+    MEMORY_ENV,
+    ROUNDS,
+    SearchResult,
+    SearchWitness,
+    TMP_DIR,
+    choose_pivot,
+    grid_params,
+    memory_limit,
+    run_sql,
+    search_common,
+    search_connection,
+    sql_text,
+)
 
-ROUNDS = (1, 16, 256, None)  # state caps per pivot grasp; None = exhaustive
-CELL_MARGIN = 1e-9  # cells; widens each probed range so rounding never drops a cell
-CELL_EPS = 4.0  # grid cell width in tolerances: a hull probes at most 2 cells per dimension
-_PARAM = re.compile(r"\$([A-Za-z_]\w*)")
-
-
-def sql_text(name: str) -> str:
-    """The text of ``store/sql/<name>.sql``."""
-    return resources.files("gripdesign.store").joinpath("sql", f"{name}.sql").read_text(encoding="utf-8")
-
-
-def run_sql(con, sql: str, params: dict):
-    """Execute each statement of ``sql`` with the ``$name`` parameters it uses."""
-    result = None
-    for stmt in _statements(sql):
-        used = {k: params[k] for k in dict.fromkeys(_PARAM.findall(stmt))}
-        result = con.execute(stmt, used)
-    return result
-
-
-def _statements(sql: str) -> list[str]:
-    body = "\n".join(line for line in sql.splitlines() if not line.lstrip().startswith("--"))
-    return [s.strip() for s in body.split(";\n") if s.strip().rstrip(";").strip()]
-
-
-def grid_params(tol, cell: float = CELL_EPS) -> dict:
-    """SQL parameters of the solution condition and of its grid (tolerances ``tol``).
-
-    Cells are ``cell`` eps wide (d: in ln d); theta has N equal circular cells of
-    at least that width, or is not gridded when N would not exceed the cells one
-    hull can probe (so that those never wrap onto each other).
-    """
-    two_pi = 2.0 * math.pi
-    eps_ln = math.log1p(tol.eps_d)
-    nt = int(math.floor(two_pi / (cell * tol.eps_theta)))
-    nt_min = math.ceil(4.0 / cell) + 3  # more than the cells one hull can probe
-    return {
-        "pi": math.pi, "tp": two_pi, "eps_d": tol.eps_d,
-        "tg": 2.0 * tol.eps_gamma, "tf": 2.0 * tol.eps_phi, "tt": 2.0 * tol.eps_theta,
-        "rd": (1.0 + tol.eps_d) ** 2, "lnr": 2.0 * eps_ln,
-        "wg": cell * tol.eps_gamma, "wd": cell * eps_ln,
-        "nt": nt if nt >= nt_min else 0, "wt": two_pi / nt if nt >= nt_min else two_pi,
-        "dl": CELL_MARGIN,
-    }
-
-
-@dataclass(frozen=True)
-class LabelRow:
-    """One part's labeling in a witness: contact ids in labeling (finger) order."""
-
-    part_id: int
-    grasp_id: int
-    perm: int
-    contacts: tuple[int, int, int]
-    q: float
-    features: np.ndarray  # (9,) rad / mm, theta in (-pi, pi]
-
-
-@dataclass(frozen=True)
-class SearchWitness:
-    """A taking-part pivot grasp and its witness solution."""
-
-    pivot_grasp: int
-    score: float  # worst-part stored Q of the witness
-    rows: dict[int, LabelRow]  # part_id -> chosen labeling
-    lo: np.ndarray  # (9,) final hull (theta: arc start)
-    hi: np.ndarray  # (9,) (theta: arc end)
-
-    @property
-    def configuration(self) -> np.ndarray:
-        """Centre ``(9,)`` of the intersection of the tolerance boxes."""
-        from gripdesign.engine.match import hull_centre
-
-        return hull_centre(self.lo[None], self.hi[None])[0]
-
-
-@dataclass
-class SearchStats:
-    labels: dict = field(default_factory=dict)  # part_id -> admissible labelings
-    reduced: dict = field(default_factory=dict)  # part_id -> after the pairwise reduction
-    rounds: list = field(default_factory=list)  # (cap, pivots tried, taking, undecided after)
-    max_states: int = 0  # largest stored state table (rows)
-    max_candidates: int = 0  # largest number of grown states one step produced
-    seconds: float = 0.0
-
-
-@dataclass(frozen=True)
-class SearchResult:
-    part_ids: tuple[int, ...]  # the solved parts, search order (pivot first)
-    pivot: int
-    witnesses: list[SearchWitness]  # sorted by pivot grasp id
-    stats: SearchStats
-
-
-def choose_pivot(parts: list[dict]) -> int:
-    """part_id of the part with the fewest grasps, ties lowest part_id (DESIGN.md)."""
-    return min(parts, key=lambda p: (int(p["n_grasps"]), int(p["part_id"])))["part_id"]
-
-
-def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> SearchResult:
-    """Every pivot grasp taking part in a solution over ``parts``, with its witness.
-
-    ``con`` a DuckDB connection with view/table ``labelings``; ``parts`` rows with
-    ``part_id`` and ``n_grasps``; ``tol`` the tolerances (eps_d relative,
-    angles rad). ``progress(step: str, done: int, total: int)`` is called as
-    steps finish. Leaves its ``sv_*`` temp tables dropped.
-    """
-    t0 = time.perf_counter()
-    pivot = choose_pivot(parts)
-    order = [pivot] + sorted(int(p["part_id"]) for p in parts if p["part_id"] != pivot)
-    prm = grid_params(tol)
-    stats = SearchStats()
-    tick = progress or (lambda *a: None)
-    saved = con.execute("SELECT current_setting('disabled_optimizers')").fetchone()[0]
-    try:
-        # build every hash table on the labelings (the join's right side), never on the probe
-        # expansion: DuckDB's estimate of the unnested probe side is far too low
-        con.execute(f"SET disabled_optimizers = '{_with_opt(con, saved, 'build_side_probe_side')}'")
-        run_sql(con, sql_text("solve_macros"), prm)
-        run_sql(con, sql_text("solve_labels"), {**prm, "part_ids": order})
-        stats.labels = _label_counts(con, order)
-        chain = [0] + _reduce(con, order, prm, tick)
-        stats.reduced = _label_counts(con, order)
-        _search_rounds(con, chain, prm, rounds, stats, tick)
-        witnesses = _read_witnesses(con, order)
-    finally:
-        con.execute(f"SET disabled_optimizers = '{saved}'")
-        for t in ("sv_lab", "sv_state", "sv_agg", "sv_keep", "sv_todo", "sv_trunc", "sv_wit"):
-            con.execute(f"DROP TABLE IF EXISTS {t}")
-    stats.seconds = time.perf_counter() - t0
-    return SearchResult(tuple(order), pivot, witnesses, stats)
-
-
-def _with_opt(con, current: str, name: str) -> str:
-    """``current`` disabled optimizers plus ``name`` (when this DuckDB has it)."""
-    names = [n.strip() for n in (current or "").split(",") if n.strip()]
-    known = {r[0] for r in con.execute("SELECT name FROM duckdb_optimizers()").fetchall()}
-    return ",".join(names + ([name] if name in known and name not in names else []))
-
-
-def _label_counts(con, order) -> dict:
-    rows = dict(con.execute("SELECT pidx, count(*) FROM sv_lab GROUP BY pidx").fetchall())
-    return {pid: int(rows.get(i, 0)) for i, pid in enumerate(order)}
-
-
-def _join_sql(states: str, select: str) -> str:
-    return sql_text("solve_join").replace("{states}", states).replace("{select}", select)
-
-
-def _reduce(con, order, prm, tick) -> list[int]:
-    """Pairwise reduction of the pivot's labelings against every other part, in order.
-
-    Returns the other parts in search order: ascending count of pivot labelings
-    left right after the reduction against them (the most selective first).
-    """
-    others = list(range(1, len(order)))
-    semi = sql_text("solve_reduce").replace("{semi}", sql_text("solve_reduce_join"))
-    left = {}
-    for n, dst in enumerate(others):
-        if con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0] > 0:
-            run_sql(con, semi, {**prm, "src": 0, "pidx": dst})
-        left[dst] = con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0]
-        tick("reduce", n + 1, len(others))
-    return sorted(others, key=lambda j: (left[j], j))
-
-
-def _search_rounds(con, chain, prm, rounds, stats, tick):
-    """Drive the capped rounds until every pivot grasp is decided (see module docstring)."""
-    con.execute("CREATE OR REPLACE TEMP TABLE sv_todo AS SELECT DISTINCT grasp_id AS pg FROM sv_lab WHERE pidx = 0")
-    run_sql(con, sql_text("solve_tables"), prm)
-    grown = _join_sql("sv_state", sql_text("solve_grown").split("\n", 1)[1])
-    for r, cap in enumerate(rounds):
-        n_todo = con.execute("SELECT count(*) FROM sv_todo").fetchone()[0]
-        if n_todo == 0:
-            break
-        exhaustive = cap is None or r == len(rounds) - 1
-        run_sql(con, sql_text("solve_tables"), prm)
-        run_sql(con, sql_text("solve_seed"), prm)
-        for j, pidx in enumerate(chain[1:], start=1):
-            last = j == len(chain) - 1
-            p = {**prm, "pidx": pidx, "k": 1 if last else (cap or 1)}
-            if last or not exhaustive:
-                run_sql(con, sql_text("solve_topk").replace("{grown}", grown), p)
-                total = con.execute("SELECT coalesce(sum(n), 0) FROM sv_agg").fetchone()[0]
-                stats.max_candidates = max(stats.max_candidates, int(total))
-                if last:
-                    run_sql(con, sql_text("solve_witness"), p)
-                else:
-                    con.execute("INSERT INTO sv_trunc SELECT pg FROM sv_agg WHERE n > ?", [cap])
-                    run_sql(con, sql_text("solve_unnest"), p)
-            else:
-                run_sql(con, sql_text("solve_dedup").replace("{grown}", grown), p)
-            n_states = con.execute("SELECT count(*) FROM sv_state").fetchone()[0]
-            stats.max_states = max(stats.max_states, int(n_states))
-            tick(f"round {r + 1}", j, len(chain) - 1)
-        con.execute("CREATE OR REPLACE TEMP TABLE sv_todo AS "
-                    "SELECT DISTINCT pg FROM sv_trunc WHERE pg NOT IN (SELECT pg FROM sv_wit)")
-        taking = con.execute("SELECT count(*) FROM sv_wit").fetchone()[0]
-        undecided = con.execute("SELECT count(*) FROM sv_todo").fetchone()[0]
-        stats.rounds.append((cap, int(n_todo), int(taking), int(undecided)))
-
-
-def _read_witnesses(con, order) -> list[SearchWitness]:
-    rows = con.execute(sql_text("solve_results")).fetchall()
-    out: list[SearchWitness] = []
-    i = 0
-    while i < len(rows):
-        pg = rows[i][0]
-        group = []
-        while i < len(rows) and rows[i][0] == pg:
-            group.append(rows[i])
-            i += 1
-        first = group[0]
-        hull = np.array(first[19:], dtype=np.float64).reshape(9, 2)
-        labels = {int(r[3]): LabelRow(int(r[3]), int(r[4]), int(r[5]), (int(r[6]), int(r[7]), int(r[8])),
-                                      float(r[9]), np.array(r[10:19], dtype=np.float64)) for r in group}
-        out.append(SearchWitness(int(pg), float(first[1]), labels, hull[:, 0].copy(), hull[:, 1].copy()))
-    return out
-
-
-# ============================================================================ the solve
 MAX_WITNESSES = 10  # witnesses of one design tried in verification (DESIGN.md)
 MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
 PARTIAL_PER_SUBSET = 20  # designs of one subset search that are verified and kept
@@ -369,20 +148,17 @@ class Verifier:
     """Meshes, contacts and bounds of the solved parts; verifies designs in batches."""
 
     def __init__(self, project, parts: list[dict]):
-        self.project = project
+        """Reads every solved part's mesh and contact points now (the catalog may close after)."""
         self.rows = {int(p["part_id"]): p for p in parts}
-        self._mesh, self._contacts = {}, {}
+        self._mesh = {pid: project.mesh(pid) for pid in self.rows}
+        self._contacts = {pid: project.contacts(pid).points for pid in self.rows}
         g = project.settings.grasp
         self.mu, self.s = g.mu, g.cone_sides
 
     def mesh(self, pid):
-        if pid not in self._mesh:
-            self._mesh[pid] = self.project.mesh(pid)
         return self._mesh[pid]
 
     def contacts(self, pid):
-        if pid not in self._contacts:
-            self._contacts[pid] = self.project.contacts(pid).points
         return self._contacts[pid]
 
     def verify(self, designs: list[Design], tick=None) -> None:
@@ -464,7 +240,6 @@ def _partial_designs(con, parts, tol, verifier, have: list[Design], tick) -> tup
     A subset inside the coverage of a design found so far is skipped (that design
     covers it); at most MAX_SUBSETS searches. Returns the designs and the count.
     """
-    import itertools
 
     pids = [int(p["part_id"]) for p in parts]
     masks = [frozenset(d.covered) for d in have]
@@ -501,23 +276,38 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
     GripError leaves the project unchanged; a solve that finds nothing is not
     an error (the summary then holds the partial designs and the cover).
     """
-    from gripdesign.store import designs as store_designs
+    from gripdesign.store import designs as store_designs, schema
     from gripdesign.store.catalog import Project, project_lock
+    from gripdesign.store.parts import env_hook
 
     if req.top is not None and req.top < 1:
         raise GripError(f"--top must be at least 1, got {req.top}")
     tick = progress or (lambda *a: None)
     t0 = time.perf_counter()
-    with Project.open(project_dir, read_only=True) as pr:
+    with Project.open(project_dir, read_only=True, message=message) as pr:
+        root = pr.path
         tol = resolve_tolerances(pr.settings, req)
         parts = select_parts(pr.parts(), req.parts)
         pids = [int(p["part_id"]) for p in parts]
         gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
+        view = pr._view_body(parts, "labels_file", schema.LABELS_SCHEMA)  # the committed files, as now
         verifier = Verifier(pr, parts)
-        full, ranked, subsets = _find_designs(pr.con, parts, tol, verifier, tick)
+    hook = env_hook()  # test-only pause point "search": the catalog is closed here
+    with search_connection(root, view) as con:
+        if hook:
+            hook("search")
+        try:
+            full, ranked, subsets = _find_designs(con, parts, tol, verifier, tick)
+        except duckdb.OutOfMemoryException as exc:
+            raise GripError(f"the search ran out of memory ({str(exc).splitlines()[0]}); set {MEMORY_ENV} "
+                            f"(now {memory_limit()!r}) or free disk space for {TMP_DIR}", root) from None
+        except duckdb.InvalidInputException as exc:  # a damaged shard's view branch names the file
+            raise GripError(str(exc).splitlines()[0].removeprefix("Invalid Input Error: "), root) from None
+        except duckdb.IOException as exc:  # e.g. a shard removed by a concurrent replace, or a full disk
+            raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]}); if "
+                            "add-part or remove-part ran meanwhile, solve again", root) from None
     row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
     rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
-    root = verifier.project.path
     with project_lock(root, message):
         with Project.open(root) as pr:
             if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:

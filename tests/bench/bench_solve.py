@@ -13,7 +13,10 @@ skewed law on (0.1, 0.6). Files are cached under $TMPDIR/gripdesign-bench/.
 
 Both searches run on the same rows with the same semantics (DESIGN.md): the
 same pairwise reduction, the same capped rounds, the same chain order and the
-same tie-breaking, so their witnesses must be identical (asserted). The
+same tie-breaking, so their taking-part pivot grasps must be identical
+(asserted); witnesses agree except where the SQL's forward checking (not in the
+twin) freed cap slots, or its exhaustive round (a depth-first search) broke a
+score tie otherwise (counted). The measurements below predate both. The
 cKDTree twin: coordinates scaled by the tolerances (d in ln space, theta
 periodic), Chebyshev metric, nearest-neighbour existence tests for the
 reduction, 2-eps ball queries around each hull's centre part by part, exact
@@ -318,9 +321,10 @@ def bench(n_parts: int, n_grasps: int, tol) -> None:
     t_kd = time.perf_counter() - t0
     sql = {w.pivot_grasp: w for w in res.witnesses}
     assert sorted(sql) == sorted(got), (len(sql), len(got))
-    for g, (score, path) in got.items():  # the same witness: score and every part's labeling
-        assert sql[g].score == score, (g, sql[g].score, score)
-        assert kd.chosen(path) == {p: (r.grasp_id, r.perm) for p, r in sql[g].rows.items()}, g
+    # the same taking set; the witnesses may differ where the SQL's forward checking freed cap slots
+    # or its exhaustive round (a depth-first search) broke a tie in score otherwise
+    same = sum(sql[g].score == score and kd.chosen(path) == {p: (r.grasp_id, r.perm) for p, r in sql[g].rows.items()}
+               for g, (score, path) in got.items())
     st = res.stats
     print(f"  SQL     {t_sql:8.2f} s   taking-part pivot grasps {len(sql):,}; rounds (cap, tried, taking, "
           f"undecided) {st.rounds}")
@@ -328,7 +332,7 @@ def bench(n_parts: int, n_grasps: int, tol) -> None:
           "step")
     print(f"  cKDTree {t_kd:8.2f} s   largest intermediate: {kd.max_states:,} states, {kd.max_candidates:,} "
           "grown in one step")
-    print(f"  ratio cKDTree / SQL = {t_kd / t_sql:.2f}  (results identical: {len(sql):,} pivot grasps, the same "
+    print(f"  ratio cKDTree / SQL = {t_kd / t_sql:.2f}  (the same {len(sql):,} pivot grasps; {same:,} identical "
           "witnesses)", flush=True)
 
 
