@@ -319,7 +319,7 @@ def enumerate_blocks(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0,
     n = cd.tips.shape[0]
     shared = (pack(cd), (float(rho), float(max_span_mm), float(min_spacing_mm)), float(q_keep), bool(count_fc))
     executor = executor if executor is not None else ThreadExecutor(workers)
-    window = 4 * max(1, int(getattr(executor, "workers", 1) or 1))
+    window = 16 * max(1, int(getattr(executor, "workers", 1) or 1))  # blocks ahead while rows are written
     yield from executor.run(decide_range, shared, triplet_blocks(n), window)
 
 

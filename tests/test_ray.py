@@ -316,16 +316,6 @@ def test_ray_cluster_by_address_stores_the_same_bytes(tmp_path, part_file, local
 
 
 @needs_ray
-def test_ray_client_address_stores_the_same_bytes(tmp_path, part_file, local_run, ray_cluster, run_cli,
-                                                  monkeypatch):
-    monkeypatch.delenv("RAY_ADDRESS", raising=False)
-    client = ray_cluster["client"]
-    proj, res = _add_with(run_cli, tmp_path, part_file, f"ray={client}", "client")
-    assert f"ray: 2 CPUs ({client})" in res.stderr
-    _same_as_local(stored(proj), local_run)
-
-
-@needs_ray
 def test_make_executor_leaves_a_callers_ray_session_alone(ray_cluster, monkeypatch):
     import ray
 

@@ -1,23 +1,89 @@
-"""Benchmark: the full add-part pipeline against the naive per-triplet Qhull loop.
+"""Benchmark: the full add-part pipeline, its memory, and the naive per-triplet Qhull loop.
 
-    python tests/bench/bench_addpart.py [--contacts 400] [--sample 2000] [--workers N]
+    python tests/bench/bench_addpart.py [--contacts 400,1000,2000] [--parts sphere-like,box-like,bottle-like]
+                                        [--compare-exhaustive] [--sample 2000] [--workers N] [--tmp DIR]
+                                        [--time-limit S]
 
-For three parts (sphere-, box- and bottle-like) it writes an STL, times
-store.parts.add_part into a temporary project (load, repair, contacts, every
-C(n, 3) triplet decided exactly, features, grid keys, parquet shards, catalog
-commit) and, in the same run, the naive loop of the paper (one scipy
-ConvexHull of the 3s wrenches per triplet, tests/reference.py) on a seeded
-sample of triplets of the same stored contacts. The ratio is
-(naive seconds per triplet) / (add-part seconds per triplet). The kernel is
-compiled (numba) on a small warm-up part first, so compilation is not timed.
-Not part of the test run; speed is never asserted.
+For each (part, contacts) pair it writes the STL and runs store.parts.add_part
+(load, repair, contacts, every C(n, 3) triplet decided "Q > q_part" with the
+exact pruning scan, features, grid keys, parquet shards streamed a chunk at a
+time, catalog commit) into a fresh temporary project in a fresh subprocess
+(this script again, with the hidden --one flag), so that the row's peak RSS
+(the child's /proc VmHWM: imports, a 20-contact warm-up and the part; not
+ru_maxrss, which Linux carries over from the parent across fork + exec) is
+its own. Per row: triplets C(n, 3), kept grasps, add-part wall
+seconds, add-part CPU seconds (user + sys of the child over the add-part call,
+all threads: CPU / wall well below the worker count means the cores were
+shared), triplets decided per wall second, peak RSS, parquet bytes on disk
+(fcgs + labels shards of the part), the 1-minute load average when the row
+started, and, against the same stored contacts, the naive loop of the paper
+(one scipy ConvexHull of the 3s wrenches per triplet, tests/reference.py) on
+a seeded sample of triplets: ratio = naive s per triplet / add-part s per
+triplet, max|dQ| on the sample. --compare-exhaustive (alias --count-fc) runs
+the same part again with AddRequest(count_fc=True) (the exhaustive path that
+also counts force closure, n_fc) in its own subprocess and project and prints
+its wall, CPU and RSS and the speed-up exhaustive wall / pruned wall; the kept
+count and best Q must agree (printed). The numba kernel is compiled (or the
+cache loaded) in this process first and once more, untimed, in every child.
+--time-limit S stops a child after S seconds of add-part and reports how far
+it got (fraction of triplets decided). Not part of the test run; speed is never
+asserted. The machine load average is printed at the start and the end.
+
+Measured 2026-12-13 on the 2-core, 24 GiB dev machine, SHARED: the lead's test
+suite and diagnostics ran alongside (load average 3.1 to 5.2 throughout, so CPU s
+< wall s although add-part ran 2 worker threads; on 2 idle cores the wall time
+would be between CPU s / 2 and CPU s). Commands:
+    python3 tests/bench/bench_addpart.py --contacts 400,1000 --compare-exhaustive --tmp /tmp
+    python3 tests/bench/bench_addpart.py --contacts 2000 --parts box-like,bottle-like --tmp /tmp
+    python3 tests/bench/bench_addpart.py --contacts 2000 --parts sphere-like --tmp /tmp --time-limit 3116
+(wall s, CPU s: the add-part call; M tr/s: triplets decided per wall second; RSS: the
+child's peak, of which ~340 MiB are the imports; shards: fcgs + labels parquet; load:
+1-minute load average when the row started; naive us: Qhull loop per triplet on a
+2,000-triplet sample; ratio: naive / add-part per triplet)
+
+part         contacts      triplets        kept   wall s    CPU s    M tr/s  RSS MiB shards MiB  load  naive us     ratio   max|dQ|
+sphere-like       400    10,586,800   1,378,226    42.57    27.32      0.25     1454      295.6  3.09    1206.2      300x   2.2e-16
+box-like          400    10,586,800      16,659     1.43     1.28      7.39      372        4.2  5.15     844.9     6243x   1.5e-16
+bottle-like       400    10,586,800         330     0.87     0.74     12.22      346        0.1  4.82     900.6    11002x   1.0e-16
+sphere-like     1,000   166,167,000  21,549,396   560.12   433.59      0.30     1522     4704.2  4.54    2095.7      622x   2.2e-16
+box-like        1,000   166,167,000     248,565    24.98    18.28      6.65      840       54.0  3.04    1152.2     7665x   1.1e-16
+bottle-like     1,000   166,167,000       4,226     8.56     5.49     19.42      358        1.1  4.06    1294.9    25145x   1.0e-16
+box-like        2,000 1,331,334,000   2,042,261   186.93   120.60      7.12     1576      421.9  3.59     983.5     7004x   1.2e-16
+bottle-like     2,000 1,331,334,000      40,208    66.40    42.33     20.05      452       10.1  3.96     694.4    13923x   1.4e-16
+sphere-like     2,000 1,331,334,000 STOPPED at 90.0 % after 3106 s (0.39 M triplets/s so far), peak RSS 1675 MiB, load 3.24
+  (stopped by --time-limit; shards were 26 GB at 67.6 %, so ~38 GB projected at 100 %; ~58 min projected)
+
+--compare-exhaustive (count_fc=True, same rows):
+part         contacts  pruned s exhaust s exh CPU s  exh RSS          n_fc  speed-up kept same best Q same
+sphere-like       400     42.57     46.22     30.10     1455     5,526,268     1.09x      True        True
+box-like          400      1.43      1.95      1.83      370     1,255,431     1.36x      True        True
+bottle-like       400      0.87      1.43      1.35      345     1,347,843     1.65x      True        True
+sphere-like     1,000    560.12    633.69    472.74     1524    86,617,385     1.13x      True        True
+box-like        1,000     24.98     37.06     24.27      841    19,532,306     1.48x      True        True
+bottle-like     1,000      8.56     22.40     15.60      365    20,806,483     2.62x      True        True
+
+Reading. Memory is bounded: the peak is ~340 MiB of imports plus ~1.2 GiB once a part
+keeps a full STREAM_GRASPS (2^20) chunk (box-like 2,000 jumps from 358 to 1,546 MiB at
+half way, when its first chunk is built), far below the 4 GiB target. Shards cost
+~220-230 bytes per kept grasp. Time: the sphere-like part keeps ~13 % of its triplets, and
+its time is the rows of the kept grasps (features, labelings, grid keys, parquet), not the
+decision: a split of a 300-contact sphere-like add-part gave 11.7 s of 17.4 s in the rows
+(labelings 6.1 s, canonical features 2.5 s, grid cells 1.3 s), which is why pruning
+gains only ~1.1x there; on box- and bottle-like parts (0.1 to 2 % kept) the kernel
+dominates and pruning gains 1.4x to 2.6x. Against the 2-core target (<= 60 s for 2,000
+contacts): bottle-like is at it (66 s wall under load, 42 CPU s), box-like misses it
+(121 CPU s, so >= 60 s even on idle cores), sphere-like misses it by far (~1 h). The sphere-like peak RSS crept from 1,533 to
+1,675 MiB over the 2,000-contact run (bounded, but not flat).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import resource
+import signal
+import subprocess
 import sys
 import tempfile
 import time
@@ -37,17 +103,23 @@ from gripdesign.store.parts import AddRequest, add_part  # noqa: E402
 
 BOTTLE_PROFILE = np.array([[0.0, 0.0], [30.0, 0.0], [30.0, 100.0], [26.0, 115.0], [12.0, 135.0],
                            [10.0, 140.0], [10.0, 170.0], [0.0, 170.0]])  # (radius, z) mm
+PROGRESS_EVERY_S = 15.0
 
 
-def parts() -> dict[str, trimesh.Trimesh]:
-    """The three benchmark parts, in mm."""
-    box = trimesh.creation.box((60.0, 40.0, 25.0))
-    box.apply_translation([5.0, -3.0, 12.5])
-    return {
-        "sphere-like": trimesh.creation.icosphere(subdivisions=3, radius=40.0),
-        "box-like": box,
-        "bottle-like": trimesh.creation.revolve(BOTTLE_PROFILE, sections=48),
-    }
+def make_part(name: str) -> trimesh.Trimesh:
+    """One of the three benchmark parts, in mm."""
+    if name == "sphere-like":
+        return trimesh.creation.icosphere(subdivisions=3, radius=40.0)
+    if name == "box-like":
+        box = trimesh.creation.box((60.0, 40.0, 25.0))
+        box.apply_translation([5.0, -3.0, 12.5])
+        return box
+    if name == "bottle-like":
+        return trimesh.creation.revolve(BOTTLE_PROFILE, sections=48)
+    raise SystemExit(f"unknown part {name!r} (use sphere-like, box-like, bottle-like)")
+
+
+PART_NAMES = ("sphere-like", "box-like", "bottle-like")
 
 
 def sample_triplets(n: int, m: int, seed: int) -> np.ndarray:
@@ -60,17 +132,107 @@ def sample_triplets(n: int, m: int, seed: int) -> np.ndarray:
     return np.array(sorted(seen), dtype=np.int64)
 
 
-def peak_rss_mib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-
-
-def bench_part(root: Path, name: str, mesh: trimesh.Trimesh, n: int, sample: int, workers, seed: int) -> dict:
-    path = root / f"{name}.stl"
-    mesh.export(str(path))
+def warm_up(proj: Path) -> float:
+    """Compile (or load the cached) numba kernel on a 20-contact part; returns seconds."""
     t0 = time.perf_counter()
-    res = add_part(root / "proj", AddRequest(file=path, name=name, contacts=n, workers=workers))
-    fast_s = time.perf_counter() - t0
-    with Project.open(root / "proj", read_only=True) as pr:
+    stl = proj.parent / "warmup.stl"
+    trimesh.creation.icosphere(subdivisions=1, radius=10.0).export(str(stl))
+    add_part(proj, AddRequest(file=stl, name="warmup", contacts=20))
+    return time.perf_counter() - t0
+
+
+def shard_bytes(proj: Path, part_id: int) -> int:
+    """Bytes of the part's committed parquet shards (fcgs + labels)."""
+    total = 0
+    for kind in ("fcgs", "labels"):
+        folder = proj / kind / f"part_id={part_id}"
+        if folder.is_dir():
+            total += sum(f.stat().st_size for f in folder.iterdir() if f.is_file())
+    return total
+
+
+def hwm_mib(pid: int | str = "self") -> float:
+    """Peak RSS of a process (VmHWM, reset at exec, unlike ru_maxrss which keeps the parent's)."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def cpu_self() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+# --- the child: one add-part, measured in its own process ---------------------------------------
+
+def run_one(spec: dict) -> int:
+    """--one: warm up, then time add_part on spec's part; writes the result JSON to spec['out']."""
+    proj, stl, out, prog = Path(spec["proj"]), Path(spec["stl"]), Path(spec["out"]), Path(spec["progress"])
+    warm_s = warm_up(proj)
+    label = f"{spec['name']} n={spec['contacts']}{' count_fc' if spec['count_fc'] else ''}"
+    state = {"t0": 0.0, "last": 0.0}
+
+    def progress(done: int, total: int) -> None:
+        now = time.perf_counter()
+        if now - state["last"] >= PROGRESS_EVERY_S or done == total:
+            state["last"] = now
+            prog.write_text(f"{done} {total} {now - state['t0']:.1f}")
+            print(f"    [{label}] {100.0 * done / total:5.1f} % of {total:,} triplets decided, "
+                  f"{now - state['t0']:.0f} s, RSS peak {hwm_mib():.0f} MiB",
+                  flush=True)
+
+    c0 = cpu_self()
+    state["t0"] = state["last"] = time.perf_counter()
+    res = add_part(proj, AddRequest(file=stl, name=spec["name"], contacts=spec["contacts"], workers=spec["workers"],
+                                    count_fc=spec["count_fc"]), progress=progress)
+    wall = time.perf_counter() - state["t0"]
+    cpu = cpu_self() - c0
+    row = {"warm_s": warm_s, "wall_s": wall, "cpu_s": cpu, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
+           "kept": res["n_grasps"], "labelings": res["n_labelings"], "best_q": res["best_q"] or 0.0,
+           "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib()}
+    out.write_text(json.dumps(row))
+    return 0
+
+
+# --- the parent ---------------------------------------------------------------------------------
+
+def spawn(spec: dict, time_limit: float | None) -> dict:
+    """Run --one in a subprocess: its result, or the fraction reached when stopped by time_limit.
+
+    Peak RSS is the child's VmHWM (its own report at the end, else the last poll of /proc/PID)."""
+    t0 = time.perf_counter()
+    child = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(spec)])
+    stopped, rss = False, float("nan")
+    while True:
+        h = hwm_mib(child.pid)  # VmHWM is already a running peak; nan once the child has exited
+        rss = rss if math.isnan(h) else h
+        pid, status, ru = os.wait4(child.pid, os.WNOHANG)
+        if pid:
+            break
+        if time_limit is not None and not stopped and time.perf_counter() - t0 > time_limit:
+            os.kill(child.pid, signal.SIGTERM)  # our own child, by id
+            stopped = True
+        time.sleep(0.2)
+    child.returncode = os.waitstatus_to_exitcode(status)
+    out = Path(spec["out"])
+    if out.exists():
+        return dict(json.loads(out.read_text()), stopped=False)
+    prog = Path(spec["progress"])
+    done, total, secs = (prog.read_text().split() if prog.exists() else ("0", "1", "0"))
+    if not stopped:
+        raise SystemExit(f"the child for {spec['name']} failed (exit {child.returncode})")
+    return {"stopped": True, "rss_mib": rss, "done": int(done), "n_triplets": int(total), "wall_s": float(secs),
+            "cpu_s": ru.ru_utime + ru.ru_stime}
+
+
+def naive_compare(proj: Path, name: str, n: int, sample: int, seed: int) -> dict:
+    """Per-triplet naive Qhull loop on a seeded sample of the stored contacts; max |dQ| vs the kernel."""
+    with Project.open(proj, read_only=True) as pr:
         row = pr.part(name)
         c = pr.contacts(row["part_id"])
         mu, s = pr.settings.grasp.mu, pr.settings.grasp.cone_sides
@@ -81,51 +243,107 @@ def bench_part(root: Path, name: str, mesh: trimesh.Trimesh, n: int, sample: int
     naive_s = time.perf_counter() - t0
     cd = contact_data(c.points, c.normals, c.tangents, com, row["rho"], mu, s)
     dq = float(np.abs(triplet_quality(cd, tris) - q_naive).max())
-    fast_per = fast_s / res["n_triplets"]
-    naive_per = naive_s / len(tris)
-    return {"part": name, "contacts": res["n_contacts"], "triplets": res["n_triplets"], "fc": res["n_fc"],
-            "kept": res["n_grasps"], "best_q": res["best_q"] or 0.0, "addpart_s": fast_s,
-            "ns_per_triplet": fast_per * 1e9, "naive_us_per_triplet": naive_per * 1e6,
-            "ratio": naive_per / fast_per, "naive_full_h": naive_per * res["n_triplets"] / 3600.0,
-            "sample": len(tris), "max_dq_sample": dq}
+    return {"naive_us": naive_s / len(tris) * 1e6, "max_dq": dq, "sample": len(tris)}
+
+
+def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool) -> dict:
+    """A fresh project, one child add-part, the naive comparison; the project is removed after."""
+    with tempfile.TemporaryDirectory(prefix=f"{name}-{n}-", dir=tmp) as d:
+        root = Path(d)
+        proj = root / "proj"
+        Project.init(proj).close()
+        stl = root / f"{name}.stl"
+        make_part(name).export(str(stl))
+        spec = {"proj": str(proj), "stl": str(stl), "name": name, "contacts": n, "workers": args.workers,
+                "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt")}
+        load1 = os.getloadavg()[0]
+        r = spawn(spec, args.time_limit)
+        r.update(part=name, contacts=n, load1=load1, count_fc=count_fc)
+        if naive and not r["stopped"]:
+            r.update(naive_compare(proj, name, n, args.sample, args.seed))
+    return r
+
+
+def fmt_row(r: dict) -> str:
+    tps = r["n_triplets"] / r["wall_s"] if not r["stopped"] else r["done"] / max(r["wall_s"], 1e-9)
+    head = f"{r['part']:<12} {r['contacts']:>8,} {r['n_triplets']:>13,} "
+    if r["stopped"]:
+        return (head + f"STOPPED at {100.0 * r['done'] / r['n_triplets']:.1f} % after {r['wall_s']:.0f} s "
+                f"({tps / 1e6:.2f} M triplets/s so far), peak RSS {r['rss_mib']:.0f} MiB, load {r['load1']:.2f}")
+    s = (head + f"{r['kept']:>11,} {r['wall_s']:>8.2f} {r['cpu_s']:>8.2f} {tps / 1e6:>9.2f} "
+         f"{r['rss_mib']:>8.0f} {r['shard_bytes'] / 2**20:>10.1f} {r['load1']:>5.2f}")
+    if "naive_us" in r:
+        fast_per = r["wall_s"] / r["n_triplets"]
+        s += f" {r['naive_us']:>9.1f} {r['naive_us'] * 1e-6 / fast_per:>8.0f}x {r['max_dq']:>9.1e}"
+    return s
+
+
+HEAD = (f"{'part':<12} {'contacts':>8} {'triplets':>13} {'kept':>11} {'wall s':>8} {'CPU s':>8} {'M tr/s':>9} "
+        f"{'RSS MiB':>8} {'shards MiB':>10} {'load':>5} {'naive us':>9} {'ratio':>9} {'max|dQ|':>9}")
+XHEAD = (f"{'part':<12} {'contacts':>8} {'pruned s':>9} {'exhaust s':>9} {'exh CPU s':>9} {'exh RSS':>8} "
+         f"{'n_fc':>13} {'speed-up':>9} {'kept same':>9} {'best Q same':>11}")
+
+
+def fmt_x(p: dict, x: dict) -> str:
+    if x["stopped"] or p["stopped"]:
+        return f"{p['part']:<12} {p['contacts']:>8,} (a run was stopped by --time-limit)"
+    return (f"{p['part']:<12} {p['contacts']:>8,} {p['wall_s']:>9.2f} {x['wall_s']:>9.2f} {x['cpu_s']:>9.2f} "
+            f"{x['rss_mib']:>8.0f} {x['n_fc']:>13,} {x['wall_s'] / p['wall_s']:>8.2f}x "
+            f"{str(p['kept'] == x['kept']):>9} {str(p['best_q'] == x['best_q']):>11}")
+
+
+def csv_list(text: str, cast=str) -> list:
+    return [cast(t.strip()) for t in text.split(",") if t.strip()]
+
+
+def parse(argv):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--contacts", default="400", help="comma-separated contact counts (default 400, the paper's)")
+    ap.add_argument("--parts", default=",".join(PART_NAMES), help="comma-separated parts (default all three)")
+    ap.add_argument("--compare-exhaustive", "--count-fc", action="store_true", dest="exhaustive",
+                    help="also run each row with count_fc=True (the exhaustive path) and print the speed-up")
+    ap.add_argument("--sample", type=int, default=2000, help="triplets in the naive loop's sample (default 2000)")
+    ap.add_argument("--no-naive", action="store_true", help="skip the naive Qhull comparison")
+    ap.add_argument("--workers", type=int, default=None, help="enumeration threads (default: all cores)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the triplet sample")
+    ap.add_argument("--tmp", default=None, help="folder for the temporary projects (default $TMPDIR)")
+    ap.add_argument("--time-limit", type=float, default=None, help="stop a child after this many seconds")
+    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    return ap.parse_args(argv)
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--contacts", type=int, default=400, help="contacts per part (default 400, the paper's)")
-    ap.add_argument("--sample", type=int, default=2000, help="triplets in the naive loop's sample (default 2000)")
-    ap.add_argument("--workers", type=int, default=None, help="enumeration threads (default: all cores)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the triplet sample")
-    args = ap.parse_args(argv)
-    print(f"gripdesign add-part benchmark: {args.contacts} contacts per part, naive sample {args.sample} triplets, "
-          f"workers {args.workers or os.cpu_count()}, {os.cpu_count()} cores", flush=True)
-    rows = []
-    with tempfile.TemporaryDirectory(prefix="gripdesign-bench-") as tmp:
-        root = Path(tmp)
-        Project.init(root / "proj").close()
-        t0 = time.perf_counter()  # warm-up: compiles (or loads the cached) numba kernel
-        warm = trimesh.creation.icosphere(subdivisions=1, radius=10.0)
-        warm.export(str(root / "warmup.stl"))
-        add_part(root / "proj", AddRequest(file=root / "warmup.stl", name="warmup", contacts=20))
-        print(f"warm-up (kernel compile or cache load): {time.perf_counter() - t0:.2f} s", flush=True)
-        for name, mesh in parts().items():
-            rows.append(bench_part(root, name, mesh, args.contacts, args.sample, args.workers, args.seed))
-            r = rows[-1]
-            print(f"  {name}: done in {r['addpart_s']:.2f} s", flush=True)
-    head = (f"{'part':<12} {'contacts':>8} {'triplets':>12} {'FC':>11} {'kept':>9} {'best Q':>7} "
-            f"{'add-part s':>10} {'ns/triplet':>10} {'naive us/tr':>11} {'ratio':>8} {'naive full h':>12} "
-            f"{'max|dQ| sample':>14}")
-    print(head)
-    print("-" * len(head))
+    args = parse(argv)
+    if args.one is not None:
+        return run_one(json.loads(args.one))
+    counts, names = csv_list(args.contacts, int), csv_list(args.parts)
+    for name in names:
+        make_part(name)
+    print(f"gripdesign add-part benchmark: contacts {counts}, parts {names}, workers {args.workers or os.cpu_count()}, "
+          f"{os.cpu_count()} cores; load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}",
+          flush=True)
+    rows, pairs = [], []
+    with tempfile.TemporaryDirectory(prefix="gripdesign-bench-", dir=args.tmp) as tmp:
+        Project.init(Path(tmp) / "warm" / "proj").close()
+        print(f"warm-up (kernel compile or cache load): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
+        for n in counts:
+            for name in names:
+                rows.append(one_row(Path(tmp), name, n, args, False, not args.no_naive))
+                print(f"  {name} n={n}: {rows[-1]['wall_s']:.2f} s", flush=True)
+                if args.exhaustive:
+                    pairs.append((rows[-1], one_row(Path(tmp), name, n, args, True, False)))
+                    print(f"  {name} n={n} count_fc: {pairs[-1][1]['wall_s']:.2f} s", flush=True)
+    print(HEAD)
+    print("-" * len(HEAD))
     for r in rows:
-        print(f"{r['part']:<12} {r['contacts']:>8,} {r['triplets']:>12,} {r['fc']:>11,} {r['kept']:>9,} "
-              f"{r['best_q']:>7.4f} {r['addpart_s']:>10.2f} {r['ns_per_triplet']:>10.1f} "
-              f"{r['naive_us_per_triplet']:>11.1f} {r['ratio']:>8.0f}x {r['naive_full_h']:>12.2f} "
-              f"{r['max_dq_sample']:>14.2e}")
-    total_fast = sum(r["addpart_s"] for r in rows)
-    total_naive = sum(r["naive_full_h"] for r in rows)
-    print(f"total: add-part {total_fast:.2f} s for {len(rows)} parts; the naive loop would take about "
-          f"{total_naive:.2f} h (extrapolated from the samples); peak RSS {peak_rss_mib():.0f} MiB")
+        print(fmt_row(r))
+    if pairs:
+        print()
+        print(XHEAD)
+        print("-" * len(XHEAD))
+        for p, x in pairs:
+            print(fmt_x(p, x))
+    print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
 
