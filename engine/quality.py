@@ -89,6 +89,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -262,8 +263,8 @@ def decide_range(shared: tuple, block: tuple[int, int]) -> Enumeration:
 
     shared = (packed, span, q_keep, count_fc): pack(cd), (rho mm, max_span_mm, min_spacing_mm),
     the bound, and whether to count the force-closure triplets too (slower). A module-level
-    function of picklable arguments, so that any executor (threads,
-    processes, Ray tasks) runs it; its result depends on its arguments alone.
+    function of picklable arguments, so that any executor (threads, processes, Ray tasks) runs
+    it; its result depends on its arguments alone.
     Returns an Enumeration of the block (n_triplets = its triplet count).
     """
     packed, span, q_keep, count_fc = shared
@@ -297,9 +298,9 @@ class ThreadExecutor:
     def run(self, fn, shared, items, window: int):
         items = list(items)
         with ThreadPoolExecutor(max_workers=self.workers) as pool:
-            pending = [pool.submit(fn, shared, it) for it in items[:window]]
+            pending = deque(pool.submit(fn, shared, it) for it in items[:window])
             for k in range(len(items)):
-                got = pending.pop(0).result()
+                got = pending.popleft().result()
                 if k + window < len(items):
                     pending.append(pool.submit(fn, shared, items[k + window]))
                 yield got

@@ -128,18 +128,19 @@ def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=N
     out = _Rows(root)
     total, done, fc = math.comb(n, 3), 0, 0
     try:
-        pend_t, pend_q = [], []
+        pend_t, pend_q, held = [], [], 0  # kept grasps not yet written, and how many
         for b in blocks:
             pend_t.append(b.triplets)
             pend_q.append(b.quality)
+            held += len(b.quality)
             fc += b.n_fc or 0
             done += b.n_triplets
-            if sum(len(q) for q in pend_q) >= STREAM_GRASPS:
+            if held >= STREAM_GRASPS:
                 tris, qs = np.concatenate(pend_t), np.concatenate(pend_q)
-                cut = len(qs) - len(qs) % STREAM_GRASPS
+                cut = held - held % STREAM_GRASPS
                 for lo in range(0, cut, STREAM_GRASPS):
                     out.add(contacts, settings, tris[lo:lo + STREAM_GRASPS], qs[lo:lo + STREAM_GRASPS])
-                pend_t, pend_q = [tris[cut:]], [qs[cut:]]
+                pend_t, pend_q, held = [tris[cut:]], [qs[cut:]], held - cut
             if progress is not None:
                 progress(done, total)
         if pend_q:
