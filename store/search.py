@@ -9,8 +9,18 @@ Search (exact, bounded):
    with their home cells on a grid of the six selective dimensions (gamma1,
    gamma2, ln d, theta1..3; cell = 4 eps, theta in N equal circular cells).
 2. Pairwise reduction: a pivot labeling without a partner in some other part is
-   dropped (the parts are then searched most selective first).
-3. Rounds over the still undecided pivot grasps: states (pivot grasp, running
+   dropped (the parts are then searched most selective first). Two passes with the
+   same decisions as one: against the thinned labelings of the other part (``sv_thin``:
+   REDUCE_PER_CELL per home cell, see 3.) first, then against all of them for the pivot
+   labelings still without a partner (forward checking in 4. does the same).
+3. Thinned greedy rounds (ROUNDS' ("thin", T) entries, T = 4, 16, 64): the same steps
+   as 4. with cap 1, but joined against ``sv_thin_r``, each part's T labelings of highest
+   stored Q per home cell (solve_thin.sql), and without forward checking. Similar parts
+   crowd their labelings into few cells (50 near-identical boxes at 400 contacts: 1.2 M
+   labelings, ~100 cells per part), so a state meets at most 64 T candidates instead of
+   thousands. A pivot grasp whose chain completes takes part (its chain is its witness);
+   every other one stays undecided: a thinned round never decides negatively.
+4. Rounds over the still undecided pivot grasps: states (pivot grasp, running
    hull, path) grow part by part (hash join on the cells a hull can still
    reach + exact residual filter); a round with cap K keeps per pivot grasp the
    K states of highest worst-part stored Q; after each step, the states that some
@@ -18,7 +28,7 @@ Search (exact, bounded):
    solution's hull contains the state's). A pivot grasp with a full chain takes
    part (its best chain is its witness); one that found none and was never
    truncated does not; truncated ones go to the next round with a larger cap.
-4. The last round is exhaustive (_exact_round): for each labeling of a pivot
+5. The last round is exhaustive (_exact_round): for each labeling of a pivot
    grasp still undecided, the labelings of every other part that fit it (one
    join), then a depth-first search with forward checking, the part with the
    fewest fitting labelings next, and branch and bound on the worst-part stored
@@ -54,7 +64,10 @@ import numpy as np
 
 from gripdesign.engine.errors import GripError
 
-ROUNDS = (1, 16, 256, None)  # state caps per pivot grasp; None = exhaustive
+THIN = "thin"  # ("thin", T): a greedy round (cap 1) over T labelings per (part, home cell), no forward checking
+REDUCE_PER_CELL = 4  # thinned labelings per (part, home cell) in the reduction's first pass
+# the rounds: thinned greedy ones, then state caps per pivot grasp; None = exhaustive
+ROUNDS = ((THIN, 4), (THIN, 16), (THIN, 64), 1, 16, 256, None)
 CELL_MARGIN = 1e-9  # cells; widens each probed range so rounding never drops a cell
 CELL_EPS = 4.0  # grid cell width in tolerances: a hull probes at most 2 cells per dimension
 _PARAM = re.compile(r"\$([A-Za-z_]\w*)")
@@ -234,6 +247,7 @@ def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> 
         con.execute(f"SET disabled_optimizers = '{_with_opt(con, saved, 'build_side_probe_side')}'")
         run_sql(con, sql_text("solve_macros"), prm)
         run_sql(con, sql_text("solve_labels"), {**prm, "part_ids": order})
+        run_sql(con, sql_text("solve_thin").replace("{thin}", "sv_thin"), {"per_cell": REDUCE_PER_CELL})
         stats.labels = _label_counts(con, order)
         chain = [0] + _reduce(con, order, prm, tick)
         stats.reduced = _label_counts(con, order)
@@ -241,7 +255,8 @@ def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> 
         witnesses = _read_witnesses(con, order)
     finally:
         con.execute(f"SET disabled_optimizers = '{saved}'")
-        for t in ("sv_lab", "sv_state", "sv_agg", "sv_keep", "sv_todo", "sv_trunc", "sv_wit", "sv_pairs"):
+        for t in ("sv_lab", "sv_thin", "sv_thin_r", "sv_found", "sv_state", "sv_next", "sv_agg", "sv_keep", "sv_todo",
+                  "sv_trunc", "sv_wit", "sv_pairs"):
             con.execute(f"DROP TABLE IF EXISTS {t}")
     stats.seconds = time.perf_counter() - t0
     return SearchResult(tuple(order), pivot, witnesses, stats)
@@ -259,40 +274,58 @@ def _label_counts(con, order) -> dict:
     return {pid: int(rows.get(i, 0)) for i, pid in enumerate(order)}
 
 
-def _join_sql(states: str, select: str, lab: str = "pidx = $pidx") -> str:
-    return sql_text("solve_join").replace("{states}", states).replace("{select}", select).replace("{lab}", lab)
+def _join_sql(states: str, select: str, lab: str = "pidx = $pidx", source: str = "sv_lab") -> str:
+    return (sql_text("solve_join").replace("{states}", states).replace("{select}", select)
+            .replace("{source}", source).replace("{lab}", lab))
 
 
 def _forward_check(con, rest: list[int], prm) -> None:
     """Drop the states that some part of ``rest`` (still to be joined) cannot extend."""
     if not rest or con.execute("SELECT count(*) FROM sv_state").fetchone()[0] == 0:
         return
-    alive = _join_sql("sv_state", "DISTINCT pg, path, pidx", "list_contains($rest::INTEGER[], pidx)")
-    run_sql(con, sql_text("solve_alive").replace("{alive}", alive), {**prm, "rest": rest, "nrest": len(rest)})
+    lab = "list_contains($rest::INTEGER[], pidx)"
+    thin = _join_sql("sv_state", "DISTINCT sid, pidx", lab, source="sv_thin")
+    rest_sql = _join_sql("(SELECT * FROM sv_state WHERE sid NOT IN (SELECT sid FROM sv_keep))", "DISTINCT sid, pidx",
+                         lab)
+    first, second, drop = _statements(sql_text("solve_alive").replace("{alive_thin}", thin)
+                                      .replace("{alive_rest}", rest_sql))
+    p = {**prm, "rest": rest, "nrest": len(rest)}
+    run_sql(con, first, p)
+    if con.execute("SELECT count(*) FROM sv_state WHERE sid NOT IN (SELECT sid FROM sv_keep)").fetchone()[0]:
+        run_sql(con, second, p)  # (the full labelings' hash table costs even with nothing to probe)
+    run_sql(con, drop, p)
 
 
 def _reduce(con, order, prm, tick) -> list[int]:
-    """Pairwise reduction of the pivot's labelings against every other part, in order.
+    """Pairwise reduction of the pivot's labelings against every other part (solve_reduce.sql).
 
-    Returns the other parts in search order: ascending count of pivot labelings
-    left right after the reduction against them (the most selective first).
+    Returns the other parts in search order: ascending count of pivot labelings with a
+    partner in them (the most selective first), ties by position.
     """
     others = list(range(1, len(order)))
-    semi = sql_text("solve_reduce").replace("{semi}", sql_text("solve_reduce_join"))
-    left = {}
+    join = sql_text("solve_reduce_join")
+    first = join.replace("{probe}", "sv_lab WHERE pidx = 0").replace("{build}", "sv_thin WHERE pidx > 0")
+    rest = (join.replace("{probe}", "sv_lab WHERE pidx = 0 AND lid NOT IN "
+                                    "(SELECT pg FROM sv_found WHERE pidx = $pidx)")
+            .replace("{build}", "sv_lab WHERE pidx = $pidx"))
+    make, more, drop = _statements(sql_text("solve_reduce").replace("{semi_thin}", first).replace("{semi_rest}", rest))
+    run_sql(con, make, prm)
+    tick("reduce", 0, len(others))
+    missing = "SELECT count(*) FROM sv_lab WHERE pidx = 0 AND lid NOT IN (SELECT pg FROM sv_found WHERE pidx = ?)"
     for n, dst in enumerate(others):
-        if con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0] > 0:
-            run_sql(con, semi, {**prm, "src": 0, "pidx": dst})
-        left[dst] = con.execute("SELECT count(*) FROM sv_lab WHERE pidx = 0").fetchone()[0]
+        if con.execute(missing, [dst]).fetchone()[0]:
+            run_sql(con, more, {**prm, "pidx": dst})
         tick("reduce", n + 1, len(others))
-    return sorted(others, key=lambda j: (left[j], j))
+    left = dict(con.execute("SELECT pidx, count(*) FROM sv_found GROUP BY pidx").fetchall())
+    run_sql(con, drop, {"nother": len(others)})
+    return sorted(others, key=lambda j: (left.get(j, 0), j))
 
 
 def _search_rounds(con, chain, prm, rounds, stats, tick, tol):
     """Drive the capped rounds until every pivot grasp is decided (see module docstring)."""
     con.execute("CREATE OR REPLACE TEMP TABLE sv_todo AS SELECT DISTINCT grasp_id AS pg FROM sv_lab WHERE pidx = 0")
     run_sql(con, sql_text("solve_tables"), prm)
-    grown = _join_sql("sv_state", sql_text("solve_grown").split("\n", 1)[1])
+    grown_state = sql_text("solve_grown").split("\n", 1)[1]
     for r, cap in enumerate(rounds):
         n_todo = con.execute("SELECT count(*) FROM sv_todo").fetchone()[0]
         if n_todo == 0:
@@ -303,23 +336,32 @@ def _search_rounds(con, chain, prm, rounds, stats, tick, tol):
             taking = _exact_round(con, chain, prm, tol, tick)
             stats.rounds.append((None, int(n_todo), taking, 0))
             break
+        thin = isinstance(cap, tuple) and cap[0] == THIN
+        if thin:
+            run_sql(con, sql_text("solve_thin").replace("{thin}", "sv_thin_r"), {"per_cell": int(cap[1])})
+        source, k = ("sv_thin_r", 1) if thin else ("sv_lab", cap)
+        grown = _join_sql("sv_state", "pg, sid, least(score, q) AS score, lid", source=source)
+        topk = sql_text("solve_topk").replace("{grown}", grown).replace("{grown_state}", grown_state)
         for j, pidx in enumerate(chain[1:], start=1):
             last = j == len(chain) - 1
-            p = {**prm, "pidx": pidx, "k": 1 if last else cap}
-            run_sql(con, sql_text("solve_topk").replace("{grown}", grown), p)
+            run_sql(con, topk, {**prm, "pidx": pidx, "k": 1 if last else k})
             total = con.execute("SELECT coalesce(sum(n), 0) FROM sv_agg").fetchone()[0]
             stats.max_candidates = max(stats.max_candidates, int(total))
             if last:
-                run_sql(con, sql_text("solve_witness"), p)
+                run_sql(con, sql_text("solve_witness"), prm)
             else:
-                con.execute("INSERT INTO sv_trunc SELECT pg FROM sv_agg WHERE n > ?", [cap])
-                run_sql(con, sql_text("solve_unnest"), p)
-                _forward_check(con, chain[j + 1:], prm)
+                con.execute("INSERT INTO sv_trunc SELECT pg FROM sv_agg WHERE n > ?", [k])
+                run_sql(con, sql_text("solve_unnest"), prm)
+                if not thin:  # the thinned round decides nothing negatively: nothing to gain
+                    _forward_check(con, chain[j + 1:], prm)
             n_states = con.execute("SELECT count(*) FROM sv_state").fetchone()[0]
             stats.max_states = max(stats.max_states, int(n_states))
-            tick(f"round {r + 1}", j, len(chain) - 1)
-        con.execute("CREATE OR REPLACE TEMP TABLE sv_todo AS "
-                    "SELECT DISTINCT pg FROM sv_trunc WHERE pg NOT IN (SELECT pg FROM sv_wit)")
+            tick("greedy" if thin else f"round {r + 1}", j, len(chain) - 1)
+        undecided = "sv_todo" if thin else "sv_trunc"  # thinned: every pivot grasp without a witness
+        con.execute("CREATE OR REPLACE TEMP TABLE sv_left AS "
+                    f"SELECT DISTINCT pg FROM {undecided} WHERE pg NOT IN (SELECT pg FROM sv_wit)")
+        con.execute("DROP TABLE sv_todo")
+        con.execute("ALTER TABLE sv_left RENAME TO sv_todo")
         taking = con.execute("SELECT count(*) FROM sv_wit").fetchone()[0]
         undecided = con.execute("SELECT count(*) FROM sv_todo").fetchone()[0]
         stats.rounds.append((cap, int(n_todo), int(taking), int(undecided)))

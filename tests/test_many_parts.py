@@ -8,8 +8,12 @@ running solve does not hold the catalog.
   engine.match.brute_force, which also proves each witness optimal, took 227 s on 4 of
   these parts and does not finish on 50), each witness a real solution
   (tests/test_solve_sql.py's check); the stored report must agree with itself (complete
-  designs verified on all 50 parts, or else a cover of partial designs). The 400-contact
-  case is tests/bench/bench_many_parts.py (its 50 add-parts alone take ~2.5 minutes here).
+  designs verified on all 50 parts, or else a cover of partial designs).
+- The same family at 400 contacts per part (issue 8's size: ~16 k grasps, ~35 k labelings
+  per part; the add-parts take ~2.5 minutes, the solve ~2): every witness is checked row by
+  row (check_witnesses, vectorised), which proves its pivot grasp takes part; a pivot grasp
+  without one would go to the brute force (on this family every pivot grasp takes part).
+  tests/bench/bench_many_parts.py times the solve against the number of parts.
 - Spilling: the same search under a DuckDB memory limit far below its working set
   writes temp files (seen in duckdb_temporary_files) and gets the same witnesses.
 - The search runs on its own connection: an add-part commits while a solve is paused
@@ -25,7 +29,7 @@ import trimesh
 from bad_inputs import procs
 from bad_inputs.make_corpus import cube_triangles, stl_binary
 from scipy.spatial.transform import Rotation
-from test_solve_sql import SPREAD, TOL, centres_of, check_witness, part_labels, random_part
+from test_solve_sql import FEAT, SPREAD, TOL, centres_of, check_witness, part_labels, random_part
 
 from gripdesign.engine.match import hull_add, normalize_theta, pivot_index
 from gripdesign.store import solve as solve_mod
@@ -34,7 +38,8 @@ from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.solve import SolveRequest, search_common, search_connection, solve
 
 N_PARTS = 50
-CONTACTS = 120  # per part in the test (C(120, 3) = 280,840 triplets); the benchmark runs 400
+CONTACTS = 120  # per part in the brute-force test (C(120, 3) = 280,840 triplets)
+CONTACTS_FULL = 400  # per part in the full-size test (issue 8), C(400, 3) = 10,586,800 triplets
 BOX_MM = (40.0, 30.0, 20.0)
 
 
@@ -75,12 +80,13 @@ def stored_tables(project) -> tuple[list[dict], list[dict]]:
     return parts, tables
 
 
-def brute_force_fc(parts, tol) -> set[int]:
+def brute_force_fc(parts, tol, only=None) -> set[int]:
     """The pivot grasps taking part in a solution (``parts``: PartLabels; the pivot as in
     engine.match.brute_force): for each pivot labeling, a depth-first search for one solution
     with forward checking. After each choice every other part keeps only its rows that still
     fit the hull; a branch where one has none is abandoned (no solution lies below it); the
     part with the fewest rows left goes next. Exhaustive otherwise, with no grid and no SQL.
+    ``only``: the pivot grasp ids to decide (default all).
     """
     pi = pivot_index(parts)
     seq = [parts[pi]] + [p for i, p in enumerate(parts) if i != pi]
@@ -92,7 +98,7 @@ def brute_force_fc(parts, tol) -> set[int]:
         g = int(seq[0].grasp_id[row])
         left = np.ones(len(seq), bool)
         left[0] = False
-        if g not in out and _exists_fc(rows, part, np.arange(len(rows)), pivot[row:row + 1], left, tol):
+        if (only is None or g in only) and g not in out and _exists_fc(rows, part, np.arange(len(rows)), pivot[row:row + 1], left, tol):
             out.add(g)
     return out
 
@@ -119,10 +125,8 @@ def _exists_fc(rows, part, idx, hull, left, tol) -> bool:
     return False
 
 
-@pytest.fixture(scope="module")
-def many(tmp_path_factory):
-    """The 50-part project, solved once; the full search of that solve is recorded."""
-    root = build_family(tmp_path_factory.mktemp("many") / "proj", N_PARTS, CONTACTS)
+def solved(root):
+    """Solve the project at ``root``: (root, the solve's summary, its full search's SearchResult)."""
     searches = []
 
     def recording(*args, **kw):
@@ -134,6 +138,12 @@ def many(tmp_path_factory):
         mp.setattr(solve_mod, "search_common", recording)
         summary = solve(root, SolveRequest())
     return root, summary, searches[0]
+
+
+@pytest.fixture(scope="module")
+def many(tmp_path_factory):
+    """The 50-part project, solved once; the full search of that solve is recorded."""
+    return solved(build_family(tmp_path_factory.mktemp("many") / "proj", N_PARTS, CONTACTS))
 
 
 def test_fifty_parts_search_matches_brute_force(many):
@@ -174,6 +184,65 @@ def test_fifty_parts_report_is_consistent(many):
         covered = {p for d in summary["cover"] for p, c, _, _ in by_design[d] if c}
         assert covered == names
     assert not (root / solve_mod.TMP_DIR).exists()  # the spill folder is gone
+
+
+def check_witnesses(witnesses, tables: list[dict], tol, order: list[int]) -> None:
+    """test_solve_sql.check_witness for many witnesses at once (vectorised over them): every
+    chosen labeling is a stored row (features bit for bit, contacts, Q), the hull of one
+    labeling per part fits (engine.match.hull_add, the parts in ``order``, the pivot first),
+    the score is the worst stored Q and the pivot's row is the pivot grasp."""
+    by_part = {int(t["part_id"][0]): t for t in tables}
+    lo = hi = None
+    worst = np.full(len(witnesses), np.inf)
+    for pid in order:
+        t = by_part[pid]
+        index = {(int(g), int(p)): i for i, (g, p) in enumerate(zip(t["grasp_id"], t["perm"]))}
+        rows = [w.rows[pid] for w in witnesses]
+        idx = np.array([index[(r.grasp_id, r.perm)] for r in rows])
+        got = np.stack([r.features for r in rows])
+        np.testing.assert_array_equal(normalize_theta(np.stack([t[n] for n in FEAT], axis=1)[idx]), got)
+        np.testing.assert_array_equal(np.stack([t["c1"][idx], t["c2"][idx], t["c3"][idx]], axis=1),
+                                      np.array([r.contacts for r in rows]))
+        q = np.array([r.q for r in rows])
+        np.testing.assert_array_equal(t["quality"][idx], q)
+        worst = np.minimum(worst, q)
+        if lo is None:
+            lo, hi = got, got
+            assert [r.grasp_id for r in rows] == [w.pivot_grasp for w in witnesses]
+        else:
+            lo, hi, ok = hull_add(lo, hi, got, tol)
+            assert ok.all()
+    np.testing.assert_array_equal(worst, [w.score for w in witnesses])
+
+
+@pytest.fixture(scope="module")
+def many_full(tmp_path_factory):
+    """The 50-part project at 400 contacts per part, solved once (full search recorded)."""
+    return solved(build_family(tmp_path_factory.mktemp("many400") / "proj", N_PARTS, CONTACTS_FULL))
+
+
+def test_fifty_parts_of_400_contacts_solve_exactly(many_full):
+    """Issue 8: 50 parts of 400 contacts. Every pivot grasp with a witness takes part (the
+    witness, checked row by row, proves it); any other one must have no solution (the
+    brute-force depth-first search on the stored rows decides those). On this family of
+    near-identical boxes every pivot grasp takes part, and complete designs are verified."""
+    root, summary, search = many_full
+    parts, tables = stored_tables(root)
+    assert len(parts) == N_PARTS and all(p["n_contacts"] == CONTACTS_FULL for p in parts)
+    assert sum(int(p["n_grasps"]) for p in parts) > 500_000  # a real load: ~16 k grasps per part
+    tol = Project.open(root, read_only=True).settings.tolerances
+    check_witnesses(search.witnesses, tables, tol, list(search.part_ids))
+    pivot_table = next(t for t in tables if int(t["part_id"][0]) == search.pivot)
+    taking = {w.pivot_grasp for w in search.witnesses}
+    missing = {int(g) for g in np.unique(pivot_table["grasp_id"])} - taking
+    if missing:
+        labels = [part_labels(t, int(p["n_grasps"]), tol) for t, p in zip(tables, parts)]
+        assert brute_force_fc(labels, tol, only=missing) == set()
+    assert len(taking) == int(next(p for p in parts if p["part_id"] == search.pivot)["n_grasps"])
+    assert summary["complete"] and summary["n_taking"] == len(taking)
+    assert summary["cover"] == [summary["designs"][0]["id"]]
+    for d in summary["designs"]:
+        assert len(d["parts"]) == N_PARTS and not d["failed"] and d["worst_q"] > 0.1
 
 
 # ----------------------------------------------------------------------------- spilling

@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from gripdesign.engine.match import PartLabels, brute_force, hull_add, normalize_theta
 from gripdesign.store.settings import Tolerances
-from gripdesign.store.solve import choose_pivot, search_common
+from gripdesign.store import search
+from gripdesign.store.solve import ROUNDS, choose_pivot, search_common
 
 FEAT = ["gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3"]
 # dyadic tolerances: sums and differences of the boundary cases below are exact
@@ -100,7 +101,7 @@ SPREAD = np.array([TOL.eps_gamma, TOL.eps_gamma, 0.04, TOL.eps_phi, TOL.eps_phi,
                    TOL.eps_theta, TOL.eps_theta, TOL.eps_theta]) * 1.2
 
 
-def solve_both(tables: list[dict], tol=TOL, rounds=(1, 16, 256, None)):
+def solve_both(tables: list[dict], tol=TOL, rounds=ROUNDS):
     con, parts = make_con(tables)
     res = search_common(con, parts, tol, rounds=rounds)
     counts = {p["part_id"]: p["n_grasps"] for p in parts}
@@ -127,13 +128,15 @@ def check_witness(w, tables: list[dict], tol, pivot: int) -> None:
     assert w.score == min(r.q for r in w.rows.values())
 
 
+@pytest.mark.parametrize("rounds", [ROUNDS, (1, 16, 256, None), ((search.THIN, 1), None)],
+                         ids=["default", "capped", "thin"])
 @pytest.mark.parametrize("seed, n_parts, k", [(0, 2, 6), (1, 3, 4), (2, 3, 8), (3, 4, 3)])
-def test_sql_matches_brute_force(seed, n_parts, k):
+def test_sql_matches_brute_force(seed, n_parts, k, rounds):
     rng = np.random.default_rng(seed)
     centres = centres_of(rng, k)
     sizes = rng.integers(40, 90, n_parts)
     tables = [random_part(rng, pid + 1, int(n), centres, SPREAD) for pid, n in enumerate(sizes)]
-    res, brute = solve_both(tables)
+    res, brute = solve_both(tables, rounds=rounds)
     got = sorted(w.pivot_grasp for w in res.witnesses)
     assert got == sorted(brute), (len(got), len(brute))
     assert len(got) > 0
@@ -184,6 +187,54 @@ def test_capped_rounds_agree_with_exhaustive_search():
     for w in capped.witnesses:
         assert w.rows[2].q == 0.2  # the way out
         check_witness(w, tables, TOL, capped.pivot)
+
+
+def crowded_tables(n_decoys: int) -> list[dict]:
+    """Thinning traps: per case, part 2's home cell of the pivot grasp holds n_decoys high-Q
+    labelings that do not fit it (phi1 3 eps away: phi is not gridded) and one lower-Q
+    labeling that does (Q 0.2); part 3 likewise (Q 0.5), so that the thinned first passes of
+    the reduction and of forward checking find nothing. Every pivot grasp takes part."""
+    p1, p2, q2, p3, q3 = [], [], [], [], []
+    for case in range(3):
+        base = np.array([1.0, 0.75, 32.0 * 2 ** case, 1.5, 1.5, 1.5, 0.5, -0.5, 3.0])
+        p1.append(base)
+        for pts, qs, q_fit in ((p2, q2, 0.2), (p3, q3, 0.5)):
+            for _ in range(n_decoys):
+                pts.append(base + np.array([0, 0, 0, 3 * TOL.eps_phi, 0, 0, 0, 0, 0]))
+                qs.append(0.9)
+            pts.append(base)
+            qs.append(q_fit)
+    return [labelings_table(1, np.stack(p1), np.full(3, 0.3)), labelings_table(2, np.stack(p2), np.array(q2)),
+            labelings_table(3, np.stack(p3), np.array(q3))]
+
+
+@pytest.mark.parametrize("per_cell", [1, 4])
+def test_thinned_round_never_decides_negatively(monkeypatch, per_cell):
+    """The fitting labelings of part 2 are not among the thinned ones (decoys fill the cell):
+    the reduction's second pass keeps the pivot labelings, the thinned round finds nothing and
+    leaves every pivot grasp undecided, the next round finds them all."""
+    monkeypatch.setattr(search, "REDUCE_PER_CELL", per_cell)
+    tables = crowded_tables(per_cell)
+    res, brute = solve_both(tables, rounds=((search.THIN, per_cell), 1, None))
+    assert sorted(brute) == [0, 1, 2]
+    assert res.stats.reduced == res.stats.labels  # nothing dropped by the reduction
+    assert res.stats.rounds[0] == ((search.THIN, per_cell), 3, 0, 3)
+    assert res.stats.rounds[1][2:] == (3, 0)
+    assert sorted(w.pivot_grasp for w in res.witnesses) == [0, 1, 2]
+    for w in res.witnesses:
+        assert w.rows[2].q == 0.2
+        check_witness(w, tables, TOL, res.pivot)
+
+
+def test_thinned_rounds_widen_until_the_fitting_labeling_is_in():
+    """Thinned rounds of 2, then 4 labelings per cell: 3 decoys hide the fitting labeling
+    from the first; the second decides every pivot grasp."""
+    tables = crowded_tables(3)
+    res, brute = solve_both(tables, rounds=((search.THIN, 2), (search.THIN, 4), None))
+    assert res.stats.rounds == [((search.THIN, 2), 3, 0, 3), ((search.THIN, 4), 3, 3, 0)]
+    assert sorted(w.pivot_grasp for w in res.witnesses) == sorted(brute) == [0, 1, 2]
+    for w in res.witnesses:
+        check_witness(w, tables, TOL, res.pivot)
 
 
 def test_random_capped_rounds_agree():

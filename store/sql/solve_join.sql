@@ -5,8 +5,9 @@
 -- reach (at most 2 per dimension, cell = 4 eps), a labeling sits in its home cell, so
 -- each (state, labeling) pair meets at most once; the residual filter then decides
 -- exactly, with the expressions of gripdesign.engine.match.hull_add.
--- Placeholders filled by store/solve.py: states (table), select (projection of m), lab (the
--- labelings joined: `pidx = $pidx`, or the remaining parts for solve_alive.sql).
+-- Placeholders filled by store/search.py: states (table), select (projection of m), source (the
+-- labelings table joined: sv_lab, or sv_thin in the thinned round), lab (which of its rows:
+-- `pidx = $pidx`, or the remaining parts for solve_alive.sql).
 WITH c0 AS (
     -- first cell and cell count per gridded dimension of the values the hull may still take
     SELECT s.*,
@@ -35,10 +36,10 @@ WITH c0 AS (
     FROM e
 )
 SELECT {select}
-FROM (SELECT s.pg, s.score, s.path, s.lo_g1, s.hi_g1, s.lo_g2, s.hi_g2, s.lo_d, s.hi_d,
+FROM (SELECT s.sid, s.pg, s.score, s.path, s.lo_g1, s.hi_g1, s.lo_g2, s.hi_g2, s.lo_d, s.hi_d,
              s.lo_p1, s.hi_p1, s.lo_p2, s.hi_p2, s.lo_p3, s.hi_p3, s.a_t1, s.b_t1, s.a_t2, s.b_t2, s.a_t3, s.b_t3,
              x.pidx, x.lid, x.q, x.g1, x.g2, x.d, x.p1, x.p2, x.p3, x.t1, x.t2, x.t3
-      FROM probe s JOIN (SELECT * FROM sv_lab WHERE {lab}) x
+      FROM probe s JOIN (SELECT * FROM {source} WHERE {lab}) x
         ON x.hg1 = s.k1 AND x.hg2 = s.k2 AND x.hd = s.k3 AND x.ht1 = s.k4 AND x.ht2 = s.k5 AND x.ht3 = s.k6
       OFFSET 0) m
 -- the residual filter, after the join (cheap and selective tests first); OFFSET 0 keeps

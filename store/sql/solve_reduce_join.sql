@@ -1,6 +1,8 @@
--- The labelings of part $src that have a partner in part $pidx: solve_join.sql for one-point
--- hulls (lo = hi = the labeling's own values), with narrower rows. Same cells, same
--- residual expressions with lo = hi = v, so the same decisions.
+-- The distinct (pivot labeling lid AS pg, part pidx) such that the pivot labeling has a partner in
+-- that part: solve_join.sql for one-point hulls (lo = hi = the labeling's own values), with
+-- narrower rows. Same cells, same residual expressions with lo = hi = v, so the same decisions.
+-- Placeholders (store/search.py): probe (the pivot labelings asked), build (the labelings
+-- searched for partners: sv_thin of every other part, or sv_lab of part $pidx).
 WITH c AS (
     SELECT lid AS pg, g1 AS v1, g2 AS v2, d AS vd, p1 AS w1, p2 AS w2, p3 AS w3, t1 AS a1, t2 AS a2, t3 AS a3,
            floor((g1 - $tg) / $wg - $dl)::BIGINT AS l1, floor((g1 + $tg) / $wg + $dl)::BIGINT AS u1,
@@ -9,7 +11,7 @@ WITH c AS (
            sv_tfirst(t1, t1, $tt, $pi, $wt, $nt, $dl) AS l4, sv_tlast(t1, t1, $tt, $pi, $tp, $wt, $nt, $dl) AS u4,
            sv_tfirst(t2, t2, $tt, $pi, $wt, $nt, $dl) AS l5, sv_tlast(t2, t2, $tt, $pi, $tp, $wt, $nt, $dl) AS u5,
            sv_tfirst(t3, t3, $tt, $pi, $wt, $nt, $dl) AS l6, sv_tlast(t3, t3, $tt, $pi, $tp, $wt, $nt, $dl) AS u6
-    FROM sv_lab WHERE pidx = $src
+    FROM {probe}
 ), n AS (
     SELECT *, u1 - l1 + 1 AS n1, u2 - l2 + 1 AS n2, u3 - l3 + 1 AS n3, u4 - l4 + 1 AS n4, u5 - l5 + 1 AS n5,
            u6 - l6 + 1 AS n6
@@ -26,10 +28,10 @@ WITH c AS (
            sv_tkey(l6 + (i // (n1 * n2 * n3 * n4 * n5)) % n6, $nt) AS k6
     FROM e
 )
-SELECT DISTINCT pg
+SELECT DISTINCT pg, pidx
 FROM (SELECT s.pg, s.v1, s.v2, s.vd, s.w1, s.w2, s.w3, s.a1, s.a2, s.a3,
-             x.g1, x.g2, x.d, x.p1, x.p2, x.p3, x.t1, x.t2, x.t3
-      FROM probe s JOIN (SELECT * FROM sv_lab WHERE pidx = $pidx) x
+             x.pidx, x.g1, x.g2, x.d, x.p1, x.p2, x.p3, x.t1, x.t2, x.t3
+      FROM probe s JOIN (SELECT * FROM {build}) x
         ON x.hg1 = s.k1 AND x.hg2 = s.k2 AND x.hd = s.k3 AND x.ht1 = s.k4 AND x.ht2 = s.k5 AND x.ht3 = s.k6
       OFFSET 0) m
 WHERE g1 - v1 <= $tg AND v1 - g1 <= $tg

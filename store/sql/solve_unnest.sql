@@ -1,4 +1,5 @@
--- The states kept by solve_topk.sql, one row each, in a deterministic order.
+-- The states kept by solve_topk.sql become the states, numbered (sid) in (pg, path) order.
 CREATE OR REPLACE TEMP TABLE sv_state AS
-SELECT * FROM (SELECT pg, unnest(top, recursive := true) FROM sv_agg)
+SELECT row_number() OVER (ORDER BY pg, path) AS sid, * FROM sv_next
 ORDER BY pg, path;
+DROP TABLE sv_next;

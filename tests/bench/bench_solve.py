@@ -53,6 +53,10 @@ from gripdesign.engine.match import D, LIN, THETA, eps_vector, hull_add, normali
 from gripdesign.store.settings import Settings
 from gripdesign.store.solve import ROUNDS, choose_pivot, search_common
 
+# the twin mirrors the capped rounds (the SQL's thinned greedy rounds decide only positively,
+# so the taking-part sets still agree)
+CAPPED = tuple(r for r in ROUNDS if not isinstance(r, tuple))
+
 # a family of superellipsoids |x/a|^p + |y/b|^p + |z/c|^p = 1: (a, b, c) mm, p; each one
 # SCALE x the size of the one before, so that their edge lengths overlap only in part
 SCALE = 1.4
@@ -131,7 +135,7 @@ def connect(parts: list[dict]) -> duckdb.DuckDBPyConnection:
 class KdSearch:
     """The search of store/solve.py with scipy cKDTree in place of the SQL join."""
 
-    def __init__(self, con, parts, tol, rounds=ROUNDS, chunk=20_000):
+    def __init__(self, con, parts, tol, rounds=CAPPED, chunk=20_000):
         self.tol, self.rounds, self.chunk = tol, rounds, chunk
         pivot = choose_pivot(parts)
         self.order = [pivot] + sorted(p["part_id"] for p in parts if p["part_id"] != pivot)
