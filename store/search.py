@@ -13,7 +13,7 @@ Search (exact, bounded):
    same decisions as one: against the thinned labelings of the other part (``sv_thin``:
    REDUCE_PER_CELL per home cell, see 3.) first, then against all of them for the pivot
    labelings still without a partner (forward checking in 4. does the same).
-3. Thinned greedy rounds (ROUNDS' ("thin", T) entries, T = 4, 16, 64): the same steps
+3. Thinned greedy rounds (ROUNDS' ("thin", T) entries, T = 4, 16, 64, 256): the same steps
    as 4. with cap 1, but joined against ``sv_thin_r``, each part's T labelings of highest
    stored Q per home cell (solve_thin.sql), and without forward checking. Similar parts
    crowd their labelings into few cells (50 near-identical boxes at 400 contacts: 1.2 M
@@ -67,7 +67,7 @@ from gripdesign.engine.errors import GripError
 THIN = "thin"  # ("thin", T): a greedy round (cap 1) over T labelings per (part, home cell), no forward checking
 REDUCE_PER_CELL = 4  # thinned labelings per (part, home cell) in the reduction's first pass
 # the rounds: thinned greedy ones, then state caps per pivot grasp; None = exhaustive
-ROUNDS = ((THIN, 4), (THIN, 16), (THIN, 64), 1, 16, 256, None)
+ROUNDS = ((THIN, 4), (THIN, 16), (THIN, 64), (THIN, 256), 1, 16, 256, None)
 CELL_MARGIN = 1e-9  # cells; widens each probed range so rounding never drops a cell
 CELL_EPS = 4.0  # grid cell width in tolerances: a hull probes at most 2 cells per dimension
 _PARAM = re.compile(r"\$([A-Za-z_]\w*)")
