@@ -1,12 +1,18 @@
-"""The compiled kernel of engine.quality: candidate facets, force-closure tests, triplet loops.
+"""The compiled kernel of engine.quality: candidate facets, remembered candidates, triplet loops.
 
 The math (candidates, facet test, force-closure rules and their proofs, array layout) is
-in engine.quality's docstring. All numba code of the kernel lives in this one module:
-numba's on-disk cache checks only the source file of each function, so a compiled caller
-in another module would keep stale copies of its callees after they change.
+in engine.quality's docstring. The kernel's numba code lives in this module and in its leaf
+engine._qscan (pair scans, force-closure tests, the layout constants): numba's on-disk cache
+checks only the source file of each function, so a compiled caller here would keep stale
+copies of _qscan's functions after they change; _QSCAN_SHA256 pins that file (a test checks
+it), so changing it means editing this file too, which recompiles the callers.
 Rows of the layout: ru (n,2,3) R, U; fv (n,5,s,3) TIP, EQ, EE, W1, W2; ft (n,5,s,s) QF,
-EF, FF, W1F, W2F; ck (n,s,8); scratch s3 (16,3) GEO (5 rows), G (3), NF, W (6) and
-ss (20,s) VT (7), ED (12).
+EF, FF, W1F, W2F; ck (n,s,8); scratch s3 (16,3) GEO (5 rows), G (3), NF, W (6),
+ss (20,s) VT (7), ED (12) and tri (SCRATCH_INTS,) int64: the triplet, STOP (the index of the
+candidate where the loop last stopped), CALLS, HINTS (remembered candidates, -1 = none), and
+per position of that list TRIED and HITS (_hinted).
+Candidate index: (cc s + ke) s + kv for polygon + edge + vertex, 6 s^2 + (e0 s + e1) s + e2
+for edge + edge + edge.
 """
 from __future__ import annotations
 
@@ -17,6 +23,13 @@ import numpy as np
 from llvmlite import ir as _llvm_ir
 from numba import carray, njit, types
 from numba.extending import intrinsic
+
+from gripdesign.engine._qscan import (  # noqa: F401  (some only re-exported, for engine.quality and the tests)
+    ED, EE, EF, EQ, FC_EPS, FF, G, GEO, NF, QF, R, TIP, U, VT, W, W1, W1F, W2, W2F, _PREFILTER_SLACK, _SCAN_SLACK,
+    _in_limits, pair_scan, pair_scan_q, planar_fc, prefilter, scan_limits)
+
+# sha256 of engine/_qscan.py (module docstring; tests/test_quality_kernel.py checks it)
+_QSCAN_SHA256 = "d2b6e1fcd81f39ddba71c456751d603a01284a85f05f686a46fd42f181427a26"
 
 
 @intrinsic
@@ -37,21 +50,15 @@ def raw_view(a):
     return carray(_address_as_voidptr(a.ctypes.data), a.shape, a.dtype)
 
 
-FC_EPS = 1e-9  # DESIGN.md: FC iff Q > 1e-9
 _FACET_TOL = 1e-10  # relative slack of the facet test (see the module docstring)
-_PREFILTER_SLACK = 1e-12  # necessary conditions reject only when violated by more than this
-_SCAN_SLACK = 1e-9  # the vectorised pair scan is looser still, so it never rejects what prefilter passes
 _ROBUST = 1e-7  # margins above this let the planar criterion decide FC without the full candidate loop
 _NO_SPAN = (1.0, 0.0, 0.0)  # (rho, max_span_mm, min_spacing_mm): gripper limits off
-# planar_fc's 20 planes: three of the 6 planar wrenches, then the other three
-_PLANES = np.array([list(t) + [x for x in range(6) if x not in t]
-                    for t in ((i, j, k) for i in range(6) for j in range(i + 1, 6) for k in range(j + 1, 6))],
-                   dtype=np.int64)
-R, U = 0, 1  # rows of ru
-TIP, EQ, EE, W1, W2 = 0, 1, 2, 3, 4  # rows of fv
-QF, EF, FF, W1F, W2F = 0, 1, 2, 3, 4  # rows of ft
-GEO, G, NF, W = 0, 5, 8, 9  # first rows in s3
-VT, ED = 0, 8  # first rows in ss
+_NHINT = 16  # remembered candidates (engine.quality, "Remembered candidates")
+_HINT_SLACK = 1e-12  # a remembered candidate decides only below stop (1 - this)
+_PROBE, _HALVE = 64, 1024  # every _PROBE-th call tries every position; the counts halve at _HALVE
+STOP, CALLS, HINTS = 3, 4, 5  # entries of tri after the triplet; then TRIED, HITS
+TRIED, HITS = HINTS + _NHINT, HINTS + 2 * _NHINT
+SCRATCH_INTS = HINTS + 3 * _NHINT  # the length of tri
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -205,6 +212,34 @@ def _side(d0, d1, d2, tol):
     return 0.0
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _pev_one(tri, ru, fv, ft, ck, cos_a, s3, cc, ke, kv):
+    """v of the one polygon + edge + vertex candidate (cc, ke, kv), inf when no facet: _pev_loop's
+    arithmetic for it, operation for operation, so the same bits (tests/test_pruning.py)."""
+    pp, pe, pv, cp, ce, cv = _pev_roles(tri, cc)
+    p0, p1, p2 = _dr(ru, cp, cv)
+    e0, e1, e2 = _dr(ru, ce, cv)
+    q0, q1, q2 = _dr(ru, cp, ce)
+    w1, w2 = _dv(fv, cv, W1, kv, p0, p1, p2), _dv(fv, cv, W2, kv, p0, p1, p2)
+    w1e, w2e = _dv(fv, cv, W1, kv, e0, e1, e2), _dv(fv, cv, W2, kv, e0, e1, e2)
+    a0 = _du(ru, cp, U, q0, q1, q2) - cos_a * _dv(fv, ce, EQ, ke, q0, q1, q2)
+    lam, mu, nu1, nu2 = _pev_null(a0, -_dv(fv, ce, EE, ke, q0, q1, q2),
+                                  _du(ru, cp, U, p0, p1, p2) - cos_a * _dv(fv, cv, TIP, kv, p0, p1, p2), -w1, -w2,
+                                  cos_a * (_dv(fv, ce, EQ, ke, e0, e1, e2) - _dv(fv, cv, TIP, kv, e0, e1, e2)),
+                                  _dv(fv, ce, EE, ke, e0, e1, e2), -w1e, -w2e, w1 * w2e - w2 * w1e)
+    lc = lam * cos_a
+    tol = _FACET_TOL * (abs(lam) + abs(mu) + abs(nu1) + abs(nu2))
+    de = lc * ck[ce, ke, 0] + mu * ck[ce, ke, 1]
+    dv1 = lc * ck[cv, kv, 2] + nu1 * ck[cv, kv, 3] + nu2 * ck[cv, kv, 4]
+    dv2 = lc * ck[cv, kv, 5] + nu1 * ck[cv, kv, 6] + nu2 * ck[cv, kv, 7]
+    if max(de, max(dv1, dv2)) > tol and min(de, min(dv1, dv2)) < -tol:
+        return np.inf
+    n2 = _pev_g(tri, ru, fv, s3, cos_a, cc, ke, kv, lam, mu, nu1, nu2)
+    side = _side(de, dv1, dv2, tol)
+    num = _pev_h(tri, ft, cc, ke, kv, lc, mu, nu1, nu2) if side == 0.0 else side * lc
+    return _lower(np.inf, num, n2)
+
+
 @njit(cache=True, nogil=True)
 def _pev_loop(tri, ru, fv, ft, ck, cos_a, s3, ss, stop, best, order):
     """Every polygon + edge + vertex candidate, skipping non-facets (module docstring); the polygon
@@ -212,7 +247,8 @@ def _pev_loop(tri, ru, fv, ft, ck, cos_a, s3, ss, stop, best, order):
 
     Unknowns (lambda, mu_E, nu1, nu2); rows (g_P - g_E).d_PE = 0, (g_P - g_V).d_PV = 0,
     (g_E - g_V).d_EV = 0 with g_P = lambda u_P, b = lambda cos(alpha), g_E = b q_E + mu_E e_E,
-    g_V = b f_V + nu1 w1_V + nu2 w2_V. Returns the running minimum (once it is <= stop: at once).
+    g_V = b f_V + nu1 w1_V + nu2 w2_V. Returns the running minimum (once it is <= stop: at once,
+    with that candidate's index in tri[STOP]).
     """
     s = fv.shape[2]
     for r in range(6):
@@ -256,6 +292,7 @@ def _pev_loop(tri, ru, fv, ft, ck, cos_a, s3, ss, stop, best, order):
                     num = side * lc  # h(a) = b (side +1) or h(-a) = -b (side -1): module docstring
                 best = _lower(best, num, n2)
                 if best <= stop:
+                    tri[STOP] = (cc * s + ke) * s + kv
                     return best
     return best
 
@@ -273,6 +310,17 @@ def _e3_setup(tri, ru, fv, ss):
             ss[ED + 3 + row, e] = _dv(fv, ci, EQ, e, d0, d1, d2)
             ss[ED + 6 + row, e] = _dv(fv, cj, EE, e, d0, d1, d2)
             ss[ED + 9 + row, e] = _dv(fv, cj, EQ, e, d0, d1, d2)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _e3_row(tri, ru, fv, ss, row, ea, eb):
+    """_e3_setup's entries of row (i, j) for edge ea of contact i and edge eb of contact j."""
+    ci, cj = tri[(0, 0, 1)[row]], tri[(1, 2, 2)[row]]
+    d0, d1, d2 = _dr(ru, ci, cj)
+    ss[ED + row, ea] = _dv(fv, ci, EE, ea, d0, d1, d2)
+    ss[ED + 3 + row, ea] = _dv(fv, ci, EQ, ea, d0, d1, d2)
+    ss[ED + 6 + row, eb] = _dv(fv, cj, EE, eb, d0, d1, d2)
+    ss[ED + 9 + row, eb] = _dv(fv, cj, EQ, eb, d0, d1, d2)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -322,6 +370,26 @@ def _e3_h(tri, ft, e0, e1, e2, n0, n1, n2, b):
 
 
 @njit(cache=True, nogil=True)
+def _e3_one(tri, ru, fv, ft, ck, s3, ss, e0, e1, e2):
+    """v of the one edge + edge + edge candidate (e0, e1, e2), inf when no facet: _e3_loop's
+    arithmetic for it (only the rows it reads are filled), so the same bits (tests/test_pruning.py)."""
+    _e3_row(tri, ru, fv, ss, 0, e0, e1)
+    _e3_row(tri, ru, fv, ss, 1, e0, e2)
+    _e3_row(tri, ru, fv, ss, 2, e1, e2)
+    n0, n1, n2, b = _e3_null(ss, e0, e1, e2)
+    tol = _FACET_TOL * (abs(n0) + abs(n1) + abs(n2) + abs(b))
+    d0 = b * ck[tri[0], e0, 0] + n0 * ck[tri[0], e0, 1]
+    d1 = b * ck[tri[1], e1, 0] + n1 * ck[tri[1], e1, 1]
+    d2 = b * ck[tri[2], e2, 0] + n2 * ck[tri[2], e2, 1]
+    if max(d0, max(d1, d2)) > tol and min(d0, min(d1, d2)) < -tol:
+        return np.inf
+    a2 = _e3_g(tri, ru, fv, s3, e0, e1, e2, n0, n1, n2, b)
+    side = _side(d0, d1, d2, tol)
+    num = _e3_h(tri, ft, e0, e1, e2, n0, n1, n2, b) if side == 0.0 else side * b
+    return _lower(np.inf, num, a2)
+
+
+@njit(cache=True, nogil=True)
 def _e3_loop(tri, ru, fv, ft, ck, s3, ss, stop, best):
     """Every edge + edge + edge candidate, skipping non-facets: the running minimum, as _pev_loop."""
     s = fv.shape[2]
@@ -345,25 +413,84 @@ def _e3_loop(tri, ru, fv, ft, ck, s3, ss, stop, best):
                     num = side * b  # h(a) = b (side +1) or h(-a) = -b (side -1): module docstring
                 best = _lower(best, num, a2)
                 if best <= stop:
+                    tri[STOP] = 6 * s * s + (e0 * s + e1) * s + e2
                     return best
     return best
 
 
 @njit(cache=True, nogil=True, inline="always")
-def triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss):
+def triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss, hinted):
     """Minimum of v over all 3 + 6 s^2 + s^3 candidates (278 for s = 5); stops once it is <= stop.
 
     The value is exactly Q when it is > stop and the grasp is in force closure, and
     <= stop otherwise (then Q <= stop). The candidate order changes only where the
-    loop stops, never the minimum.
+    loop stops, never the minimum. hinted: first try the remembered candidates in tri
+    (engine.quality, "Remembered candidates"): one below stop (1 - _HINT_SLACK) decides
+    "Q <= stop" at once; else the loop runs as without them, and where it stops is remembered.
     """
     v0, v1, v2 = _poly_poly(tri, ru, fv, 0), _poly_poly(tri, ru, fv, 1), _poly_poly(tri, ru, fv, 2)
     best = min(v0, min(v1, v2))
     if best <= stop:
         return best
     _geometry(tri, ru, s3)
+    if hinted:
+        v = _hinted(tri, ru, fv, ft, ck, cos_a, s3, ss, stop * (1.0 - _HINT_SLACK))
+        if v < np.inf:
+            return v
+        tri[STOP] = -1
     best = _pev_loop(tri, ru, fv, ft, ck, cos_a, s3, ss, stop, best, _polygon_order(v0, v1, v2))
-    return best if best <= stop else _e3_loop(tri, ru, fv, ft, ck, s3, ss, stop, best)
+    if best > stop:
+        best = _e3_loop(tri, ru, fv, ft, ck, s3, ss, stop, best)
+    if hinted and best <= stop and tri[STOP] >= 0:
+        _remember(tri, tri[STOP], _NHINT - 1)
+    return best
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _hinted(tri, ru, fv, ft, ck, cos_a, s3, ss, lim):
+    """The first remembered candidate's v below lim (moved to the front of the list), else inf.
+
+    Position r is tried only while it pays: while at least 1 in 8 of its tries (tri[TRIED + r])
+    hit (tri[HITS + r]), and on every _PROBE-th call; both counts halve at _HALVE."""
+    s = fv.shape[2]
+    tri[CALLS] += 1
+    probe = tri[CALLS] % _PROBE == 0
+    for r in range(_NHINT):
+        h = tri[HINTS + r]
+        if h < 0 or not (probe or 8 * tri[HITS + r] >= tri[TRIED + r]):
+            break
+        tri[TRIED + r] += 1
+        if tri[TRIED + r] >= _HALVE:
+            tri[TRIED + r] //= 2
+            tri[HITS + r] //= 2
+        if h < 6 * s * s:
+            v = _pev_one(tri, ru, fv, ft, ck, cos_a, s3, h // (s * s), (h // s) % s, h % s)
+        else:
+            x = h - 6 * s * s
+            v = _e3_one(tri, ru, fv, ft, ck, s3, ss, x // (s * s), (x // s) % s, x % s)
+        if v < lim:
+            tri[HITS + r] += 1
+            _remember(tri, h, r)
+            return v
+    return np.inf
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _forget(tri):
+    """Empty tri's list of remembered candidates and their counts."""
+    tri[CALLS] = 0
+    for r in range(_NHINT):
+        tri[HINTS + r] = -1
+        tri[TRIED + r] = 0
+        tri[HITS + r] = 0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _remember(tri, h, r):
+    """Put candidate h first in tri's list of remembered candidates, dropping entry r."""
+    for x in range(r, 0, -1):
+        tri[HINTS + x] = tri[HINTS + x - 1]
+    tri[HINTS] = h
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -380,179 +507,6 @@ def _polygon_order(v0, v1, v2):
         if v1 > v0:
             a, b = b, a
     return a, b, c
-
-
-@njit(cache=True, nogil=True)
-def scan_limits(sin_a, span):
-    """pair_scan's thresholds (normal, collinear, longest edge^2, shortest edge^2) in r units, each
-    looser than prefilter's by a relative 1e-9 or more; span = (rho mm, max_span_mm, min_spacing_mm)."""
-    rho = span[0]
-    hi = np.inf if span[1] <= 0.0 else (span[1] / rho) ** 2 * (1.0 + _SCAN_SLACK)
-    lo = -1.0 if span[2] <= 0.0 else (span[2] / rho) ** 2 * (1.0 - _SCAN_SLACK)
-    return sin_a + _SCAN_SLACK, 0.5e-12, hi, lo
-
-
-@njit(cache=True, nogil=True)
-def pair_scan(i, j, rt, ut, lim, ok):
-    """ok[k] (k > j): (i, j, k) passes a looser, branch-free (vectorised) copy of prefilter's normal,
-    collinearity and gripper-limit tests. rt, ut: (3, n) r and u; lim: scan_limits(). The normal
-    test |u . N| <= sin(alpha) |N| (N = d x e) gets the slack 1e-13 |d| |e|, far above the
-    rounding of these products (~1e-15 |d| |e|): near-collinear triplets stay prefilter's call."""
-    thr, coll, hi, lo = lim
-    n = rt.shape[1]
-    d0, d1, d2 = rt[0, j] - rt[0, i], rt[1, j] - rt[1, i], rt[2, j] - rt[2, i]
-    ui0, ui1, ui2 = ut[0, i], ut[1, i], ut[2, i]
-    uj0, uj1, uj2 = ut[0, j], ut[1, j], ut[2, j]
-    ci0, ci1, ci2 = ui1 * d2 - ui2 * d1, ui2 * d0 - ui0 * d2, ui0 * d1 - ui1 * d0
-    cj0, cj1, cj2 = uj1 * d2 - uj2 * d1, uj2 * d0 - uj0 * d2, uj0 * d1 - uj1 * d0
-    l1 = d0 * d0 + d1 * d1 + d2 * d2
-    for k in range(j + 1, n):
-        e0, e1, e2 = rt[0, k] - rt[0, i], rt[1, k] - rt[1, i], rt[2, k] - rt[2, i]
-        f0, f1, f2 = rt[0, k] - rt[0, j], rt[1, k] - rt[1, j], rt[2, k] - rt[2, j]
-        n0, n1, n2 = d1 * e2 - d2 * e1, d2 * e0 - d0 * e2, d0 * e1 - d1 * e0
-        nn = n0 * n0 + n1 * n1 + n2 * n2
-        si = e0 * ci0 + e1 * ci1 + e2 * ci2
-        sj = e0 * cj0 + e1 * cj1 + e2 * cj2
-        sk = ut[0, k] * n0 + ut[1, k] * n1 + ut[2, k] * n2
-        l2 = e0 * e0 + e1 * e1 + e2 * e2
-        l3 = f0 * f0 + f1 * f1 + f2 * f2
-        worst = max(abs(si), max(abs(sj), abs(sk)))
-        nl = math.sqrt(nn)
-        de = math.sqrt(l1 * l2)
-        ok[k] = ((worst <= thr * nl + 1e-13 * de) & (nl > coll * de) & (max(l1, max(l2, l3)) <= hi)
-                 & (min(l1, min(l2, l3)) >= lo))
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _in_limits(tri, ru, span):
-    """The triplet's edges lie within the gripper limits span = (rho mm, max_span_mm,
-    min_spacing_mm; 0 = off), exactly (squared lengths in r units times rho^2)."""
-    if span[1] <= 0.0 and span[2] <= 0.0:
-        return True
-    a, b, c = tri[0], tri[1], tri[2]
-    l1 = _sq(ru, a, b)
-    l2 = _sq(ru, a, c)
-    l3 = _sq(ru, b, c)
-    rho = span[0]
-    if span[1] > 0.0 and max(l1, max(l2, l3)) * rho * rho > span[1] * span[1]:
-        return False
-    return not (span[2] > 0.0 and min(l1, min(l2, l3)) * rho * rho < span[2] * span[2])
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _sq(ru, a, b):
-    d0, d1, d2 = ru[b, R, 0] - ru[a, R, 0], ru[b, R, 1] - ru[a, R, 1], ru[b, R, 2] - ru[a, R, 2]
-    return d0 * d0 + d1 * d1 + d2 * d2
-
-
-@njit(cache=True, nogil=True, inline="always")
-def prefilter(tri, ru, fv, sin_a, span, s3):
-    """DESIGN.md's necessary conditions for force closure as a margin: the smallest of
-    sin(alpha) - |u_i . n_f| and the straddle margins max_k f_ik . n_f, -min_k f_ik . n_f (< 0: not
-    FC; -inf: collinear, or outside the gripper limits span = (rho, max_span_mm, min_spacing_mm),
-    0 = off). Writes n_f = unit((r_1 - r_0) x (r_2 - r_0)) to s3[NF]."""
-    a, b, c = tri[0], tri[1], tri[2]
-    d10, d11, d12 = ru[b, R, 0] - ru[a, R, 0], ru[b, R, 1] - ru[a, R, 1], ru[b, R, 2] - ru[a, R, 2]
-    d20, d21, d22 = ru[c, R, 0] - ru[a, R, 0], ru[c, R, 1] - ru[a, R, 1], ru[c, R, 2] - ru[a, R, 2]
-    l1 = d10 * d10 + d11 * d11 + d12 * d12
-    l2 = d20 * d20 + d21 * d21 + d22 * d22
-    if not _in_limits(tri, ru, span):
-        return -np.inf
-    n0, n1, n2 = d11 * d22 - d12 * d21, d12 * d20 - d10 * d22, d10 * d21 - d11 * d20
-    nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-    if nn <= 1e-12 * math.sqrt(l1 * l2):
-        return -np.inf
-    n0, n1, n2 = n0 / nn, n1 / nn, n2 / nn
-    s3[NF, 0], s3[NF, 1], s3[NF, 2] = n0, n1, n2
-    margin = np.inf
-    for q in range(3):
-        cq = tri[q]
-        un = ru[cq, U, 0] * n0 + ru[cq, U, 1] * n1 + ru[cq, U, 2] * n2
-        margin = min(margin, sin_a - abs(un))
-        if margin < -_PREFILTER_SLACK:
-            return margin
-        hi = -np.inf
-        lo = np.inf
-        for k in range(fv.shape[2]):
-            v = fv[cq, TIP, k, 0] * n0 + fv[cq, TIP, k, 1] * n1 + fv[cq, TIP, k, 2] * n2
-            hi = max(hi, v)
-            lo = min(lo, v)
-        margin = min(margin, min(hi, -lo))
-        if margin < -_PREFILTER_SLACK:
-            return margin
-    return margin
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _sections(tri, ru, fv, s3):
-    """The planar wrenches (f_x, f_y, p x f) about the centroid of the in-plane pyramid sections, in
-    the frame ex = unit(r1 - r0), ey = n_f x ex, into s3[W:W+6]: how many (6 when each pyramid
-    crosses the plane in two edges), -1 on more."""
-    s = fv.shape[2]
-    t0, t1, t2 = tri[0], tri[1], tri[2]
-    nf0, nf1, nf2 = s3[NF, 0], s3[NF, 1], s3[NF, 2]
-    ex0, ex1, ex2 = ru[t1, R, 0] - ru[t0, R, 0], ru[t1, R, 1] - ru[t0, R, 1], ru[t1, R, 2] - ru[t0, R, 2]
-    ln = math.sqrt(ex0 * ex0 + ex1 * ex1 + ex2 * ex2)
-    ex0, ex1, ex2 = ex0 / ln, ex1 / ln, ex2 / ln
-    ey0, ey1, ey2 = nf1 * ex2 - nf2 * ex1, nf2 * ex0 - nf0 * ex2, nf0 * ex1 - nf1 * ex0
-    nw = 0
-    for c in range(3):
-        cc = tri[c]
-        q0 = ru[cc, R, 0] - (ru[t0, R, 0] + ru[t1, R, 0] + ru[t2, R, 0]) / 3.0
-        q1 = ru[cc, R, 1] - (ru[t0, R, 1] + ru[t1, R, 1] + ru[t2, R, 1]) / 3.0
-        q2 = ru[cc, R, 2] - (ru[t0, R, 2] + ru[t1, R, 2] + ru[t2, R, 2]) / 3.0
-        px, py = q0 * ex0 + q1 * ex1 + q2 * ex2, q0 * ey0 + q1 * ey1 + q2 * ey2
-        vb = fv[cc, TIP, 0, 0] * nf0 + fv[cc, TIP, 0, 1] * nf1 + fv[cc, TIP, 0, 2] * nf2
-        for k in range(s):
-            kn = (k + 1) % s
-            va = vb
-            vb = fv[cc, TIP, kn, 0] * nf0 + fv[cc, TIP, kn, 1] * nf1 + fv[cc, TIP, kn, 2] * nf2
-            if (va > 0.0) != (vb > 0.0):
-                if nw >= 6 or nw >= 2 * (c + 1):
-                    return -1
-                t = va / (va - vb)
-                f0 = fv[cc, TIP, k, 0] + t * (fv[cc, TIP, kn, 0] - fv[cc, TIP, k, 0])
-                f1 = fv[cc, TIP, k, 1] + t * (fv[cc, TIP, kn, 1] - fv[cc, TIP, k, 1])
-                f2 = fv[cc, TIP, k, 2] + t * (fv[cc, TIP, kn, 2] - fv[cc, TIP, k, 2])
-                fx, fy = f0 * ex0 + f1 * ex1 + f2 * ex2, f0 * ey0 + f1 * ey1 + f2 * ey2
-                s3[W + nw, 0], s3[W + nw, 1], s3[W + nw, 2] = fx, fy, px * fy - py * fx
-                nw += 1
-    return nw
-
-
-@njit(cache=True, nogil=True, inline="always")
-def planar_fc(tri, ru, fv, s3, robust):
-    """Planar force closure of the in-plane sections (two rays per pyramid, _sections), robustly.
-
-    The margin is min over the planes through 3 of the 6 planar wrenches of min(h(n), h(-n)) / |n|
-    (> 0 iff the origin is strictly inside their hull; |n| < 1e-14 skipped). Returns +1 / -1 when it
-    is above robust / below -robust (or the sections are not 6), else 0; no square roots.
-    """
-    if _sections(tri, ru, fv, s3) < 6:
-        return -1
-    r2 = robust * robust
-    positive = True
-    for p in range(20):
-        i, j, k = _PLANES[p, 0], _PLANES[p, 1], _PLANES[p, 2]
-        a0, a1, a2 = s3[W + j, 0] - s3[W + i, 0], s3[W + j, 1] - s3[W + i, 1], s3[W + j, 2] - s3[W + i, 2]
-        b0, b1, b2 = s3[W + k, 0] - s3[W + i, 0], s3[W + k, 1] - s3[W + i, 1], s3[W + k, 2] - s3[W + i, 2]
-        n0, n1, n2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-        nn = n0 * n0 + n1 * n1 + n2 * n2
-        if nn < 1e-28:
-            continue
-        hmax = n0 * s3[W + i, 0] + n1 * s3[W + i, 1] + n2 * s3[W + i, 2]  # the plane's three points
-        hmin = hmax
-        for o in range(3, 6):
-            q = _PLANES[p, o]
-            v = n0 * s3[W + q, 0] + n1 * s3[W + q, 1] + n2 * s3[W + q, 2]
-            hmax = max(hmax, v)
-            hmin = min(hmin, v)
-        m = min(hmax, -hmin)
-        if m < 0.0 and m * m > r2 * nn:
-            return -1
-        if not (m > 0.0 and m * m > r2 * nn):
-            positive = False
-    return 1 if positive else 0
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -572,52 +526,15 @@ def _decide(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss):
     if planar < 0:
         return 0.0, False  # robustly not in planar force closure: not FC (module docstring)
     stop = max(q_keep, FC_EPS)
-    q = triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss)
+    q = triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss, False)
     if q > stop:
         return q, True
     if q <= FC_EPS:
         return q, False
     if planar > 0:
         return q, True
-    q = triplet_q(tri, ru, fv, ft, ck, cos_a, FC_EPS, s3, ss)
+    q = triplet_q(tri, ru, fv, ft, ck, cos_a, FC_EPS, s3, ss, False)
     return q, q > FC_EPS
-
-
-@njit(cache=True, nogil=True)
-def pair_scan_q(i, j, rt, ut, lim, tq, ok):
-    """ok[k] (k > j): (i, j, k) may have Q > q (engine.quality, "Pruning by the bound"): for each
-    contact c, sin(alpha) |N x u_c| - cos(alpha) |N . u_c| >= tq |e_c| (N = d x e, e_c the edge
-    opposite c), looser by 1e-13 |d| |e| than exact arithmetic (the terms are well conditioned:
-    |N x u| is not formed as a difference); plus pair_scan's collinearity and gripper limits.
-    tq = q (1 - 1e-9). Vectorised, branch-free."""
-    sin_a, coll, hi, lo = lim  # sin(alpha) + 1e-9: looser
-    cos_a = math.sqrt(1.0 - sin_a * sin_a)
-    n = rt.shape[1]
-    d0, d1, d2 = rt[0, j] - rt[0, i], rt[1, j] - rt[1, i], rt[2, j] - rt[2, i]
-    l1 = d0 * d0 + d1 * d1 + d2 * d2
-    tk = tq * math.sqrt(l1)
-    for k in range(j + 1, n):
-        e0, e1, e2 = rt[0, k] - rt[0, i], rt[1, k] - rt[1, i], rt[2, k] - rt[2, i]
-        f0, f1, f2 = rt[0, k] - rt[0, j], rt[1, k] - rt[1, j], rt[2, k] - rt[2, j]
-        n0, n1, n2 = d1 * e2 - d2 * e1, d2 * e0 - d0 * e2, d0 * e1 - d1 * e0
-        l2 = e0 * e0 + e1 * e1 + e2 * e2
-        l3 = f0 * f0 + f1 * f1 + f2 * f2
-        nl = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-        de = math.sqrt(l1 * l2)
-        slack = 1e-13 * de
-        mi = _cone_slack(n0, n1, n2, ut[0, i], ut[1, i], ut[2, i], sin_a, cos_a) - tq * math.sqrt(l3)
-        mj = _cone_slack(n0, n1, n2, ut[0, j], ut[1, j], ut[2, j], sin_a, cos_a) - tq * math.sqrt(l2)
-        mk = _cone_slack(n0, n1, n2, ut[0, k], ut[1, k], ut[2, k], sin_a, cos_a) - tk
-        ok[k] = ((min(mi, min(mj, mk)) >= -slack) & (nl > coll * de) & (max(l1, max(l2, l3)) <= hi)
-                 & (min(l1, min(l2, l3)) >= lo))
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _cone_slack(n0, n1, n2, u0, u1, u2, sin_a, cos_a):
-    """|N| sin(alpha - beta) for a unit u at angle beta = asin(|u . N| / |N|) out of the plane
-    normal to N (can be < 0): sin(alpha) |N x u| - cos(alpha) |N . u|."""
-    c0, c1, c2 = n1 * u2 - n2 * u1, n2 * u0 - n0 * u2, n0 * u1 - n1 * u0
-    return sin_a * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2) - cos_a * abs(n0 * u0 + n1 * u1 + n2 * u2)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -628,7 +545,7 @@ def _decide_kept(tri, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, s3, ss):
     v <= 0; prefilter's other tests are implied by pair_scan_q and the first candidates)."""
     if not _in_limits(tri, ru, span):
         return 0.0
-    return triplet_q(tri, ru, fv, ft, ck, cos_a, max(q_keep, FC_EPS), s3, ss)
+    return triplet_q(tri, ru, fv, ft, ck, cos_a, max(q_keep, FC_EPS), s3, ss, True)
 
 
 @njit(cache=True, nogil=True)
@@ -653,6 +570,7 @@ def _decide_block(i0, i1, j0, ru_, fv_, ft_, ck_, cos_a, sin_a, span, q_keep, co
     lim = scan_limits(sin_a, span)
     tq = max(q_keep, FC_EPS) * (1.0 - _SCAN_SLACK)
     ok = np.zeros(n, dtype=np.bool_)
+    _forget(tri)
     for i in range(i0, i1):
         for j in range(j0 if i == i0 else i + 1, n):
             if kept + n - j - 1 > cap:
@@ -701,6 +619,7 @@ def _kept_many(tris, q_keep, ru_, fv_, ft_, ck_, cos_a, sin_a, s3_, ss_, tri_):
     lim = scan_limits(sin_a, _NO_SPAN)
     tq = max(q_keep, FC_EPS) * (1.0 - _SCAN_SLACK)
     ok = np.zeros(ru.shape[0], dtype=np.bool_)
+    _forget(tri)
     vals = np.zeros(tris.shape[0])
     for r in range(tris.shape[0]):
         tri[0], tri[1], tri[2] = tris[r, 0], tris[r, 1], tris[r, 2]

@@ -79,6 +79,26 @@ drop triplets whose edges fall outside them, as before.
 With count_fc the enumeration decides force closure of every triplet too (the parts table's
 n_fc) by the exhaustive path below; the kept set is the same either way.
 
+Remembered candidates (the default enumeration: triplet_q with hinted). A rejected triplet's
+loop stops at its first candidate with v <= q, and the next triplets in block order (same pair
+(i, j); contacts on the same faces share tangent frames) are often rejected by the same candidate
+index (role, edge ke, vertex kv, or edges e0 e1 e2): on the box-like benchmark part 45 % of the
+loop entries by the one that rejected the previous triplet, 91 % by one of the last 8. So each
+block keeps the last _NHINT (16) rejecting candidates, most recently useful first, and after the
+polygon + polygon candidates evaluates them alone, before the loop. Rule: v(a) >= Q for every
+direction a when the grasp is in force closure (else Q = 0), so a remembered candidate with
+v < stop (1 - 1e-12) proves Q <= stop: not kept. It is one of the loop's own candidates computed
+with the loop's arithmetic operation for operation (the same bits; tests/test_pruning.py), so the
+loop rejects that triplet too: if it has not stopped before, it reaches the candidate with
+best > stop, and _lower keeps min(best, v) up to its squared comparison (a few ulps, far inside
+the 1e-12). Otherwise the loop
+runs exactly as without them (same order, same minimum: the kept Q is bit-identical) and the
+candidate where it stops is remembered. A position of the list is tried only while at least 1 in
+8 of its tries hit (and on every 64th call), so parts whose candidates seldom repeat pay
+little (single-thread kernel time against none: box- and bottle-like at 2,000 contacts 0.63x and
+0.69x, sphere-like at 1,000 1.05x). Where a rejected triplet is rejected never changes the kept
+set or Q, and the list lives in each block's scratch.
+
 Cost and layout (engine._qkernel). Every compiled call or inlined body pays an
 atomic reference-count pair per array it receives, shared by the worker threads, so
 the data travels in four arrays (pack) and the loops work on raw views without a
@@ -95,7 +115,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gripdesign.engine._qkernel import FC_EPS, _decide_block, _decide_many, _kept_many
+from gripdesign.engine._qkernel import FC_EPS, HINTS, SCRATCH_INTS, _NHINT, _decide_block, _decide_many, _kept_many
 from gripdesign.engine.cones import contact_frames, pyramid, pyramid_angles
 
 __all__ = ["FC_EPS", "ContactData", "Enumeration", "ThreadExecutor", "block_size", "contact_data", "decide_range",
@@ -182,8 +202,11 @@ def pack(cd: ContactData) -> tuple:
 
 def _block_scratch(s: int) -> tuple:
     """Scratch for the compiled loops (engine._qkernel's layout): s3 (16,3), ss (20,s) float64,
-    tri (3,) int64. Allocated here, in Python, so that they outlive the kernel's raw views."""
-    return np.zeros((16, 3)), np.zeros((20, s)), np.zeros(3, dtype=np.int64)
+    tri (SCRATCH_INTS,) int64 (the triplet, then the remembered candidates: none yet). Allocated
+    here, in Python, so that they outlive the kernel's raw views."""
+    tri = np.zeros(SCRATCH_INTS, dtype=np.int64)
+    tri[HINTS:HINTS + _NHINT] = -1
+    return np.zeros((16, 3)), np.zeros((20, s)), tri
 
 
 def triplet_quality(cd: "ContactData", triplets: np.ndarray) -> np.ndarray:

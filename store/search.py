@@ -66,6 +66,7 @@ from gripdesign.engine.errors import GripError
 
 THIN = "thin"  # ("thin", T): a greedy round (cap 1) over T labelings per (part, home cell), no forward checking
 REDUCE_PER_CELL = 4  # thinned labelings per (part, home cell) in the reduction's first pass
+FEW_STATES = 2000  # forward checking's second pass hashes the states' probe rows when at most this many
 # the rounds: thinned greedy ones, then state caps per pivot grasp; None = exhaustive
 ROUNDS = ((THIN, 4), (THIN, 16), (THIN, 64), (THIN, 256), 1, 16, 256, None)
 CELL_MARGIN = 1e-9  # cells; widens each probed range so rounding never drops a cell
@@ -255,8 +256,8 @@ def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> 
         witnesses = _read_witnesses(con, order)
     finally:
         con.execute(f"SET disabled_optimizers = '{saved}'")
-        for t in ("sv_lab", "sv_thin", "sv_thin_r", "sv_found", "sv_state", "sv_next", "sv_agg", "sv_keep", "sv_todo",
-                  "sv_trunc", "sv_wit", "sv_pairs"):
+        for t in ("sv_lab", "sv_thin", "sv_thin_r", "sv_found", "sv_fit", "sv_miss", "sv_state", "sv_next", "sv_agg",
+                  "sv_keep", "sv_todo", "sv_trunc", "sv_wit", "sv_pairs"):
             con.execute(f"DROP TABLE IF EXISTS {t}")
     stats.seconds = time.perf_counter() - t0
     return SearchResult(tuple(order), pivot, witnesses, stats)
@@ -274,26 +275,33 @@ def _label_counts(con, order) -> dict:
     return {pid: int(rows.get(i, 0)) for i, pid in enumerate(order)}
 
 
-def _join_sql(states: str, select: str, lab: str = "pidx = $pidx", source: str = "sv_lab") -> str:
-    return (sql_text("solve_join").replace("{states}", states).replace("{select}", select)
+def _join_sql(states: str, select: str, lab: str = "pidx = $pidx", source: str = "sv_lab", few: bool = False) -> str:
+    """solve_join.sql over ``states``; few: build the hash table on the states' probe rows rather than
+    on the labelings (DuckDB builds on the right side here: build_side_probe_side is off)."""
+    labelings = "(SELECT * FROM {source} WHERE {lab}) x"
+    pair = f"{labelings} JOIN probe s" if few else f"probe s JOIN {labelings}"
+    return (sql_text("solve_join").replace("{pair}", pair).replace("{states}", states).replace("{select}", select)
             .replace("{source}", source).replace("{lab}", lab))
 
 
 def _forward_check(con, rest: list[int], prm) -> None:
-    """Drop the states that some part of ``rest`` (still to be joined) cannot extend."""
+    """Drop the states that some part of ``rest`` (still to be joined) cannot extend (solve_alive.sql)."""
     if not rest or con.execute("SELECT count(*) FROM sv_state").fetchone()[0] == 0:
         return
-    lab = "list_contains($rest::INTEGER[], pidx)"
-    thin = _join_sql("sv_state", "DISTINCT sid, pidx", lab, source="sv_thin")
-    rest_sql = _join_sql("(SELECT * FROM sv_state WHERE sid NOT IN (SELECT sid FROM sv_keep))", "DISTINCT sid, pidx",
-                         lab)
-    first, second, drop = _statements(sql_text("solve_alive").replace("{alive_thin}", thin)
-                                      .replace("{alive_rest}", rest_sql))
+    parts = "list_contains($rest::INTEGER[], pidx)"
+    thin = _join_sql("sv_state", "DISTINCT sid, pidx", parts, source="sv_thin")
+    unproven = ("(SELECT * FROM sv_state WHERE sid NOT IN "
+                "(SELECT sid FROM sv_fit GROUP BY sid HAVING count(*) = $nrest))")
+    fit, miss, more, keep, drop = _statements(sql_text("solve_alive").replace("{alive_thin}", thin))
     p = {**prm, "rest": rest, "nrest": len(rest)}
-    run_sql(con, first, p)
-    if con.execute("SELECT count(*) FROM sv_state WHERE sid NOT IN (SELECT sid FROM sv_keep)").fetchone()[0]:
-        run_sql(con, second, p)  # (the full labelings' hash table costs even with nothing to probe)
-    run_sql(con, drop, p)
+    for stmt in (fit, miss):
+        run_sql(con, stmt, p)
+    if con.execute("SELECT count(*) FROM sv_miss").fetchone()[0]:  # else no second pass (its hash table costs)
+        n = run_sql(con, f"SELECT count(*) FROM {unproven} u", p).fetchone()[0]
+        rest_sql = _join_sql(unproven, "DISTINCT sid, pidx", "pidx IN (SELECT pidx FROM sv_miss)", few=n <= FEW_STATES)
+        run_sql(con, more.replace("{alive_rest}", rest_sql), p)
+    for stmt in (keep, drop):
+        run_sql(con, stmt, p)
 
 
 def _reduce(con, order, prm, tick) -> list[int]:

@@ -20,6 +20,7 @@ import trimesh
 from reference import reference_quality
 
 from gripdesign.engine import _qkernel as K
+from gripdesign.engine import quality
 from gripdesign.engine.contacts import sample_contacts
 from gripdesign.engine.mesh import load_part, mesh_from_arrays
 from gripdesign.engine.quality import FC_EPS, contact_data, enumerate_fcgs, kept_decisions, pack
@@ -160,3 +161,67 @@ def test_kept_decisions_refuses_unsorted_triplets():
     _, _, cd = _cd("box", 20)
     with pytest.raises(ValueError):
         kept_decisions(cd, np.array([[3, 1, 2]]), 0.1)
+
+
+def _one_values(cd, tris: np.ndarray) -> np.ndarray:
+    """v of every polygon + edge + vertex, then edge + edge + edge candidate of each triplet,
+    evaluated one at a time (the remembered candidates' path): (m, 6 s^2 + s^3), inf = no facet."""
+    ru, fv, ft, ck, cos_a, _ = pack(cd)
+    s = fv.shape[2]
+    s3, ss, tri = quality._block_scratch(s)
+    out = np.full((len(tris), 6 * s * s + s ** 3), np.inf)
+    for r, t in enumerate(tris):
+        tri[:3] = t
+        K._geometry(tri, ru, s3)
+        for h in range(out.shape[1]):
+            x = h - 6 * s * s
+            out[r, h] = (K._pev_one(tri, ru, fv, ft, ck, cos_a, s3, h // (s * s), (h // s) % s, h % s) if x < 0
+                         else K._e3_one(tri, ru, fv, ft, ck, s3, ss, x // (s * s), (x // s) % s, x % s))
+    return out
+
+
+def _loop_q(cd, t, stop: float, hints=()) -> float:
+    """triplet_q of triplet t down to stop: unhinted, or trying the candidates hints first."""
+    ru, fv, ft, ck, cos_a, _ = pack(cd)
+    s3, ss, tri = quality._block_scratch(fv.shape[2])
+    tri[:3] = t
+    tri[K.HINTS:K.HINTS + len(hints)] = hints
+    return K.triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss, len(hints) > 0)
+
+
+@pytest.mark.parametrize("name", ["box", "sphere", "banana"])
+def test_remembered_candidates_are_the_loops_candidates(name):
+    """Engine.quality, "Remembered candidates": each candidate evaluated alone is an upper bound on
+    the Qhull Q (force-closure triplets), the smallest of them is the loop's minimum, and one below
+    stop (1 - 1e-12) is never a triplet the loop keeps: tried first, it gives the loop's decision."""
+    _, args, cd = _cd(name, 300)
+    rng = np.random.default_rng(3)
+    tris = _sample(300, 2000, 5)
+    vals = kept_decisions(cd, tris, FC_EPS)
+    tris = np.concatenate([tris[vals > 0.05][:40], tris[(vals > FC_EPS) & (vals <= 0.05)][:20], tris[:20]])
+    one = _one_values(cd, tris)
+    ref = reference_quality(*args, tris)
+    fc = ref > FC_EPS
+    assert fc.sum() >= 20
+    assert np.all(one[fc] >= ref[fc, None] - Q_TOL)
+    ru, fv = pack(cd)[:2]
+    for r, t in enumerate(tris):
+        full = _loop_q(cd, t, -np.inf)
+        tri = np.asarray(t, dtype=np.int64)
+        pp = min(K._poly_poly(tri, ru, fv, p) for p in range(3))
+        assert min(pp, one[r].min()) == pytest.approx(full, rel=1e-14, abs=1e-15)
+        for h in rng.permutation(np.flatnonzero(np.isfinite(one[r]) & (one[r] > FC_EPS)))[:12]:
+            stop = one[r, h] * (1.0 + 2e-12)
+            assert _loop_q(cd, t, stop) <= stop  # the loop alone rejects it too
+            assert _loop_q(cd, t, stop, (int(h), 0)) == one[r, h] or pp <= stop  # the remembered one decides
+
+
+def test_remembered_candidates_are_used():
+    """The kept-only decision of a box's triplets in block order fills the list of remembered
+    candidates (so the pruned-vs-exhaustive tests above exercise it)."""
+    _, _, cd = _cd("box", 120)
+    tris = np.array(list(itertools.combinations(range(40), 3)), dtype=np.int64)
+    s3, ss, tri = quality._block_scratch(S)
+    vals = quality._kept_many(tris, 0.1, *pack(cd), s3, ss, tri)
+    assert np.all(tri[K.HINTS:K.HINTS + K._NHINT] >= 0) and (vals > 0.1).sum() > 0
+    assert vals.tobytes() == kept_decisions(cd, tris, 0.1).tobytes()

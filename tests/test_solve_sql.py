@@ -208,12 +208,15 @@ def crowded_tables(n_decoys: int) -> list[dict]:
             labelings_table(3, np.stack(p3), np.array(q3))]
 
 
+@pytest.mark.parametrize("few", [0, 2000])
 @pytest.mark.parametrize("per_cell", [1, 4])
-def test_thinned_round_never_decides_negatively(monkeypatch, per_cell):
+def test_thinned_round_never_decides_negatively(monkeypatch, per_cell, few):
     """The fitting labelings of part 2 are not among the thinned ones (decoys fill the cell):
     the reduction's second pass keeps the pivot labelings, the thinned round finds nothing and
-    leaves every pivot grasp undecided, the next round finds them all."""
+    leaves every pivot grasp undecided, the next round finds them all (forward checking's
+    second pass keeps their states, its hash table on either side)."""
     monkeypatch.setattr(search, "REDUCE_PER_CELL", per_cell)
+    monkeypatch.setattr(search, "FEW_STATES", few)
     tables = crowded_tables(per_cell)
     res, brute = solve_both(tables, rounds=((search.THIN, per_cell), 1, None))
     assert sorted(brute) == [0, 1, 2]

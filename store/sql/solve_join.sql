@@ -7,7 +7,9 @@
 -- exactly, with the expressions of gripdesign.engine.match.hull_add.
 -- Placeholders filled by store/search.py: states (table), select (projection of m), source (the
 -- labelings table joined: sv_lab, or sv_thin in the thinned round), lab (which of its rows:
--- `pidx = $pidx`, or the remaining parts for solve_alive.sql).
+-- `pidx = $pidx`, or the remaining parts for solve_alive.sql), pair (the join's two sides in build
+-- order, right = hash table: `probe s JOIN (labelings) x`, or the other way round for a
+-- handful of states).
 WITH c0 AS (
     -- first cell and cell count per gridded dimension of the values the hull may still take
     SELECT s.*,
@@ -39,7 +41,7 @@ SELECT {select}
 FROM (SELECT s.sid, s.pg, s.score, s.path, s.lo_g1, s.hi_g1, s.lo_g2, s.hi_g2, s.lo_d, s.hi_d,
              s.lo_p1, s.hi_p1, s.lo_p2, s.hi_p2, s.lo_p3, s.hi_p3, s.a_t1, s.b_t1, s.a_t2, s.b_t2, s.a_t3, s.b_t3,
              x.pidx, x.lid, x.q, x.g1, x.g2, x.d, x.p1, x.p2, x.p3, x.t1, x.t2, x.t3
-      FROM probe s JOIN (SELECT * FROM {source} WHERE {lab}) x
+      FROM {pair}
         ON x.hg1 = s.k1 AND x.hg2 = s.k2 AND x.hd = s.k3 AND x.ht1 = s.k4 AND x.ht2 = s.k5 AND x.ht3 = s.k6
       OFFSET 0) m
 -- the residual filter, after the join (cheap and selective tests first); OFFSET 0 keeps

@@ -74,6 +74,17 @@ dominates and pruning gains 1.4x to 2.6x. Against the 2-core target (<= 60 s for
 contacts): bottle-like is at it (66 s wall under load, 42 CPU s), box-like misses it
 (121 CPU s, so >= 60 s even on idle cores), sphere-like misses it by far (~1 h). The sphere-like peak RSS crept from 1,533 to
 1,675 MiB over the 2,000-contact run (bounded, but not flat).
+
+Remembered candidates (engine.quality), measured 2026-12-13 on the same SHARED machine (the
+lead's 2-thread DuckDB benchmarks alongside), back to back against the tree before the change:
+    python3 tests/bench/bench_addpart.py --contacts 2000 --parts box-like --no-naive --tmp /tmp
+part         contacts      triplets        kept   wall s    CPU s    M tr/s  RSS MiB shards MiB  load
+box-like        2,000 1,331,334,000   2,042,261    83.70   120.88     15.91      772      448.7  2.24  (before)
+box-like        2,000 1,331,334,000   2,042,261    74.77    95.53     17.81      762      448.7  2.06  (after)
+The shards are byte-identical (sha256 of both files, also at 600 box-like and 1,000 bottle-like
+contacts). Single-thread kernel time (same process, interleaved blocks): box-like 0.63x,
+bottle-like 0.69x, sphere-like (1,000 contacts) 1.05x. Under this load the wall is the CPU
+share the run gets (CPU / wall 1.3-1.4); on 2 idle cores ~95 CPU s would need ~48 s.
 """
 from __future__ import annotations
 
