@@ -84,7 +84,12 @@ box-like        2,000 1,331,334,000   2,042,261    74.77    95.53     17.81     
 The shards are byte-identical (sha256 of both files, also at 600 box-like and 1,000 bottle-like
 contacts). Single-thread kernel time (same process, interleaved blocks): box-like 0.63x,
 bottle-like 0.69x, sphere-like (1,000 contacts) 1.05x. Under this load the wall is the CPU
-share the run gets (CPU / wall 1.3-1.4); on 2 idle cores ~95 CPU s would need ~48 s.
+share the run gets (CPU / wall 1.3-1.4). Quiet machine (load 0.8 at the start), after:
+    python3 tests/bench/bench_addpart.py --contacts 2000 --parts box-like,bottle-like --sample 500 --tmp /tmp
+part         contacts      triplets        kept   wall s    CPU s    M tr/s  RSS MiB shards MiB  load  naive us     ratio   max|dQ|
+box-like        2,000 1,331,334,000   2,042,261    57.79    94.05     23.04      803      448.7  0.78     878.0    20228x   9.7e-17
+bottle-like     2,000 1,331,334,000      40,208    15.33    29.05     86.85      438       10.1  1.33    1152.7   100111x   8.1e-17
+(the main thread builds and writes the rows meanwhile: ~25 CPU s of box-like's 94, 2 M kept grasps).
 """
 from __future__ import annotations
 
