@@ -12,21 +12,20 @@ search_common), the whole solve's time (search, verification, partial designs
 when nothing covers all, storing), the child's peak RSS, the pivot grasps
 taking part and the designs found.
 
-Measured 2026-12-13 (2 shared cores: a kernel benchmark ran alongside, load ~2-3; DuckDB 2
-threads, memory_limit 50 %, 400 contacts; ``--parts 2 5 10 20 50``):
+Measured 2026-12-13, quiet machine (load ~1; DuckDB 2 threads, memory_limit 50 %, 400 contacts;
+``--parts 2 5 10 20 50``):
 
     parts  FCGS rows  labelings  search s  solve s peak RSS MB  taking complete partial
-        2     34,106     74,998       3.2     45.3       1,666  16,147       13       1
-        5     85,975    191,173       6.6     15.6       1,775  16,132       11       4
-       10    166,374    363,055      12.5     20.2       1,937  15,629        8       6
-       20    333,729    732,611      25.9     34.0       2,203  15,306        6       8
-       50    836,524  1,842,617      82.5    115.6       3,321  15,306        6       7
+        2     34,106     74,998       1.6      9.2       1,658  16,147       13       1
+        5     85,975    191,173       6.5     13.8       1,763  16,132       11       4
+       10    166,374    363,055      10.9     19.2       1,948  15,629        8       6
+       20    333,729    732,611      26.9     36.5       2,163  15,306        6       8
+       50    836,524  1,842,617      86.1     95.9       3,376  15,306        6       7
 
-(The 2-part row's solve includes a numba kernel recompile in that child, the kernel having
-just changed; run alone it solves in 11.3 s, 7.6 s of it the single-linkage clustering of
-the 16,147 witnesses.) Every pivot grasp takes part. The thinned greedy rounds decide
-almost all of them (50 parts: 11,280 at T = 4, then 14,467, 15,249 at T = 16, 64; the
-capped rounds 1 and 16 the last 57). Before the thinned rounds and the two-pass reduction
+(2 parts: 7.6 s of the solve is the single-linkage clustering of the 16,147 witnesses.)
+Every pivot grasp takes part. The thinned greedy rounds decide
+almost all of them (50 parts: 11,280 at T = 4, then 14,467, 15,249, 15,292 at T = 16, 64,
+256; the capped rounds 1 and 16 the last 14). Before the thinned rounds and the two-pass reduction
 and forward checking: 2 parts 53 s, 5 parts 209 s, 10 parts not finished in 10 minutes;
 these near-identical boxes match grasp to grasp ~1,770 times per step (DESIGN.md, "Similar
 parts make matching explode"), while a state meets at most 64 T thinned candidates.
