@@ -220,10 +220,13 @@ def _table(sch, grasp_ids, perm, labels, quality, feats, lengths, keys) -> pa.Ta
     if perm is not None:
         cols["perm"] = perm
     cols.update(c1=labels[:, 0], c2=labels[:, 1], c3=labels[:, 2], quality=quality)
-    cols.update({f: feats[:, i] for i, f in enumerate(FEATURE_NAMES)})
+    by_col = np.ascontiguousarray(feats.T)  # (one contiguous row per column: pa.array copies strided views slowly)
+    cols.update({f: by_col[i] for i, f in enumerate(FEATURE_NAMES)})
     if lengths is not None:
-        cols.update({nm: lengths[:, i] for i, nm in enumerate(schema.LENGTH_NAMES)})
-    cols.update({k: keys[:, i] for i, k in enumerate(schema.KEY_NAMES)})
+        by_col = np.ascontiguousarray(lengths.T)
+        cols.update({nm: by_col[i] for i, nm in enumerate(schema.LENGTH_NAMES)})
+    by_col = np.ascontiguousarray(keys.T)
+    cols.update({k: by_col[i] for i, k in enumerate(schema.KEY_NAMES)})
     return pa.table({f.name: pa.array(cols[f.name], type=f.type) for f in sch}, schema=sch)
 
 
