@@ -90,6 +90,20 @@ part         contacts      triplets        kept   wall s    CPU s    M tr/s  RSS
 box-like        2,000 1,331,334,000   2,042,261    57.79    94.05     23.04      803      448.7  0.78     878.0    20228x   9.7e-17
 bottle-like     2,000 1,331,334,000      40,208    15.33    29.05     86.85      438       10.1  1.33    1152.7   100111x   8.1e-17
 (the main thread builds and writes the rows meanwhile: ~25 CPU s of box-like's 94, 2 M kept grasps).
+Then the shards lost their dictionary encoding (store/catalog.py), quiet machine (load 0.2-2.0):
+    python3 tests/bench/bench_addpart.py --contacts 2000 --parts box-like,bottle-like --sample 500 --tmp /tmp
+    python3 tests/bench/bench_addpart.py --contacts 400,1000 --sample 300 --tmp /tmp
+part         contacts      triplets        kept   wall s    CPU s    M tr/s  RSS MiB shards MiB  load  naive us     ratio   max|dQ|
+sphere-like       400    10,586,800   1,378,226    11.86    16.71      0.89      695      293.6  1.33     658.1      588x   1.4e-16
+box-like          400    10,586,800      16,659     0.68     0.99     15.63      356        3.4  1.40     650.0    10159x   5.6e-17
+bottle-like       400    10,586,800         330     0.37     0.52     28.79      343        0.1  1.53     699.6    20142x   1.0e-16
+sphere-like     1,000   166,167,000  21,549,396   198.89   295.40      0.84      732     4614.2  1.53    1671.9     1397x   1.9e-16
+box-like        1,000   166,167,000     248,565     7.08    10.89     23.48      679       49.9  1.96    1014.5    23826x   1.0e-16
+bottle-like     1,000   166,167,000       4,226     2.59     4.53     64.16      356        0.9  1.97     889.1    57040x   5.9e-17
+box-like        2,000 1,331,334,000   2,042,261    51.28    85.10     25.96      743      404.9  0.18     926.4    24051x   9.7e-17
+bottle-like     2,000 1,331,334,000      40,208    17.00    31.99     78.30      429        8.2  1.22     654.0    51210x   8.1e-17
+Sphere-like at 2,000 contacts keeps ~170 M grasps (8x the 1,000-contact row's output): ~27 minutes
+projected from that row's 199 s, far from the 60 s target; its cost is the rows of the kept grasps.
 """
 from __future__ import annotations
 
