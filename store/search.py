@@ -256,8 +256,8 @@ def search_common(con, parts: list[dict], tol, progress=None, rounds=ROUNDS) -> 
         witnesses = _read_witnesses(con, order)
     finally:
         con.execute(f"SET disabled_optimizers = '{saved}'")
-        for t in ("sv_lab", "sv_thin", "sv_thin_r", "sv_found", "sv_fit", "sv_miss", "sv_state", "sv_next", "sv_agg",
-                  "sv_keep", "sv_todo", "sv_trunc", "sv_wit", "sv_pairs"):
+        for t in ("sv_lab", "sv_thin", "sv_thin_r", "sv_found", "sv_fit", "sv_unproven", "sv_miss", "sv_state",
+                  "sv_next", "sv_agg", "sv_keep", "sv_todo", "sv_trunc", "sv_wit", "sv_pairs"):
             con.execute(f"DROP TABLE IF EXISTS {t}")
     stats.seconds = time.perf_counter() - t0
     return SearchResult(tuple(order), pivot, witnesses, stats)
@@ -290,15 +290,15 @@ def _forward_check(con, rest: list[int], prm) -> None:
         return
     parts = "list_contains($rest::INTEGER[], pidx)"
     thin = _join_sql("sv_state", "DISTINCT sid, pidx", parts, source="sv_thin")
-    unproven = ("(SELECT * FROM sv_state WHERE sid NOT IN "
-                "(SELECT sid FROM sv_fit GROUP BY sid HAVING count(*) = $nrest))")
-    fit, miss, more, keep, drop = _statements(sql_text("solve_alive").replace("{alive_thin}", thin))
+    fit, unproven, miss, more, keep, drop = _statements(sql_text("solve_alive").replace("{alive_thin}", thin))
     p = {**prm, "rest": rest, "nrest": len(rest)}
-    for stmt in (fit, miss):
+    for stmt in (fit, unproven):
         run_sql(con, stmt, p)
-    if con.execute("SELECT count(*) FROM sv_miss").fetchone()[0]:  # else no second pass (its hash table costs)
-        n = run_sql(con, f"SELECT count(*) FROM {unproven} u", p).fetchone()[0]
-        rest_sql = _join_sql(unproven, "DISTINCT sid, pidx", "pidx IN (SELECT pidx FROM sv_miss)", few=n <= FEW_STATES)
+    n = con.execute("SELECT count(*) FROM sv_unproven").fetchone()[0]
+    if n:  # else no second pass (its hash table costs even with nothing to probe)
+        run_sql(con, miss, p)
+        states = "(SELECT * FROM sv_state WHERE sid IN (SELECT sid FROM sv_unproven))"
+        rest_sql = _join_sql(states, "DISTINCT sid, pidx", "pidx IN (SELECT pidx FROM sv_miss)", few=n <= FEW_STATES)
         run_sql(con, more.replace("{alive_rest}", rest_sql), p)
     for stmt in (keep, drop):
         run_sql(con, stmt, p)
@@ -365,9 +365,9 @@ def _search_rounds(con, chain, prm, rounds, stats, tick, tol):
             n_states = con.execute("SELECT count(*) FROM sv_state").fetchone()[0]
             stats.max_states = max(stats.max_states, int(n_states))
             tick("greedy" if thin else f"round {r + 1}", j, len(chain) - 1)
-        undecided = "sv_todo" if thin else "sv_trunc"  # thinned: every pivot grasp without a witness
+        pool = "sv_todo" if thin else "sv_trunc"  # thinned: every pivot grasp without a witness stays
         con.execute("CREATE OR REPLACE TEMP TABLE sv_left AS "
-                    f"SELECT DISTINCT pg FROM {undecided} WHERE pg NOT IN (SELECT pg FROM sv_wit)")
+                    f"SELECT DISTINCT pg FROM {pool} WHERE pg NOT IN (SELECT pg FROM sv_wit)")
         con.execute("DROP TABLE sv_todo")
         con.execute("ALTER TABLE sv_left RENAME TO sv_todo")
         taking = con.execute("SELECT count(*) FROM sv_wit").fetchone()[0]

@@ -29,7 +29,7 @@ import trimesh
 from bad_inputs import procs
 from bad_inputs.make_corpus import cube_triangles, stl_binary
 from scipy.spatial.transform import Rotation
-from test_solve_sql import FEAT, SPREAD, TOL, centres_of, check_witness, part_labels, random_part
+from test_solve_sql import SPREAD, TOL, centres_of, check_witness, check_witnesses, part_labels, random_part
 
 from gripdesign.engine.match import hull_add, normalize_theta, pivot_index
 from gripdesign.store import solve as solve_mod
@@ -98,7 +98,9 @@ def brute_force_fc(parts, tol, only=None) -> set[int]:
         g = int(seq[0].grasp_id[row])
         left = np.ones(len(seq), bool)
         left[0] = False
-        if (only is None or g in only) and g not in out and _exists_fc(rows, part, np.arange(len(rows)), pivot[row:row + 1], left, tol):
+        if only is not None and g not in only:
+            continue
+        if g not in out and _exists_fc(rows, part, np.arange(len(rows)), pivot[row:row + 1], left, tol):
             out.add(g)
     return out
 
@@ -157,7 +159,7 @@ def test_fifty_parts_search_matches_brute_force(many):
     assert sorted(search.part_ids) == [p["part_id"] for p in parts]
     for w in search.witnesses:
         assert sorted(w.rows) == sorted(search.part_ids)
-        check_witness(w, tables, tol, search.pivot)
+    check_witnesses(search.witnesses, tables, tol, list(search.part_ids))
 
 
 def test_fifty_parts_report_is_consistent(many):
@@ -184,35 +186,6 @@ def test_fifty_parts_report_is_consistent(many):
         covered = {p for d in summary["cover"] for p, c, _, _ in by_design[d] if c}
         assert covered == names
     assert not (root / solve_mod.TMP_DIR).exists()  # the spill folder is gone
-
-
-def check_witnesses(witnesses, tables: list[dict], tol, order: list[int]) -> None:
-    """test_solve_sql.check_witness for many witnesses at once (vectorised over them): every
-    chosen labeling is a stored row (features bit for bit, contacts, Q), the hull of one
-    labeling per part fits (engine.match.hull_add, the parts in ``order``, the pivot first),
-    the score is the worst stored Q and the pivot's row is the pivot grasp."""
-    by_part = {int(t["part_id"][0]): t for t in tables}
-    lo = hi = None
-    worst = np.full(len(witnesses), np.inf)
-    for pid in order:
-        t = by_part[pid]
-        index = {(int(g), int(p)): i for i, (g, p) in enumerate(zip(t["grasp_id"], t["perm"]))}
-        rows = [w.rows[pid] for w in witnesses]
-        idx = np.array([index[(r.grasp_id, r.perm)] for r in rows])
-        got = np.stack([r.features for r in rows])
-        np.testing.assert_array_equal(normalize_theta(np.stack([t[n] for n in FEAT], axis=1)[idx]), got)
-        np.testing.assert_array_equal(np.stack([t["c1"][idx], t["c2"][idx], t["c3"][idx]], axis=1),
-                                      np.array([r.contacts for r in rows]))
-        q = np.array([r.q for r in rows])
-        np.testing.assert_array_equal(t["quality"][idx], q)
-        worst = np.minimum(worst, q)
-        if lo is None:
-            lo, hi = got, got
-            assert [r.grasp_id for r in rows] == [w.pivot_grasp for w in witnesses]
-        else:
-            lo, hi, ok = hull_add(lo, hi, got, tol)
-            assert ok.all()
-    np.testing.assert_array_equal(worst, [w.score for w in witnesses])
 
 
 @pytest.fixture(scope="module")

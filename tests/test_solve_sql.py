@@ -111,21 +111,37 @@ def solve_both(tables: list[dict], tol=TOL, rounds=ROUNDS):
 
 def check_witness(w, tables: list[dict], tol, pivot: int) -> None:
     """The witness is a real solution: its chosen labelings exist and their hull fits."""
-    feats = []
-    for pid in sorted(w.rows, key=lambda p: (p != pivot, p)):
-        row = w.rows[pid]
-        t = next(t for t in tables if int(t["part_id"][0]) == pid)
-        hit = (t["grasp_id"] == row.grasp_id) & (t["perm"] == row.perm)
-        assert hit.sum() == 1
-        stored = normalize_theta(np.stack([t[n] for n in FEAT], axis=1)[hit])[0]
-        np.testing.assert_array_equal(stored, row.features)
-        feats.append(row.features)
-    lo = hi = feats[0][None]
-    for f in feats[1:]:
-        lo, hi, ok = hull_add(lo, hi, f[None], tol)
-        assert ok[0]
-    assert w.rows[pivot].grasp_id == w.pivot_grasp
-    assert w.score == min(r.q for r in w.rows.values())
+    check_witnesses([w], tables, tol, sorted(w.rows, key=lambda p: (p != pivot, p)))
+
+
+def check_witnesses(witnesses, tables: list[dict], tol, order: list[int]) -> None:
+    """Every witness is a real solution, checked for many witnesses at once (vectorised): every
+    chosen labeling is a stored row (features bit for bit, contacts, Q), the hull of one
+    labeling per part fits (engine.match.hull_add, the parts in ``order``, the pivot first),
+    the score is the worst stored Q and the pivot's row is the pivot grasp."""
+    by_part = {int(t["part_id"][0]): t for t in tables}
+    lo = hi = None
+    worst = np.full(len(witnesses), np.inf)
+    for pid in order:
+        t = by_part[pid]
+        index = {(int(g), int(p)): i for i, (g, p) in enumerate(zip(t["grasp_id"], t["perm"]))}
+        assert len(index) == len(t["grasp_id"])  # (grasp_id, perm) names one stored row
+        rows = [w.rows[pid] for w in witnesses]
+        idx = np.array([index[(r.grasp_id, r.perm)] for r in rows])
+        got = np.stack([r.features for r in rows])
+        np.testing.assert_array_equal(normalize_theta(np.stack([t[n] for n in FEAT], axis=1)[idx]), got)
+        np.testing.assert_array_equal(np.stack([t["c1"][idx], t["c2"][idx], t["c3"][idx]], axis=1),
+                                      np.array([r.contacts for r in rows]))
+        q = np.array([r.q for r in rows])
+        np.testing.assert_array_equal(t["quality"][idx], q)
+        worst = np.minimum(worst, q)
+        if lo is None:
+            lo, hi = got, got
+            assert [r.grasp_id for r in rows] == [w.pivot_grasp for w in witnesses]
+        else:
+            lo, hi, ok = hull_add(lo, hi, got, tol)
+            assert ok.all()
+    np.testing.assert_array_equal(worst, [w.score for w in witnesses])
 
 
 @pytest.mark.parametrize("rounds", [ROUNDS, (1, 16, 256, None), ((search.THIN, 1), None)],
