@@ -219,15 +219,18 @@ def _table(sch, grasp_ids, perm, labels, quality, feats, lengths, keys) -> pa.Ta
     cols = {"grasp_id": grasp_ids}
     if perm is not None:
         cols["perm"] = perm
-    cols.update(c1=labels[:, 0], c2=labels[:, 1], c3=labels[:, 2], quality=quality)
-    by_col = np.ascontiguousarray(feats.T)  # (one contiguous row per column: pa.array copies strided views slowly)
-    cols.update({f: by_col[i] for i, f in enumerate(FEATURE_NAMES)})
+    cols.update(_by_column(("c1", "c2", "c3"), labels), quality=quality)
+    cols.update(_by_column(FEATURE_NAMES, feats))
     if lengths is not None:
-        by_col = np.ascontiguousarray(lengths.T)
-        cols.update({nm: by_col[i] for i, nm in enumerate(schema.LENGTH_NAMES)})
-    by_col = np.ascontiguousarray(keys.T)
-    cols.update({k: by_col[i] for i, k in enumerate(schema.KEY_NAMES)})
+        cols.update(_by_column(schema.LENGTH_NAMES, lengths))
+    cols.update(_by_column(schema.KEY_NAMES, keys))
     return pa.table({f.name: pa.array(cols[f.name], type=f.type) for f in sch}, schema=sch)
+
+
+def _by_column(names, arr: np.ndarray) -> dict:
+    """{name: column} of the (m, len(names)) array, each column contiguous (pa.array copies
+    strided views slowly)."""
+    return dict(zip(names, np.ascontiguousarray(arr.T)))
 
 
 def _contact_columns(c) -> dict:
