@@ -46,13 +46,27 @@ GAP_SEARCH = 10.0  # mm: min_gap searches this far; larger gaps are reported as 
 GAP_TOL = 1e-6  # mm: a body gap this far below the clearance still keeps it (rounding)
 
 
+def box_distance(a, b) -> float:
+    """Distance (mm) between the axis-aligned bounding boxes of two Manifolds (0 when they meet):
+    a lower bound of the solids' distance."""
+    lo_a, hi_a = np.asarray(a.bounding_box()).reshape(2, 3)
+    lo_b, hi_b = np.asarray(b.bounding_box()).reshape(2, 3)
+    return float(np.linalg.norm(np.maximum(0.0, np.maximum(lo_a - hi_b, lo_b - hi_a))))
+
+
 def overlap(a, b) -> float:
-    """Intersection volume (mm^3) of two Manifolds."""
+    """Intersection volume (mm^3) of two Manifolds (exactly 0 without a boolean when their
+    bounding boxes are apart)."""
+    if box_distance(a, b) > 0.0:
+        return 0.0
     return float((a ^ b).volume())
 
 
 def gap(a, b) -> float:
-    """Smallest distance (mm) between two Manifolds, capped at GAP_SEARCH; 0 when they overlap."""
+    """Smallest distance (mm) between two Manifolds, capped at GAP_SEARCH; 0 when they overlap
+    (GAP_SEARCH without a search when their bounding boxes are that far apart)."""
+    if box_distance(a, b) >= GAP_SEARCH:
+        return GAP_SEARCH
     return float(a.min_gap(b, GAP_SEARCH))
 
 
@@ -125,6 +139,32 @@ def landing_distance(solid, point: np.ndarray, search: float = GAP_SEARCH) -> fl
     return float(solid.min_gap(probe, search))
 
 
+def pad_fit(points: np.ndarray, centres: np.ndarray, normals: np.ndarray, radii: np.ndarray,
+            contact_tol: float) -> dict:
+    """The part of check_pads that needs no solid: each contact (points (m,3,3), strokes
+    taken out) within contact_tol of its pad's face plane (centres, normals (3,3)) and
+    contact_tol inside its rim (radii (3,) mm). Returns {ok, in_plane (m,3), normal_off
+    (m,3)} (arrays)."""
+    delta = points - centres[None]
+    normal_off = np.einsum("pkc,kc->pk", delta, normals)
+    in_plane = np.linalg.norm(delta - normal_off[..., None] * normals[None], axis=2)
+    ok = (in_plane <= radii[None] - contact_tol) & (np.abs(normal_off) <= contact_tol)
+    return {"ok": bool(ok.all()), "fits": ok, "in_plane": in_plane, "normal_off": normal_off}
+
+
+def pad_report(fit: dict, radii: np.ndarray, contact_tol: float, landing: np.ndarray | None) -> dict:
+    """check_pads' report of a pad_fit (landing (m,3) mm, or None when no finger was built)."""
+    in_plane, normal_off = fit["in_plane"], fit["normal_off"]
+    out = {"ok": fit["ok"], "contact_tol_mm": contact_tol, "pad_radius_mm": np.asarray(radii).tolist(),
+           "in_plane_offset_mm": in_plane.tolist(), "normal_offset_mm": normal_off.tolist(),
+           "worst_in_plane_mm": float(in_plane.max()),
+           "worst_rim_margin_mm": float((np.asarray(radii)[None] - in_plane).min()),
+           "worst_normal_mm": float(np.abs(normal_off).max())}
+    if landing is not None:
+        out.update(landing_distance_mm=landing.tolist(), worst_landing_mm=float(landing.max()))
+    return out
+
+
 def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, depth=None) -> dict:
     """Each part's contact on its finger's pad (module docstring): points (m,3,3) are the
     contacts with each finger's stroke taken out, p_Pk - s_Pk d_k (gripper frame, mm),
@@ -134,19 +174,13 @@ def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, de
     centres = np.stack([f.centre for f in fingers])
     normals = np.stack([f.normal for f in fingers])
     radii = np.array([f.pad_radius for f in fingers])
-    delta = points - centres[None]
-    normal_off = np.einsum("pkc,kc->pk", delta, normals)
-    in_plane = np.linalg.norm(delta - normal_off[..., None] * normals[None], axis=2)
+    fit = pad_fit(points, centres, normals, radii, contact_tol)
     landing = np.array([[landing_distance(f.solid, p[f.index]) for f in fingers] for p in points])
-    ok = (in_plane <= radii[None] - contact_tol) & (np.abs(normal_off) <= contact_tol) & (landing <= contact_tol)
+    ok = fit["fits"] & (landing <= contact_tol)
     if depth is not None:
         landing = np.maximum(landing, np.asarray(depth))
         ok &= landing <= contact_tol
-    return {"ok": bool(ok.all()), "contact_tol_mm": contact_tol, "pad_radius_mm": radii.tolist(),
-            "in_plane_offset_mm": in_plane.tolist(), "normal_offset_mm": normal_off.tolist(),
-            "landing_distance_mm": landing.tolist(), "worst_in_plane_mm": float(in_plane.max()),
-            "worst_rim_margin_mm": float((radii[None] - in_plane).min()),
-            "worst_normal_mm": float(np.abs(normal_off).max()), "worst_landing_mm": float(landing.max())}
+    return pad_report(dict(fit, ok=bool(ok.all())), radii, contact_tol, landing)
 
 
 def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL) -> dict:

@@ -83,7 +83,9 @@ class GripperSpec:
     or a palm slide's stroke); grip_reserve: travel kept past the grasp. pad_radius is
     the least pad radius; the generator may enlarge a pad up to pad_radius_max so that
     every part's contact lands on it, and thicken it up to pad_thickness_max so that the
-    body behind it keeps the clearance from every part.
+    body behind it keeps the clearance from every part. actuator "pneumatic": each finger
+    is pushed by a set force in [force_min, force_max] N (engine.forces checks that such
+    forces hold every part); "position": the actuators hold their position.
     """
 
     kind: str  # "centric" | "palm"
@@ -112,6 +114,10 @@ class GripperSpec:
     pad_thickness_max: float = 0.0
     slide: SlideSpec | None = None
     palm_rim: float = 4.0
+    actuator: str = "position"  # "position" (holds its position) or "pneumatic" (a set force per finger)
+    force_max: float = 0.0  # N: a finger's largest set force (pneumatic)
+    force_min: float = 0.0  # N: its smallest set force
+    equal_forces: bool = False  # one set force for all three fingers (one pressure regulator)
 
     @property
     def synchronized(self) -> bool:

@@ -1,23 +1,32 @@
 """A design's gripper, computed: pose search, finger strokes, pads, fingers, slides, palm, checks.
 
-DESIGN.md "Gripper model". For one design (a DesignRecord-shaped object: per part the
-verified fingertip points and outward normals, finger k takes contact k) and a
-template's GripperSpec, ``build_gripper``
+Gripper model: docs/gripper.md. For one design (a DesignRecord-shaped object: per part
+the verified fingertip points and outward normals, finger k takes contact k) and a
+template's GripperSpec, ``run_trials``
 
-1. lists candidate poses (engine.pose.grasp_candidates: the margin-optimal pose of
-   each approach side, then, for fingers with free directions, every grid axis
-   whose closing directions fit inside every friction cone);
-2. for each candidate in turn: closes the fingers onto every part
-   (engine.pose.seat_parts: one common jaw travel per part for a centric gripper,
-   one stroke per finger and part for independent fingers), sizes each pad so every
-   part's contact lands on it, builds the fingers (engine.fingers, routed behind
-   their pads around every posed part), the slides and the palm, and runs every
-   check (engine.collide);
-3. keeps the first candidate whose checks all pass (else the one with the fewest
-   failing checks, earliest first) and records what was tried.
+1. takes the candidate poses (engine.pose.pose_search: the margin-optimal pose of each
+   approach side, then, for fingers with free directions, every grid axis whose closing
+   directions fit inside every friction cone);
+2. for each candidate in turn runs the checks in three stages, each stage only when the
+   one before passed, so that the solids are built only for poses that can pass:
+   a. the closing directions inside every part's friction cone (from the pose alone);
+   b. the fingers closed onto every part (engine.pose.seat_parts: one common jaw travel per
+      part for a centric gripper, one stroke per finger and part for independent fingers),
+      the pad sizes (every part's contact must land on its pad), then the travel, the pads'
+      fit and, for set-force actuators, the force balance (engine.forces): all decided from
+      the strokes and pads without a solid;
+   c. the fingers built (engine.fingers, routed behind their pads around every posed part),
+      the slides and the palm, and the collision checks (engine.collide);
+3. keeps the first candidate whose checks all pass; else the one that got furthest (built
+   before not built), then with the fewest failing checks, earliest first.
 
-Frames: gripper frame (origin at the mounting face centre, +z toward the part);
-lengths mm, angles rad (keys ending in _deg: degrees). Pure computation: no disk.
+A failing stage's checks are exactly the full checks' verdict on them (every quantity a
+stage decides is computed the same way, on the same numbers, as after the build), so
+skipping the later stages never changes which checks fail first. ``build_gripper`` runs
+the same trials and builds the chosen candidate even when it stopped early (for
+``export --force`` and for the tests' full reports). Frames: gripper frame (origin at the
+mounting face centre, +z toward the part); lengths mm, angles rad (keys ending in _deg:
+degrees), forces N. Pure computation: no disk.
 """
 from __future__ import annotations
 
@@ -30,11 +39,15 @@ from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.fingers import (NECK_SEAT, build_finger, flange_bolts_covered, flange_phase_for, pad_disc,
                                       palm_plate, slide_body, to_manifold)
-from gripdesign.engine.pose import GripperPose, grasp_candidates, seat_parts
+from gripdesign.engine.forces import balance
+from gripdesign.engine.pose import GripperPose, PoseSearch, pose_search, seat_parts
 
 MAX_TRIES = 16  # candidate poses built and checked at most per design
 PAD_STEP = 0.5  # mm: enlarged pad radii and thicknesses are rounded up to this step
 PAD_PROBE = 50.0  # mm: depth of the probe disc that measures how far parts reach behind a pad face
+CHECK_ORDER = ("closing_in_cone", "jaw_travel", "pads_on_contacts", "forces_balance", "closed_contact_only_at_pads",
+               "open_approach_clear", "fingers_apart", "fingers_solid")
+STAGE_POSE, STAGE_SEATED, STAGE_BUILT = 1, 2, 3  # how far a candidate got (module docstring, step 2)
 
 
 @dataclass(frozen=True)
@@ -45,7 +58,7 @@ class GripperBuild:
     pad along its closing direction to close on part P (centric: the same for the three
     jaws); fingers: three engine.fingers.Finger; palm: Manifold or None; slides: the
     palm's engine.fingers.Slide bodies ([] for a centric gripper); parts: posed part
-    Manifolds; checks: {name: dict with "ok"}; search: how the pose was chosen.
+    Manifolds; checks: {name: dict with "ok"}, in CHECK_ORDER; search: how the pose was chosen.
     """
 
     pose: GripperPose
@@ -63,51 +76,235 @@ class GripperBuild:
         return self.strokes.max(axis=1)
 
 
+@dataclass
+class DesignInputs:
+    """One design's arrays, shared by every template and size tried on it.
+
+    names: part names; points, normals: (m,3,3) part frames, mm; verts: m (nv,3) mesh
+    vertices; coms: (m,3) centres of mass, part frames; loads: (m,) N each part's required
+    load (force balance); solids: the parts as Manifolds (made on first use)."""
+
+    names: list
+    points: np.ndarray
+    normals: np.ndarray
+    verts: list
+    faces: list
+    coms: np.ndarray
+    loads: np.ndarray
+    _solids: list | None = None
+
+    @classmethod
+    def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
+        """From a DesignRecord and {part name: PartMesh}; loads: {part name: N} (default 0)."""
+        names = [pg.part for pg in design.parts]
+        missing = [n for n in names if n not in meshes]
+        if missing:
+            raise GripError(f"design {design.id}: no mesh for part {missing[0]!r}")
+        return cls(names=names, points=np.stack([np.asarray(pg.points, dtype=np.float64) for pg in design.parts]),
+                   normals=np.stack([np.asarray(pg.normals, dtype=np.float64) for pg in design.parts]),
+                   verts=[np.asarray(meshes[n].vertices, dtype=np.float64) for n in names],
+                   faces=[np.asarray(meshes[n].faces) for n in names],
+                   coms=np.stack([np.asarray(meshes[n].com, dtype=np.float64) for n in names]),
+                   loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]))
+
+    @property
+    def solids(self) -> list:
+        if self._solids is None:
+            self._solids = [to_manifold(v, f, n) for v, f, n in zip(self.verts, self.faces, self.names)]
+        return self._solids
+
+    def search(self, spec, mu: float) -> PoseSearch:
+        """The pose search for a template's jaws (sizes of one template share it)."""
+        return pose_search(self.points, self.normals, self.verts, mu, spec.jaw_phase, spec.free_directions,
+                           grid=not spec.synchronized)
+
+
+def min_contact_z(spec) -> float:
+    """Lowest fingertip z (mm) the template allows, with room for its largest pad."""
+    return spec.min_contact_z + max(0.0, spec.pad_radius_max - max(spec.pad_radius, spec.beam_thickness))
+
+
+@dataclass
+class Trial:
+    """One candidate pose: how far it got (STAGE_*), its checks so far, its build if built."""
+
+    index: int
+    pose: GripperPose
+    stage: int
+    checks: dict
+    build: GripperBuild | None = None
+    seated: tuple | None = None  # (pose, strokes, centres, radii) once seated
+
+    @property
+    def failed(self) -> list[str]:
+        return [k for k in CHECK_ORDER if k in self.checks and not self.checks[k]["ok"]]
+
+    @property
+    def passed(self) -> bool:
+        return self.stage == STAGE_BUILT and not self.failed
+
+    def row(self) -> dict:
+        return {"candidate": self.index, "tilt_deg": math.degrees(self.pose.tilt), "side": self.pose.side,
+                "margin_deg": math.degrees(self.pose.margin), "built": self.build is not None, "failed": self.failed}
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The trials of one template size: chosen is the first passing trial, else the one that
+    got furthest (then fewest failing checks, earliest); candidates: how many poses exist."""
+
+    trials: list
+    chosen: Trial
+    candidates: int
+    max_tries: int
+
+    @property
+    def passed(self) -> bool:
+        return self.chosen.passed
+
+    def search_report(self) -> dict:
+        return {"candidates": self.candidates, "tried": len(self.trials), "chosen": self.chosen.index,
+                "passed": self.passed, "max_tries": self.max_tries, "rows": [t.row() for t in self.trials]}
+
+
+def run_trials(spec, search: PoseSearch, inputs: DesignInputs, mu: float, max_tries: int = MAX_TRIES,
+               max_builds: int | None = None) -> Outcome:
+    """The staged checks of the candidate poses in turn (module docstring): at most
+    max_tries candidates, and at most max_builds of them built (None: no cap)."""
+    poses = search.poses(spec.floor_z, min_contact_z(spec), limit=max_tries)
+    trials = []
+    for i, pose in enumerate(poses):
+        trial = _trial(spec, i, pose, inputs, mu)
+        trials.append(trial)
+        if trial.passed or (max_builds is not None and sum(t.build is not None for t in trials) >= max_builds):
+            break
+    chosen = next((t for t in trials if t.passed), None) or min(trials, key=lambda t: (-t.stage, len(t.failed),
+                                                                                        t.index))
+    return Outcome(trials=trials, chosen=chosen, candidates=len(search.rows), max_tries=max_tries)
+
+
+def _trial(spec, index: int, pose: GripperPose, inputs: DesignInputs, mu: float) -> Trial:
+    """One candidate through the stages (stops at the first stage with a failing check)."""
+    checks = {"closing_in_cone": cone_check(spec, pose)}
+    if not checks["closing_in_cone"]["ok"]:
+        return Trial(index, pose, STAGE_POSE, checks)
+    seated = _seat(spec, pose)
+    checks.update(_seated_checks(spec, seated, inputs, mu))
+    trial = Trial(index, pose, STAGE_SEATED, checks, seated=seated)
+    if trial.failed:
+        return trial
+    build = _build_at(spec, seated, inputs, mu, checks)
+    return Trial(index, pose, STAGE_BUILT, build.checks, build=build, seated=seated)
+
+
+def build_gripper(design, meshes: dict, template, mu: float, max_tries: int = MAX_TRIES,
+                  loads: dict | None = None) -> GripperBuild:
+    """Pose, fingers and every check for `design` on `meshes` ({part name: PartMesh}): the
+    chosen trial of run_trials, built even when its stages stopped early.
+
+    template: a store.templates.Template (its .spec, .name); mu: friction coefficient;
+    loads: {part name: N} each part's load for the force balance (default 0)."""
+    inputs = DesignInputs.of(design, meshes, loads)
+    outcome = run_trials(template.spec, inputs.search(template.spec, mu), inputs, mu, max_tries)
+    return full_build(template.spec, outcome, inputs, mu)
+
+
+def full_build(spec, outcome: Outcome, inputs: DesignInputs, mu: float) -> GripperBuild:
+    """The chosen trial's GripperBuild with every check (built now if it stopped early)."""
+    trial = outcome.chosen
+    build = trial.build
+    if build is None:
+        seated = trial.seated or _seat(spec, trial.pose)
+        checks = {"closing_in_cone": cone_check(spec, trial.pose), **_seated_checks(spec, seated, inputs, mu)}
+        build = _build_at(spec, seated, inputs, mu, checks)
+    return GripperBuild(pose=build.pose, strokes=build.strokes, fingers=build.fingers, palm=build.palm,
+                        parts=build.parts, checks=build.checks, slides=build.slides, search=outcome.search_report())
+
+
+def cone_check(spec, pose: GripperPose) -> dict:
+    """closing_in_cone: every closing direction within atan(mu) of every part's inward normal."""
+    return {"ok": bool(pose.margin >= 0.0), "worst_angle_deg": math.degrees(float(pose.angles.max())),
+            "friction_half_angle_deg": math.degrees(pose.alpha), "margin_deg": math.degrees(pose.margin),
+            "angles_deg": np.degrees(pose.angles).tolist(), "free_directions": bool(spec.free_directions),
+            "contact_push_azimuths_deg": _push_azimuths(pose).tolist()}
+
+
+def _seat(spec, pose: GripperPose) -> tuple:
+    """(seated pose, strokes (m,3), pad centres (3,3), pad radii (3,)) of a candidate."""
+    openings = -pose.directions
+    normals = pose.nominal_normals
+    facing = np.einsum("kc,kc->k", normals, openings)
+    for k in np.flatnonzero(facing < 0.05):
+        off = math.degrees(math.acos(max(-1.0, min(1.0, float(facing[k])))))
+        raise GripError(f"finger {k + 1}: its contact normal is {off:.0f} deg off its jaw's direction; "
+                        "no finger of this template can hold that contact")
+    pose, strokes, centres = seat_parts(pose, pose.nominal, normals, synchronized=spec.synchronized)
+    return pose, strokes, centres, _pad_radii(spec, pose, centres, normals, strokes)
+
+
+def _local(pose: GripperPose, strokes: np.ndarray) -> np.ndarray:
+    """(m,3,3) the contacts with each finger's stroke taken out, p_Pk - s_Pk d_k."""
+    return pose.points - strokes[..., None] * pose.directions[None]
+
+
+def _seated_checks(spec, seated: tuple, inputs: DesignInputs, mu: float) -> dict:
+    """Stage b: travel, the pads' fit (the solid-free part of pads_on_contacts) and, for
+    set-force actuators, the force balance."""
+    pose, strokes, centres, radii = seated
+    out = {"jaw_travel": travel_check(spec, strokes)}
+    fit = collide.pad_fit(_local(pose, strokes), centres, pose.nominal_normals, radii, spec.contact_tol)
+    out["pads_on_contacts"] = collide.pad_report(fit, radii, spec.contact_tol, None)
+    if spec.actuator == "pneumatic":
+        out["forces_balance"] = forces_check(spec, pose, inputs, mu)
+    return out
+
+
+def forces_check(spec, pose: GripperPose, inputs: DesignInputs, mu: float) -> dict:
+    """forces_balance: set forces along the closing directions that hold every part (engine.forces)."""
+    coms = np.einsum("pij,pj->pi", pose.transforms[:, :3, :3], inputs.coms) + pose.transforms[:, :3, 3]
+    res = balance(pose.points, pose.normals, pose.directions, coms, mu, inputs.loads, spec.force_min,
+                  spec.force_max, spec.equal_forces)
+    return {"ok": res.ok, "equal_forces": res.equal_forces, "force_range_n": list(res.force_range_n),
+            "forces_n": None if res.forces_n is None else res.forces_n.tolist(),
+            "load_capacity_n": res.capacity_n, "required_load_n": res.required_n.tolist(),
+            "closing_directions_net": res.unbalanced, "failing_parts": [inputs.names[p] for p in res.failing],
+            "rule": "f_k . d_k = F_k (set force along the slide), f_k in the friction pyramid, sum f_k + load = 0 "
+                    "and sum (p_k - c) x f_k = 0 for a load of load_capacity_n along each of +-x, +-y, +-z; "
+                    "load_capacity_n / sqrt(3) >= each part's required load"}
+
+
+def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict) -> GripperBuild:
+    """Stage c: the gripper solids for one seated candidate and every check."""
+    pose, strokes, centres, radii = seated
+    normals = pose.nominal_normals
+    openings = -pose.directions
+    parts = [_transform(s, t) for s, t in zip(inputs.solids, pose.transforms)]
+    # Finger k closed by strokes[P, k] onto part P: relative to the nominal finger the part
+    # is shifted by that stroke along the finger's opening direction.
+    rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
+           for k in range(3)]
+    thick = _pad_thickness(spec, centres, normals, radii, rel)
+    fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k])
+               for k in range(3)]
+    slides, palm, phase = [], None, math.pi / 4
+    if spec.slide is not None:
+        slides = [slide_body(spec, f, float(strokes[:, f.index].max()) + spec.grip_reserve) for f in fingers]
+        phase = flange_phase_for(spec, slides)
+        palm = palm_plate(spec, slides=slides, flange_phase=phase)
+    elif spec.palm is not None:
+        palm = palm_plate(spec, openings)
+    solid = _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel)
+    out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
+    if slides:
+        out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
+        out["fingers_solid"]["flange_bolts_under_slides"] = flange_bolts_covered(spec, slides, phase)
+    return GripperBuild(pose=pose, strokes=strokes, fingers=fingers, palm=palm, parts=parts, checks=out,
+                        slides=slides)
+
+
 def _transform(solid, t: np.ndarray):
     """A Manifold moved by a 4x4 column-vector transform."""
     return solid.transform(np.ascontiguousarray(t[:3, :4]))
-
-
-def build_gripper(design, meshes: dict, template, mu: float, max_tries: int = MAX_TRIES) -> GripperBuild:
-    """Pose, fingers and checks for `design` on `meshes` ({part name: PartMesh}); see module doc.
-
-    template: a store.templates.Template (its .spec, .name); mu: friction coefficient.
-    """
-    spec = template.spec
-    names = [pg.part for pg in design.parts]
-    missing = [n for n in names if n not in meshes]
-    if missing:
-        raise GripError(f"design {design.id}: no mesh for part {missing[0]!r}")
-    points = np.stack([np.asarray(pg.points, dtype=np.float64) for pg in design.parts])
-    normals = np.stack([np.asarray(pg.normals, dtype=np.float64) for pg in design.parts])
-    verts = [np.asarray(meshes[n].vertices, dtype=np.float64) for n in names]
-    solids = [to_manifold(v, np.asarray(meshes[n].faces), n) for v, n in zip(verts, names)]
-    min_contact_z = spec.min_contact_z + max(0.0, spec.pad_radius_max - max(spec.pad_radius, spec.beam_thickness))
-    cands = grasp_candidates(points, normals, verts, mu, spec.jaw_phase, spec.free_directions, spec.floor_z,
-                             min_contact_z, grid=not spec.synchronized)
-    tried, best, first_error = [], None, None
-    for i, pose in enumerate(cands[:max_tries]):
-        try:
-            build = _build_at(spec, pose, solids)
-        except GripError as exc:  # a contact no finger of this template can hold at this pose
-            first_error = first_error or exc
-            tried.append({"candidate": i, "tilt_deg": math.degrees(pose.tilt), "side": pose.side,
-                          "margin_deg": math.degrees(pose.margin), "failed": [str(exc)]})
-            continue
-        failed = [k for k, c in build.checks.items() if not c["ok"]]
-        tried.append({"candidate": i, "tilt_deg": math.degrees(pose.tilt), "side": pose.side,
-                      "margin_deg": math.degrees(pose.margin), "failed": failed})
-        if best is None or len(failed) < len(best[1]):
-            best = (build, failed, i)
-        if not failed:
-            break
-    if best is None:
-        raise first_error
-    build, failed, chosen = best
-    search = {"candidates": len(cands), "tried": len(tried), "chosen": chosen, "passed": not failed,
-              "max_tries": max_tries, "rows": tried}
-    return GripperBuild(pose=build.pose, strokes=build.strokes, fingers=build.fingers, palm=build.palm,
-                        parts=build.parts, checks=build.checks, slides=build.slides, search=search)
 
 
 def _pad_radii(spec, pose: GripperPose, centres: np.ndarray, normals: np.ndarray, strokes: np.ndarray) -> np.ndarray:
@@ -138,56 +335,15 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
     return out
 
 
-def _build_at(spec, pose: GripperPose, solids: list) -> GripperBuild:
-    """The gripper for one candidate pose (module docstring, step 2)."""
-    openings = -pose.directions
-    normals = pose.nominal_normals
-    facing = np.einsum("kc,kc->k", normals, openings)
-    for k in np.flatnonzero(facing < 0.05):
-        off = math.degrees(math.acos(max(-1.0, min(1.0, float(facing[k])))))
-        raise GripError(f"finger {k + 1}: its contact normal is {off:.0f} deg off its jaw's direction; "
-                        "no finger of this template can hold that contact")
-    pose, strokes, centres = seat_parts(pose, pose.nominal, normals, synchronized=spec.synchronized)
-    parts = [_transform(s, t) for s, t in zip(solids, pose.transforms)]
-    # Finger k closed by strokes[P, k] onto part P: relative to the nominal finger the part
-    # is shifted by that stroke along the finger's opening direction.
-    rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
-           for k in range(3)]
-    radii = _pad_radii(spec, pose, centres, normals, strokes)
-    thick = _pad_thickness(spec, centres, normals, radii, rel)
-    fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k])
-               for k in range(3)]
-    slides, palm, phase = [], None, math.pi / 4
-    if spec.slide is not None:
-        slides = [slide_body(spec, f, float(strokes[:, f.index].max()) + spec.grip_reserve) for f in fingers]
-        phase = flange_phase_for(spec, slides)
-        palm = palm_plate(spec, slides=slides, flange_phase=phase)
-    elif spec.palm is not None:
-        palm = palm_plate(spec, openings)
-    checks = _checks(spec, pose, strokes, fingers, palm, slides, parts, rel)
-    if slides:
-        checks["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
-        checks["fingers_solid"]["flange_bolts_under_slides"] = flange_bolts_covered(spec, slides, phase)
-    return GripperBuild(pose=pose, strokes=strokes, fingers=fingers, palm=palm, parts=parts, checks=checks,
-                        slides=slides)
-
-
-def _checks(spec, pose, strokes, fingers, palm, slides, parts, rel) -> dict:
-    """Every check of DESIGN.md "Gripper model", each a dict with "ok" (rules in engine.collide
-    and in travel_check)."""
-    alpha = pose.alpha
-    checks = {"closing_in_cone": {
-        "ok": bool(pose.margin >= 0.0), "worst_angle_deg": math.degrees(float(pose.angles.max())),
-        "friction_half_angle_deg": math.degrees(alpha), "margin_deg": math.degrees(pose.margin),
-        "angles_deg": np.degrees(pose.angles).tolist(), "free_directions": bool(spec.free_directions),
-        "contact_push_azimuths_deg": _push_azimuths(pose).tolist()}}
+def _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel) -> dict:
+    """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
+    dict with "ok"."""
+    checks = {}
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
                                        clearance=spec.clearance) for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
-    local = pose.points - strokes[..., None] * pose.directions[None]
     depth = None if spec.carve else closed["pad_depth_mm"]
-    checks["pads_on_contacts"] = collide.check_pads(fingers, local, spec.contact_tol, depth)
-    checks["jaw_travel"] = travel_check(spec, strokes)
+    checks["pads_on_contacts"] = collide.check_pads(fingers, _local(pose, strokes), spec.contact_tol, depth)
     fixed = ([palm.hull()] if palm is not None else []) + [s.solid for s in slides]
     approach = [collide.check_approach([f], parts, spec.stroke) for f in fingers]
     checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed) if fixed else None)
@@ -252,16 +408,25 @@ def _solid_check(fingers) -> dict:
 
 
 def failed_checks(checks: dict, template_name: str = "") -> list[str]:
-    """One clear phrase per failing check ("name: why")."""
+    """One clear phrase per failing check ("name: why"), in CHECK_ORDER."""
     def cone(c):
-        text = f"a jaw closes {-c['margin_deg']:.1f} deg outside its friction cone"
+        if "pair_angle_deg" in c:  # decided by the 120-deg bound without a pose (buildable.cone_bound)
+            text = (f"120-deg jaws cannot close inside the friction cones: contacts {c['contacts'][0]} and "
+                    f"{c['contacts'][1]} of part {c['part']} push {c['pair_angle_deg']:.0f} deg apart, so some jaw "
+                    f"closes at least {-c['margin_deg']:.1f} deg outside its cone")
+        else:
+            text = f"a jaw closes {-c['margin_deg']:.1f} deg outside its friction cone"
         if not c.get("free_directions", True):
-            az = sorted(c["contact_push_azimuths_deg"])
-            gaps = [(az[(i + 1) % 3] - az[i]) % 360.0 for i in range(3)]
-            text += (f" ({template_name or 'this template'}'s jaws close along fixed directions 120 deg apart, "
-                     f"while this design's contacts push along azimuths {az[0]:.0f}, {az[1]:.0f} and {az[2]:.0f} deg "
-                     f"({gaps[0]:.0f}, {gaps[1]:.0f} and {gaps[2]:.0f} deg apart); a template with free directions, "
-                     "e.g. palm3, can hold it)")
+            if "contact_push_azimuths_deg" in c:
+                az = sorted(c["contact_push_azimuths_deg"])
+                gaps = [(az[(i + 1) % 3] - az[i]) % 360.0 for i in range(3)]
+                text += (f" ({template_name or 'this template'}'s jaws close along fixed directions 120 deg apart, "
+                         f"while this design's contacts push along azimuths {az[0]:.0f}, {az[1]:.0f} and "
+                         f"{az[2]:.0f} deg ({gaps[0]:.0f}, {gaps[1]:.0f} and {gaps[2]:.0f} deg apart); a template "
+                         "with free directions, e.g. palm3, can hold it)")
+            else:
+                text += (f" ({template_name or 'this template'}'s jaws close along fixed directions 120 deg apart; "
+                         "a template with free directions, e.g. palm3, can hold it)")
         return text
 
     def closed(c):
@@ -274,15 +439,29 @@ def failed_checks(checks: dict, template_name: str = "") -> list[str]:
         return (f"a part needs {c['travel_needed_mm']:.1f} mm of finger travel (stroke + closing + reserve) "
                 f"but the template allows {c['travel_mm']:.1f} mm")
 
+    def pads(c):
+        text = (f"a contact misses its pad (in-plane {c['worst_in_plane_mm']:.2f} mm, rim margin "
+                f"{c['worst_rim_margin_mm']:.2f} mm, normal {c['worst_normal_mm']:.2f} mm")
+        return text + (f", landing {c['worst_landing_mm']:.2f} mm)" if "worst_landing_mm" in c else ")")
+
+    def forces(c):
+        who = ", ".join(c["failing_parts"]) or "every part at once"
+        if c["forces_n"] is None:
+            kind = "one set force for all three fingers" if c["equal_forces"] else "set forces"
+            return (f"no {kind} in {c['force_range_n'][0]:g}..{c['force_range_n'][1]:g} N along the closing "
+                    f"directions holds {who} in equilibrium (the closing directions sum to "
+                    f"{c['closing_directions_net']:.2f} of one finger's force)")
+        return (f"the set forces hold {c['load_capacity_n'] / math.sqrt(3):.2f} N in any direction, less than the "
+                f"required {max(c['required_load_n']):.2f} N")
+
     words = {
         "closing_in_cone": cone,
         "closed_contact_only_at_pads": closed,
-        "pads_on_contacts": lambda c: (f"a contact misses its pad (in-plane {c['worst_in_plane_mm']:.2f} mm, "
-                                       f"rim margin {c['worst_rim_margin_mm']:.2f} mm, normal "
-                                       f"{c['worst_normal_mm']:.2f} mm, landing {c['worst_landing_mm']:.2f} mm)"),
+        "pads_on_contacts": pads,
         "jaw_travel": travel,
+        "forces_balance": forces,
         "open_approach_clear": lambda c: f"open fingers hit a part on the approach ({c['worst_overlap_mm3']:.3g} mm^3)",
         "fingers_apart": lambda c: f"fingers hit each other (least gap {c['min_gap_mm']:.2f} mm)",
         "fingers_solid": lambda c: f"a finger falls apart into {max(c['pieces'])} pieces",
     }
-    return [f"{k}: {words[k](c)}" for k, c in checks.items() if not c["ok"]]
+    return [f"{k}: {words[k](checks[k])}" for k in CHECK_ORDER if k in checks and not checks[k]["ok"]]

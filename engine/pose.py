@@ -23,7 +23,9 @@ permutations). For a palm with free directions each finger's direction is
 chosen on its own in the plane normal to the axis (each finger has its own
 slide), and the axis passes through the centroid of the mean fingertip
 triangle. The search is a deterministic grid followed by a Nelder-Mead polish
-of the best seeds. ``grasp_candidates`` lists, besides that optimum, the other
+of the best seeds (for free directions over the axis alone, each finger's
+azimuth being exact for each axis: the maximum of a lower envelope of
+sinusoids, _envelope_max). ``grasp_candidates`` lists, besides that optimum, the other
 grid axes that keep every direction inside its cone, so that the exporter can
 pick the approach direction where the open fingers clear every part.
 
@@ -49,6 +51,7 @@ PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64) 
 _TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
 _AZIMUTHS = np.radians(np.arange(0.0, 360.0, 15.0))
 _SPINS = np.radians(np.arange(0.0, 360.0, 1.0))
+_COS, _SIN = np.cos(_SPINS), np.sin(_SPINS)
 TILT_COST = 0.1  # rad of closing margin a candidate axis gives up per rad of tilt (candidate ranking)
 
 
@@ -146,34 +149,43 @@ def _axes(side: int, tilt: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
                      side * np.cos(tilt)], axis=-1)
 
 
-def _in_plane(inward: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Length (E,m,3) and azimuth (E,m,3) rad of the inward normals (m,3,3) projected on
-    the plane normal to each axis (E,3), azimuth measured in _axis_basis."""
+def _components(inward: np.ndarray, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ua, ub), each (E,m,3): the inward normals (m,3,3) projected on the plane normal to
+    each axis (E,3), as components along that axis' _axis_basis (a, b). A closing direction
+    of azimuth theta in that plane, d = cos(theta) a + sin(theta) b, makes the angle
+    arccos(ua cos(theta) + ub sin(theta)) with the normal."""
     a, b = _axis_basis(axes)
-    ua = np.einsum("pkc,ec->epk", inward, a)
-    ub = np.einsum("pkc,ec->epk", inward, b)
-    return np.hypot(ua, ub), np.arctan2(ub, ua)
+    return np.einsum("pkc,ec->epk", inward, a), np.einsum("pkc,ec->epk", inward, b)
 
 
-def _angles(length: np.ndarray, azimuth: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Angle rad between a closing direction of azimuth theta (broadcast over (..., m, 3))
-    in the plane and inward normals with in-plane length/azimuth: arccos(l cos(theta - az))."""
-    return np.arccos(np.clip(length * np.cos(theta - azimuth), -1.0, 1.0))
+def _min_over_parts(ua: np.ndarray, ub: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(E,3,J,S): min over parts of cos(angle) between contact k's inward normal and the
+    closing direction of azimuth spin_s + offsets_j (ua, ub (E,m,3); offsets (J,) rad)."""
+    co, so = np.cos(offsets), np.sin(offsets)
+    out = None
+    for p in range(ua.shape[1]):  # one part at a time: memory (E,3,J,S), not (E,m,3,J,S)
+        x, y = ua[:, p, :, None], ub[:, p, :, None]
+        # cos(s + o) and sin(s + o) expanded: (x co + y so) cos s + (y co - x so) sin s
+        c = (x * co + y * so)[..., None] * _COS + (y * co - x * so)[..., None] * _SIN
+        out = c if out is None else np.minimum(out, c)
+    return out
 
 
-def _grid_centric(length, azimuth, phase):
+def _grid_centric(ua, ub, phase):
     """Best (worst angle (E,), spin index (E,), permutation index (E,)) per axis on the grid.
 
-    length, azimuth: (E,m,3). Jaw j closes along azimuth spin + phase + 2 pi j/3 + pi.
-    """
-    best = np.full(length.shape[0], np.inf)
-    best_spin = np.zeros(length.shape[0], dtype=np.int64)
-    best_perm = np.zeros(length.shape[0], dtype=np.int64)
+    ua, ub: (E,m,3) (_components). Jaw j closes along azimuth spin + phase + 2 pi j/3 + pi;
+    contact k rides on jaw perm[k]. The worst angle of a spin is the arccos of the least
+    cosine over parts and contacts (arccos is decreasing, so the best spin has the largest)."""
+    cos = _min_over_parts(ua, ub, phase + 2.0 * np.pi * np.arange(3) / 3.0 + np.pi)  # (E,3k,3j,S)
+    rows = np.arange(ua.shape[0])
+    best = np.full(ua.shape[0], np.inf)
+    best_spin = np.zeros(ua.shape[0], dtype=np.int64)
+    best_perm = np.zeros(ua.shape[0], dtype=np.int64)
     for i, perm in enumerate(PERMUTATIONS):
-        theta = _SPINS[:, None] + phase + 2.0 * np.pi * perm[None, :] / 3.0 + np.pi  # (S,3)
-        worst = _angles(length[:, None], azimuth[:, None], theta[None, :, None, :]).max(axis=(2, 3))
-        spin = np.argmin(worst, axis=1)
-        value = worst[np.arange(worst.shape[0]), spin]
+        least = np.minimum(np.minimum(cos[:, 0, perm[0]], cos[:, 1, perm[1]]), cos[:, 2, perm[2]])  # (E,S)
+        spin = np.argmax(least, axis=1)
+        value = np.arccos(np.clip(least[rows, spin], -1.0, 1.0))
         better = value < best - 1e-12
         best = np.where(better, value, best)
         best_spin = np.where(better, spin, best_spin)
@@ -181,51 +193,126 @@ def _grid_centric(length, azimuth, phase):
     return best, best_spin, best_perm
 
 
-def _grid_free(length, azimuth):
+def _grid_free(ua, ub):
     """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own."""
-    worst = _angles(length[:, None], azimuth[:, None], _SPINS[None, :, None, None]).max(axis=2)  # (E,S,3)
-    idx = np.argmin(worst, axis=1)
-    value = np.take_along_axis(worst, idx[:, None, :], axis=1)[:, 0, :].max(axis=1)
-    return value, idx
+    cos = _min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]  # (E,3,S)
+    idx = np.argmax(cos, axis=2)
+    least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
+    return np.arccos(np.clip(least, -1.0, 1.0)), idx
 
 
-def _objective(x: np.ndarray, side: int, inward: np.ndarray, phase: float, perm, free: bool) -> float:
-    """Worst angle rad for parameters x = (tilt, azimuth, spin) or (tilt, azimuth, th1..3).
+def _envelope_max(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Maximum over t of the lower envelope min_i (a_i cos t + b_i sin t) of n sinusoids,
+    for each of the leading rows: a, b (..., n); returns (max (...,), argmax t (...,) rad).
 
-    Same quantities as _in_plane/_angles for one axis, written out for speed (Nelder-Mead
-    calls it thousands of times)."""
-    st, ct = math.sin(x[0]), math.cos(x[0])
-    axis = np.array([st * math.cos(x[1]), st * math.sin(x[1]), side * ct])
-    a = np.array([1.0, 0.0, 0.0]) - axis[0] * axis
-    a /= math.sqrt(a @ a)
-    b = np.array([axis[1] * a[2] - axis[2] * a[1], axis[2] * a[0] - axis[0] * a[2], axis[0] * a[1] - axis[1] * a[0]])
-    if free:
-        theta = x[2:5]
-    else:
-        theta = x[2] + phase + 2.0 * np.pi * np.asarray(perm) / 3.0 + np.pi
-    d = np.cos(theta)[:, None] * a + np.sin(theta)[:, None] * b  # (3,3) closing directions
-    c = np.einsum("pkc,kc->pk", inward, d)
-    return float(np.arccos(np.clip(c.min(), -1.0, 1.0)))
+    Exact: the envelope's maximum lies at a sinusoid's peak (atan2(b_i, a_i)) or where two
+    of them cross ((a_i - a_j) cos t + (b_i - b_j) sin t = 0: two roots half a turn apart);
+    every such t is evaluated and the first best wins."""
+    i, j = np.triu_indices(a.shape[-1], 1)
+    roots = np.arctan2(-(a[..., i] - a[..., j]), b[..., i] - b[..., j])
+    cand = np.concatenate([np.arctan2(b, a), roots, roots + np.pi], axis=-1)  # (..., C)
+    value = (a[..., None, :] * np.cos(cand)[..., None] + b[..., None, :] * np.sin(cand)[..., None]).min(axis=-1)
+    best = np.argmax(value, axis=-1)
+    return np.take_along_axis(value, best[..., None], -1)[..., 0], np.take_along_axis(cand, best[..., None], -1)[..., 0]
+
+
+def _axis_frame(y, side: int) -> tuple[tuple, tuple]:
+    """(a, b) of _axis_basis for the axis y = (tilt, azimuth) on one side, as float triples:
+    with e = (sin t cos az, sin t sin az, side cos t), a = unit(x - e_x e) (its norm is
+    sqrt(1 - e_x^2)) and b = e x a."""
+    st, ct = math.sin(y[0]), math.cos(y[0])
+    ex, ey, ez = st * math.cos(y[1]), st * math.sin(y[1]), side * ct
+    norm = math.sqrt(max(1.0 - ex * ex, 1e-300))
+    ax, ay, az = (1.0 - ex * ex) / norm, -ex * ey / norm, -ex * ez / norm
+    return (ax, ay, az), (ey * az - ez * ay, ez * ax - ex * az, ex * ay - ey * ax)
+
+
+def _free_worst(y, side: int, inward: np.ndarray, per_finger) -> tuple[float, np.ndarray]:
+    """(worst angle rad, th (3,)) for free closing directions about the axis y = (tilt,
+    azimuth): each finger's azimuth th_k maximises the least cosine ua cos t + ub sin t to its
+    contacts' inward normals (_components), exactly (_envelope_max; in plain floats for a few
+    parts, where Nelder-Mead's thousands of calls are dominated by numpy's overhead).
+    per_finger: [[(ux, uy, uz) per part] per finger] of inward (m,3,3)."""
+    (ax, ay, az), (bx, by, bz) = _axis_frame(y, side)
+    if inward.shape[0] > 4:
+        a, b = np.array([ax, ay, az]), np.array([bx, by, bz])
+        value, theta = _envelope_max((inward @ a).T, (inward @ b).T)
+        return math.acos(max(-1.0, min(1.0, float(value.min())))), theta
+    least, thetas = 1.0, []
+    for us in per_finger:
+        comps = [(ux * ax + uy * ay + uz * az, ux * bx + uy * by + uz * bz) for ux, uy, uz in us]
+        cands = [math.atan2(q, p) for p, q in comps]
+        for i in range(len(comps)):
+            for j in range(i + 1, len(comps)):
+                r = math.atan2(-(comps[i][0] - comps[j][0]), comps[i][1] - comps[j][1])
+                cands += [r, r + math.pi]
+        best_v, best_t = -2.0, 0.0
+        for t in cands:
+            c, s = math.cos(t), math.sin(t)
+            v = 2.0
+            for p, q in comps:
+                w = p * c + q * s
+                if w < v:
+                    v = w
+                    if v <= best_v:  # this candidate cannot win
+                        break
+            if v > best_v:
+                best_v, best_t = v, t
+        thetas.append(best_t)
+        least = min(least, best_v)
+    return math.acos(max(-1.0, min(1.0, least))), np.array(thetas)
+
+
+def _objective(x, side: int, inward, offsets) -> float:
+    """Worst angle rad of 120-deg jaws for x = (tilt, azimuth, spin); inward: per finger k the
+    inward normals of its contacts, [[(ux, uy, uz) per part] per finger]; offsets: (3,) the
+    jaws' azimuth offsets from the spin (phase + 2 pi perm_k / 3 + pi). The quantities of
+    _components for one axis in plain floats (Nelder-Mead calls it thousands of times on a
+    few vectors); finger k closes along d_k = cos(spin + offsets_k) a + sin(...) b."""
+    (ax, ay, az), (bx, by, bz) = _axis_frame(x, side)
+    least = 1.0
+    for k in range(3):
+        theta = x[2] + offsets[k]
+        c, s = math.cos(theta), math.sin(theta)
+        dx, dy, dz = c * ax + s * bx, c * ay + s * by, c * az + s * bz
+        for ux, uy, uz in inward[k]:
+            least = min(least, ux * dx + uy * dy + uz * dz)
+    return math.acos(max(-1.0, min(1.0, least)))
+
+
+def _grid_axes(side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tilt (E,), azimuth (E,), axes (E,3)) of the search grid on one side."""
+    tilt = np.concatenate([[0.0], np.repeat(_TILTS[1:], _AZIMUTHS.size)])
+    azim = np.concatenate([[0.0], np.tile(_AZIMUTHS, _TILTS.size - 1)])
+    return tilt, azim, _axes(side, tilt, azim)
 
 
 def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: int = 3):
     """Maximise the worst margin on one side: returns (worst angle, x, perm)."""
-    tilt = np.concatenate([[0.0], np.repeat(_TILTS[1:], _AZIMUTHS.size)])
-    azim = np.concatenate([[0.0], np.tile(_AZIMUTHS, _TILTS.size - 1)])
-    length, az = _in_plane(inward, _axes(side, tilt, azim))
+    tilt, azim, axes = _grid_axes(side)
+    ua, ub = _components(inward, axes)
     if free:
-        value, idx = _grid_free(length, az)
+        value, idx = _grid_free(ua, ub)
         starts = [(np.r_[tilt[e], azim[e], _SPINS[idx[e]]], None) for e in np.argsort(value, kind="stable")[:seeds]]
     else:
-        value, spin, perm = _grid_centric(length, az, phase)
+        value, spin, perm = _grid_centric(ua, ub, phase)
         starts = [(np.r_[tilt[e], azim[e], _SPINS[spin[e]]], PERMUTATIONS[perm[e]])
                   for e in np.argsort(value, kind="stable")[:seeds]]
     best = None
+    per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
     for x0, p in starts:
-        res = minimize(_objective, x0, args=(side, inward, phase, p, free), method="Nelder-Mead",
-                       options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
-        f0, f = _objective(x0, side, inward, phase, p, free), _objective(res.x, side, inward, phase, p, free)
-        x, f = (res.x, f) if f <= f0 else (x0, f0)
+        if free:  # the axis alone: the fingers' azimuths are exact for each axis
+            res = minimize(lambda y: _free_worst(y, side, inward, per_finger)[0], x0[:2], method="Nelder-Mead",
+                           options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+            (f0, in0), (f, inner) = _free_worst(x0[:2], side, inward, per_finger), \
+                _free_worst(res.x, side, inward, per_finger)
+            x, f = (np.r_[res.x, inner], f) if f <= f0 else (np.r_[x0[:2], in0], f0)
+        else:
+            args = (side, per_finger, [phase + 2.0 * math.pi * int(j) / 3.0 + math.pi for j in p])
+            res = minimize(_objective, x0, args=args, method="Nelder-Mead",
+                           options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+            f0, f = _objective(x0, *args), _objective(res.x, *args)
+            x, f = (res.x, f) if f <= f0 else (x0, f0)
         if best is None or f < best[0] - 1e-12:
             best = (f, x, p)
     return best
@@ -283,7 +370,48 @@ def grasp_pose(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarra
 def grasp_candidates(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,
                      jaw_phase: float, free_directions: bool, min_part_z: float, min_contact_z: float,
                      grid: bool = True) -> list[GripperPose]:
-    """Candidate gripper poses for one design (arguments as grasp_pose), best first.
+    """Candidate gripper poses for one design (arguments as grasp_pose), best first:
+    ``pose_search(...).poses(min_part_z, min_contact_z)``."""
+    search = pose_search(points, normals, vertices, mu, jaw_phase, free_directions, grid=grid)
+    return search.poses(min_part_z, min_contact_z)
+
+
+@dataclass(frozen=True)
+class PoseSearch:
+    """The part of a design's pose search that no template size changes (pose_search).
+
+    rot, trans: (m,3,3), (m,3) each part frame -> the triangle frame; normals: (m,3,3) the
+    outward normals, part frames; tri_pts: (m,3,3) the aligned contacts; tri_verts: the
+    aligned mesh vertices; rows: ((side, x, perm, margin rad), ...) the candidates, best
+    first (x as _objective's, perm the jaw permutation or None for free directions).
+    """
+
+    rot: np.ndarray
+    trans: np.ndarray
+    normals: np.ndarray
+    tri_pts: np.ndarray
+    tri_verts: list
+    alpha: float
+    phase: float
+    free: bool
+    rows: tuple
+
+    @property
+    def best_margin(self) -> float:
+        """rad: the largest closing margin of any candidate (< 0: no pose closes in every cone)."""
+        return max(r[3] for r in self.rows)
+
+    def poses(self, min_part_z: float, min_contact_z: float, limit: int | None = None) -> list[GripperPose]:
+        """The candidate GripperPoses (at most limit), placed so that no part vertex lies below
+        min_part_z and no contact below min_contact_z (gripper frame, mm)."""
+        args = (self.rot, self.trans, self.normals, self.tri_pts, self.tri_verts, self.alpha, self.phase, self.free,
+                min_part_z, min_contact_z)
+        return [_assemble(side, x, perm, *args) for side, x, perm, _ in self.rows[:limit]]
+
+
+def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,
+                jaw_phase: float, free_directions: bool, grid: bool = True) -> PoseSearch:
+    """The candidate poses of one design (arguments as grasp_pose), best first.
 
     Without grid (and always for 120-deg jaws): the polished optimum of each approach side,
     the one grasp_pose picks first. With grid and free directions: those two and every
@@ -292,7 +420,8 @@ def grasp_candidates(points: np.ndarray, normals: np.ndarray, vertices: list[np.
     designer takes an axis near the contact triangle's normal, giving shorter, simpler
     fingers, unless tilting buys real margin); ties keep the order above. The exporter
     tries them in turn until the finger checks pass (the approach direction is where the
-    open fingers clear every part).
+    open fingers clear every part). Margins are computed in the triangle frame (angles are
+    rotation invariant), so only the poses tried are ever assembled.
     """
     alpha = math.atan(mu)
     rot, trans, tri_pts, inward, tri_verts = _prepare(points, normals, vertices)
@@ -304,50 +433,68 @@ def grasp_candidates(points: np.ndarray, normals: np.ndarray, vertices: list[np.
     best_margin = max(s[0] for s in sols.values())
     good = [s for s in (1, -1) if sols[s][0] >= min(best_margin, alpha / 4.0) - 1e-12]
     first = min(good, key=lambda s: (sols[s][1], -sols[s][0]))
-    order = [first, -first]
-    args = (rot, trans, normals, tri_pts, tri_verts, alpha, jaw_phase, free_directions, min_part_z, min_contact_z)
-    out = [_assemble(s, sols[s][2], sols[s][3], *args) for s in order]
+    rows = [(s, sols[s][2], sols[s][3], sols[s][0]) for s in (first, -first)]
     if grid and free_directions:
-        out += [_assemble(side, x, None, *args) for side, x in _free_grid(inward, alpha)]
-        score = [round(p.margin - TILT_COST * p.tilt, 9) for p in out]
-        out = [out[i] for i in sorted(range(len(out)), key=lambda i: -score[i])]
-    return out
+        rows += _free_grid(inward, alpha)
+        score = [round(r[3] - TILT_COST * r[1][0], 9) for r in rows]
+        rows = [rows[i] for i in sorted(range(len(rows)), key=lambda i: -score[i])]
+    return PoseSearch(rot=rot, trans=trans, normals=normals, tri_pts=tri_pts, tri_verts=tri_verts, alpha=alpha,
+                      phase=jaw_phase, free=free_directions, rows=tuple(rows))
 
 
-def _free_grid(inward: np.ndarray, alpha: float) -> list[tuple[int, np.ndarray]]:
-    """[(side, x = (tilt, azimuth, th1, th2, th3))] of the grid axes whose best per-finger
-    directions keep every closing direction inside its friction cone, in descending margin
-    (ties: smaller tilt, then grid order), each finger's direction polished for its axis."""
-    tilt = np.concatenate([[0.0], np.repeat(_TILTS[1:], _AZIMUTHS.size)])
-    azim = np.concatenate([[0.0], np.tile(_AZIMUTHS, _TILTS.size - 1)])
+def _free_grid(inward: np.ndarray, alpha: float) -> list[tuple]:
+    """[(side, x = (tilt, azimuth, th1, th2, th3), None, margin)] of the grid axes whose best
+    per-finger directions keep every closing direction inside its friction cone, in
+    descending margin (ties: smaller tilt, then grid order), each finger's direction
+    polished for its axis (_best_directions)."""
     rows = []
     for side in (1, -1):
-        length, az = _in_plane(inward, _axes(side, tilt, azim))
-        value, idx = _grid_free(length, az)
-        for e in np.flatnonzero(value < alpha):
-            theta = np.array([_best_direction(length[e, :, k], az[e, :, k], _SPINS[idx[e, k]]) for k in range(3)])
-            worst = float(_angles(length[e], az[e], theta[None, :]).max())
-            rows.append((alpha - worst, tilt[e], side, np.r_[tilt[e], azim[e], theta]))
+        tilt, azim, axes = _grid_axes(side)
+        ua, ub = _components(inward, axes)
+        value, idx = _grid_free(ua, ub)
+        keep = np.flatnonzero(value < alpha)
+        if keep.size == 0:
+            continue
+        theta = _best_directions(ua[keep], ub[keep], _SPINS[idx[keep]])  # (n,3)
+        cos = ua[keep] * np.cos(theta)[:, None, :] + ub[keep] * np.sin(theta)[:, None, :]
+        worst = np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0))
+        rows += [(alpha - float(worst[j]), tilt[e], side, np.r_[tilt[e], azim[e], theta[j]])
+                 for j, e in enumerate(keep)]
     rows.sort(key=lambda r: (-round(r[0], 9), r[1]))
-    return [(side, x) for _, _, side, x in rows]
+    return [(side, x, None, margin) for margin, _, side, x in rows]
 
 
-def _best_direction(length: np.ndarray, azimuth: np.ndarray, start: float) -> float:
-    """Closing azimuth rad of one finger maximising min_P length_P cos(theta - azimuth_P)
-    (the smallest worst angle to its contacts' projected inward normals), polished from
-    `start` by a bounded scalar search over +-2 grid steps."""
-    from scipy.optimize import minimize_scalar
+def _best_directions(ua: np.ndarray, ub: np.ndarray, start: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:
+    """(n,3) closing azimuth rad of each finger maximising f(t) = min_P (ua_P cos t + ub_P sin t)
+    (the cosine of its worst angle to its contacts' inward normals) over the window of +-2
+    grid steps around start (n,3); ua, ub: (n,m,3).
 
+    Exact: f is the lower envelope of m sinusoids, so its maximum on the window lies at a
+    sinusoid's peak (atan2(ub_P, ua_P)), where two of them cross ((ua_i - ua_j) cos t +
+    (ub_i - ub_j) sin t = 0, two roots half a turn apart) or at an end of the window; every
+    such point is evaluated, and start wins ties (then the earliest candidate)."""
     step = float(_SPINS[1] - _SPINS[0])
-    res = minimize_scalar(lambda t: -float((length * np.cos(t - azimuth)).min()),
-                          bounds=(start - 2 * step, start + 2 * step), method="bounded",
-                          options={"xatol": 1e-10})
-    better = -res.fun >= float((length * np.cos(start - azimuth)).min())
-    return float(res.x) if better else float(start)
+    x, y = np.moveaxis(ua, 1, -1), np.moveaxis(ub, 1, -1)  # (n,3,m)
+    i, j = np.triu_indices(x.shape[-1], 1)
+    roots = np.arctan2(-(x[..., i] - x[..., j]), y[..., i] - y[..., j])
+    free = np.concatenate([np.arctan2(y, x), roots, roots + np.pi], axis=-1)  # (n,3,C)
+    lo = start - 2.0 * step
+    wrapped = lo[..., None] + np.mod(free - lo[..., None], 2.0 * np.pi)
+    cand = np.concatenate([start[..., None], lo[..., None], (start + 2.0 * step)[..., None], wrapped], axis=-1)
+    inside = np.ones(cand.shape, dtype=bool)
+    inside[..., 3:] = wrapped <= lo[..., None] + 4.0 * step
+    rows = max(1, chunk // max(1, cand.shape[-1] * x.shape[-1] * 3))
+    value = np.empty(cand.shape)
+    for r in range(0, cand.shape[0], rows):  # bounded memory for many parts
+        c, xs, ys = cand[r:r + rows], x[r:r + rows], y[r:r + rows]
+        value[r:r + rows] = (xs[..., None, :] * np.cos(c)[..., None] + ys[..., None, :] * np.sin(c)[..., None]).min(-1)
+    value = np.where(inside, value, -np.inf)
+    best = np.argmax(value, axis=-1)
+    return np.take_along_axis(cand, best[..., None], axis=-1)[..., 0]
 
 
 def _assemble(side, x, perm, rot, trans, normals, tri_pts, tri_verts, alpha, phase, free, min_part_z, min_contact_z):
-    """Build the GripperPose for the chosen side and parameters (see grasp_pose).
+    """Build the GripperPose for the chosen side and parameters (see pose_search).
 
     Centric: the gripper axis passes where the jaws' radial lines best meet the fingertips
     (_centre). Free directions (a palm, each finger on its own slide): the axis passes

@@ -13,9 +13,14 @@ EXPORT_HELP = (
     "Turn a solved design into fingers (STL), a USD assembly, pictures and design.json.\n\n"
     "Writes finger_1..3.stl, gripper.stl, gripper.usda, design.json and part_<name>.png into --out "
     "(default: <project>/exports/design_<ID>) through a temporary folder renamed into place. "
-    "The checks (jaws inside the friction cones, fingers touch the parts only at the pads, open fingers "
-    "clear the approach, fingers apart) must pass, else nothing is written unless --force.\n\n"
-    "Example:  gripdesign export 1 --template centric3 --out jaws/"
+    "Without --template it uses the first template the project allows (gripper.templates) that builds "
+    "the design, in the smallest size that builds it (--size pins one). The buildability checks (closing "
+    "directions inside the friction cones, travel, pads on the contacts, set forces that balance, fingers "
+    "touch the parts only at the pads, open fingers clear the approach, fingers apart, one solid each) are "
+    "the ones `gripdesign solve` runs; when no template passes nothing is written unless --force, and the "
+    "refusal names each template's failing checks and the best buildable design.\n\n"
+    "Example:  gripdesign export 1 --out jaws/\n\n"
+    "Example:  gripdesign export 3 --template centric3 --size 64"
 )
 
 
@@ -23,7 +28,8 @@ def _summary(doc: dict, out: Path) -> None:
     """The human summary of an export."""
     say = lambda text: out_console.print(text, markup=False)  # noqa: E731
     t = doc["template"]
-    say(f"design {doc['design_id']} -> {out}  (template {t['name']}, worst verified Q {doc['worst_q']:.4f})")
+    size = f" size {t['size']}" if t.get("size") is not None else ""
+    say(f"design {doc['design_id']} -> {out}  (template {t['name']}{size}, worst verified Q {doc['worst_q']:.4f})")
     cm = doc["closing_margin"]
     say(f"  closing directions: worst {cm['worst_angle_deg']:.2f} deg off a contact's inward normal, "
         f"margin {cm['worst_margin_deg']:.2f} deg inside the {cm['friction_half_angle_deg']:.2f} deg friction cone")
@@ -41,6 +47,10 @@ def _summary(doc: dict, out: Path) -> None:
                       f"{min(closed[i]):.2f}", f"{min(approach[i]):.2f}")
     out_console.print(table)
     say(f"  fingers apart by at least {doc['clearance']['fingers_min_gap_mm']:.2f} mm")
+    forces = doc["checks"].get("forces_balance")
+    if forces is not None and forces.get("forces_n") is not None:
+        say("  set forces (pneumatic): " + ", ".join(f"finger {k + 1} {f:.1f} N" for k, f in enumerate(forces["forces_n"]))
+            + f"; the part withstands {forces['load_capacity_n'] / 3 ** 0.5:.1f} N in any direction")
     for name, check in doc["checks"].items():
         say(f"  {'ok  ' if check['ok'] else 'FAIL'} {name}")
     if doc["failed"]:
@@ -53,7 +63,10 @@ def _summary(doc: dict, out: Path) -> None:
 def export(
     design_id: int = typer.Argument(..., help="Design id, as listed by `gripdesign solve`."),
     template: Optional[str] = typer.Option(None, "--template", "-t",
-                                           help="Gripper template (default: the project's gripper.template setting)."),
+                                           help="Gripper template (default: the first of the project's "
+                                                "gripper.templates that builds the design)."),
+    size: Optional[str] = typer.Option(None, "--size", "-s", help="Template size (default: the size the project "
+                                                                  "pins, else the smallest that builds it)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (created; must be new, empty or "
                                                                  "a previous export)."),
     force: bool = typer.Option(False, "--force", help="Write even when a check fails (design.json says which)."),
@@ -62,7 +75,7 @@ def export(
 ):
     from gripdesign.store.demo import export_stored_design
 
-    doc, target = export_stored_design(project, design_id, template=template, out=out, force=force)
+    doc, target = export_stored_design(project, design_id, template=template, out=out, force=force, size=size)
     if as_json:
         print_json(doc)
         return
@@ -70,16 +83,19 @@ def export(
 
 
 def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
-    """List the gripper templates, their parameters, defaults and ranges (mm, deg).
+    """List the gripper templates, their sizes, parameters, defaults and ranges (mm, deg, N).
 
-    Inside a project (or with -p) the values include its [template.NAME] overrides.
+    Inside a project (or with -p) the values include its [template.NAME] overrides, and the
+    templates it allows are marked in its order of preference. Solve and export take the
+    smallest size of a template that builds a design unless the project pins one
+    ([template.NAME] size = "...").
 
     Example:  gripdesign templates --json
     """
     from gripdesign.engine.errors import GripError
     from gripdesign.store.catalog import find_project
     from gripdesign.store.settings import load_settings
-    from gripdesign.store.templates import all_templates, project_toml
+    from gripdesign.store.templates import all_templates, project_templates, project_toml
 
     try:
         root = find_project(project)
@@ -87,20 +103,34 @@ def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
         if project is not None:
             raise
         root = None
-    found = all_templates(load_settings(root), project_toml(root)) if root is not None else all_templates()
+    settings = load_settings(root) if root is not None else None
+    found = all_templates(settings, project_toml(root)) if root is not None else all_templates()
+    allowed = project_templates(settings, project_toml(root)) if settings is not None else []
     if as_json:
         print_json({"templates": [{"name": t.name, "kind": t.kind, "description": t.description,
-                                   "overridden": list(t.overridden), "params": t.rows()} for t in found]})
+                                   "sizes": list(t.sizes), "pinned_size": t.size,
+                                   "allowed_rank": allowed.index(t.name) + 1 if t.name in allowed else None,
+                                   "overridden": list(t.overridden), "params": t.rows()} for t in found],
+                    "allowed": allowed})
         return
     for t in found:
-        out_console.print(f"{t.name} ({t.kind}): {t.description}", markup=False)
+        rank = f" [allowed #{allowed.index(t.name) + 1}]" if t.name in allowed else ""
+        out_console.print(f"{t.name} ({t.kind}){rank}: {t.description}", markup=False)
+        if t.sizes:
+            pin = f"; pinned: {t.size}" if t.size is not None else "; solve and export take the smallest that builds"
+            out_console.print(f"  sizes, smallest first: {', '.join(t.sizes)}{pin}", markup=False)
         table = Table("parameter", "value", "default", "unit", "range", "meaning", box=None, pad_edge=False)
         for r in t.rows():
-            rng = "" if r["min"] is None else f"{r['min']:g} .. {r['max']:g}"
-            table.add_row(f"  {r['name']}", str(r["value"]).lower() if isinstance(r["value"], bool) else f"{r['value']:g}",
-                          str(r["default"]).lower() if isinstance(r["default"], bool) else f"{r['default']:g}",
-                          r["unit"], rng, r["meaning"])
+            rng = " | ".join(r["choices"]) if "choices" in r else ("" if r["min"] is None else f"{r['min']:g} .. {r['max']:g}")
+            table.add_row(f"  {r['name']}", _text(r["value"]), _text(r["default"]), r["unit"], rng, r["meaning"])
         out_console.print(table)
+
+
+def _text(value) -> str:
+    """A parameter value as the table shows it (true/false, numbers compact, names as they are)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    return value if isinstance(value, str) else f"{value:g}"
 
 
 def register(app: typer.Typer) -> None:

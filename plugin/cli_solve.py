@@ -35,6 +35,12 @@ def solve(
 ):
     """Find the gripper designs common to the parts, verify them on every part, rank and store them.
 
+    The best verified designs are checked against every template the project allows
+    (gripper.templates, in each template's sizes, smallest first): designs some template
+    builds rank first, and the "buildable" column says which template and size builds each
+    (or, for each template, the first check that fails). `gripdesign export ID` then uses
+    the first template that builds the design.
+
     Example:  gripdesign solve --parts bracket,housing --top 5 --eps-d 5
     """
     from gripdesign.store.solve import SolveRequest
@@ -61,7 +67,7 @@ def designs(
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
-    """List the designs of the last solve (the ids `export` takes).
+    """List the designs of the last solve (the ids `export` takes), with their buildability.
 
     Example:  gripdesign designs --json
     """
@@ -91,13 +97,25 @@ def _config(f: dict) -> str:
             f"theta {_deg(f['theta1'])}/{_deg(f['theta2'])}/{_deg(f['theta3'])}")
 
 
+def buildable_text(verdicts) -> str:
+    """The buildable column: each template that builds the design (with its size), else for
+    each template its first failing check; "not checked" when solve did not check it."""
+    if verdicts is None:
+        return "not checked"
+    built = [v["template"] + (f" {v['size']}" if v.get("size") is not None else "") for v in verdicts if v["passed"]]
+    if built:
+        return "yes: " + ", ".join(built)
+    return "no: " + "; ".join(f"{v['template']} {v['failed'][0] if v['failed'] else '?'}" for v in verdicts)
+
+
 def _table(rows: list[dict], title: str) -> Table:
-    t = Table("id", "worst Q", "configuration (deg, mm)", escape("parts: grasp [contacts] stored Q -> verified Q"),
-              title=title, title_justify="left")
+    t = Table("id", "worst Q", "buildable", "configuration (deg, mm)",
+              escape("parts: grasp [contacts] stored Q -> verified Q"), title=title, title_justify="left")
     for d in rows:
         per = "\n".join(f"{p['part']}: {p['grasp_id']} {p['contacts']} {p['q']:.3f} -> {p['verified_q']:.3f}"
                         for p in d["parts"])
-        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", _config(d["features"]), escape(per))
+        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", escape(buildable_text(d.get("buildable"))),
+                  _config(d["features"]), escape(per))
     return t
 
 
@@ -108,6 +126,7 @@ def print_summary(res: dict) -> None:
         out_console.print(_table(res["designs"], f"designs common to all {n} parts ({', '.join(res['parts'])})"))
         out_console.print(f"{res['n_taking']:,} pivot grasps take part; best design: {res['designs'][0]['id']} "
                           "(use `gripdesign export ID`)", markup=False)
+        _buildable_note(res)
         return
     out_console.print(f"no design covers all {n} parts ({', '.join(res['parts'])}).", markup=False)
     if res["partial"]:
@@ -120,3 +139,15 @@ def print_summary(res: dict) -> None:
                           + ", ".join(str(i) for i in res["cover"]), markup=False)
     else:
         out_console.print("no set of designs covers every part: some part has no verified grasp.", markup=False)
+
+
+def _buildable_note(res: dict) -> None:
+    """One line on how many checked designs each allowed template builds."""
+    checked = res.get("buildable_checked")
+    if checked is None:
+        return
+    counts = ", ".join(f"{t} {n}" for t, n in (res.get("buildable_counts") or {}).items())
+    best = res.get("best_buildable")
+    tail = f"best buildable design: {best}" if best is not None else "no checked design is buildable"
+    out_console.print(f"buildability checked on the best {checked} designs: {counts or 'no templates'}; {tail}",
+                      markup=False)

@@ -33,58 +33,57 @@ def example_file(name: str) -> Path:
 
 
 def export_stored_design(project_dir, design_id: int, template: str | None = None, out: Path | None = None,
-                         force: bool = False) -> tuple[dict, Path]:
+                         force: bool = False, size: str | None = None) -> tuple[dict, Path]:
     """Export design ``design_id`` of a project; returns (design.json dict, output folder).
 
-    out defaults to <project>/exports/design_<id> (parents created); see store.exporter.
+    template: the template to use; default the first the project allows (gripper.templates,
+    or gripper.template) that builds the design (store.buildable.judge_templates); size: only
+    that size of each template (default: the smallest that builds). A design no template
+    builds is refused with each template's failing checks and the best buildable design's id
+    (force writes the first template's build anyway). out defaults to
+    <project>/exports/design_<id> (parents created); see store.exporter.
     """
-    from gripdesign.store.designs import load_design
-    from gripdesign.store.exporter import check_target, export_design
-    from gripdesign.store.templates import project_toml, template_for
+    from gripdesign.store.buildable import judge_templates, part_loads, refusal
+    from gripdesign.store.designs import best_buildable, load_design
+    from gripdesign.store.exporter import check_target, write_export
+    from gripdesign.store.templates import project_templates, project_toml, template_series
 
     with Project.open(project_dir, read_only=True) as pr:  # closed before the slow part
-        tmpl = template_for(pr.settings, template, origin=project_toml(pr.path))
+        origin = project_toml(pr.path)
+        names = [template] if template else None
+        for name in names or project_templates(pr.settings, origin):  # refuse a bad template or size first
+            template_series(pr.settings, name, size, origin)
         if out is not None:
             check_target(out)  # refuse a bad folder before any work
         design = load_design(pr, design_id)
         meshes = {pg.part: pr.mesh(pg.part_id) for pg in design.parts}
+        loads = part_loads(pr.settings, pr.parts())
         target = Path(out) if out is not None else pr.path / "exports" / f"design_{design_id}"
-        mu = pr.settings.grasp.mu
-    doc = export_design(design, meshes, tmpl, target, force=force, mu=mu, parents=out is None)
+        settings, mu, best = pr.settings, pr.settings.grasp.mu, best_buildable(pr.con)
+    judgements = judge_templates(design, meshes, settings, loads, origin, names, size, first_pass=True)
+    chosen = next((j for j in judgements if j.verdict.passed), None)
+    if chosen is None and template is None and not force:
+        raise GripError(refusal(design_id, judgements, best))
+    doc = write_export(design, meshes, chosen or judgements[0], target, force=force, mu=mu, parents=out is None)
     return doc, target.expanduser().absolute()
 
 
-def _export_best(proj: Path, ranked: list[int], folder: Path, say) -> dict | None:
-    """Export the best-ranked design whose export checks pass with some template.
-
-    Tries the project's template first, then the others, for the top designs in rank
-    order; when none passes, writes the best design with the project's template and
-    --force, and the report lists the failed checks.
-    """
-    from gripdesign.store.templates import template_names
-
-    if not ranked:
+def _export_best(proj: Path, summary: dict, folder: Path, say) -> dict | None:
+    """Export the best design some allowed template builds (the solve ranks those first and
+    stores which template builds each: export takes the first that does); when the solve
+    marked none buildable, the best design with --force, and the report lists why."""
+    designs = summary["designs"]
+    if not designs:
         return None
-    with Project.open(proj, read_only=True) as pr:
-        first = pr.settings.gripper.template
-    templates = [first] + [t for t in template_names() if t != first]
-    refused = []
-    for design_id in ranked[:5]:
-        for tmpl in templates:
-            say(f"exporting design {design_id} with template {tmpl} ...")
-            try:
-                doc, where = export_stored_design(proj, design_id, template=tmpl, out=folder)
-            except GripError as exc:
-                refused.append(str(exc))
-                continue
-            return _export_info(design_id, tmpl, doc, where, refused)
-    doc, where = export_stored_design(proj, ranked[0], template=first, out=folder, force=True)
-    return _export_info(ranked[0], first, doc, where, refused)
-
-
-def _export_info(design_id: int, template: str, doc: dict, where: Path, refused: list[str]) -> dict:
-    return {"design_id": design_id, "template": template, "folder": str(where), "failed_checks": doc["failed"],
-            "refused": refused, "files": sorted(p.name for p in where.iterdir())}
+    best = next((d for d in designs if d.get("builds_with")), None)
+    target = best or designs[0]
+    say(f"exporting design {target['id']} ...")
+    doc, where = export_stored_design(proj, target["id"], out=folder, force=best is None)
+    refused = [] if best is not None else [f"{v['template']}: {'; '.join(v['reasons'])}"
+                                           for v in target.get("buildable") or []]
+    return {"design_id": target["id"], "template": doc["template"]["name"], "size": doc["template"]["size"],
+            "folder": str(where), "failed_checks": doc["failed"], "refused": refused,
+            "files": sorted(p.name for p in where.iterdir())}
 
 
 def _fresh_project(out: Path) -> Path:
@@ -120,7 +119,7 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dic
                               progress=tick))
     say("solving ...")
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
-    export = _export_best(proj, [d["id"] for d in sol["designs"]], Path(out).expanduser().absolute() / "export", say)
+    export = _export_best(proj, sol, Path(out).expanduser().absolute() / "export", say)
     return {
         "project": str(proj),
         "parts": [{k: p[k] for k in ("name", "n_contacts", "n_triplets", "n_fc", "n_grasps", "best_q", "seconds")}
@@ -130,6 +129,8 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dic
         "partial": len(sol.get("partial", [])),
         "cover": sol.get("cover"),
         "solve_seconds": sol.get("seconds"),
+        "buildable": {"checked": sol.get("buildable_checked"), "counts": sol.get("buildable_counts"),
+                      "seconds": sol.get("buildable_seconds")},
         "export": export,
         "paper": PAPER,
         "q_note": Q_NOTE,

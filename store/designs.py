@@ -13,6 +13,14 @@ Columns (public; users query them with DuckDB):
 - ``design_parts``: one row per (design, part searched): matched grasp, its
   contacts in finger order, stored and verified Q, the verified fingertip
   points and outward normals (part frame, mm), and whether it covers the part.
+- ``design_buildable``: one row per (checked design, allowed template): the
+  buildability verdict (engine.buildable.judge, docs/gripper.md): the size that
+  builds it or whose failure is reported, passed, the failing checks, the
+  closing margin (deg) and the chosen set forces of a pneumatic template (N).
+  ``designs.buildable`` is true when some template builds the design, false when
+  none does, NULL when solve did not check it (only the first few complete
+  designs are checked; export checks any design).
+Design ids rank the checked designs some template builds first (docs/gripper.md).
 """
 from __future__ import annotations
 
@@ -30,13 +38,14 @@ SOLVE_COLUMNS = (
     ("eps_theta", "DOUBLE"), ("n_taking", "BIGINT"), ("n_designs", "BIGINT"), ("n_complete", "BIGINT"),
     ("cover", "BIGINT[]"), ("cover_exact", "BOOLEAN"), ("cover_lower_bound", "BIGINT"),
     ("cover_ratio_bound", "DOUBLE"), ("subsets_searched", "BIGINT"), ("max_states", "BIGINT"),
-    ("max_candidates", "BIGINT"), ("seconds", "DOUBLE"),
+    ("max_candidates", "BIGINT"), ("seconds", "DOUBLE"), ("templates", "VARCHAR[]"), ("buildable_checked", "BIGINT"),
+    ("buildable_seconds", "DOUBLE"), ("search_rule", "VARCHAR"),
 )
 DESIGN_COLUMNS = (
     ("design_id", "BIGINT"), ("complete", "BOOLEAN"), ("n_covered", "BIGINT"), ("worst_q", "DOUBLE"),
     ("stored_q", "DOUBLE"), ("pivot_part_id", "BIGINT"), ("pivot_grasp_id", "BIGINT"),
     ("n_pivot_grasps", "BIGINT"), ("witnesses_tried", "BIGINT"), ("searched", "BIGINT[]"),
-) + tuple((f, "DOUBLE") for f in FEATURES)
+) + tuple((f, "DOUBLE") for f in FEATURES) + (("buildable", "BOOLEAN"),)
 _XYZ = tuple(f"{a}{k}" for k in (1, 2, 3) for a in ("x", "y", "z"))
 _NXYZ = tuple(f"n{a}" for a in _XYZ)
 PART_COLUMNS = (
@@ -44,7 +53,14 @@ PART_COLUMNS = (
     ("perm", "INTEGER"), ("c1", "INTEGER"), ("c2", "INTEGER"), ("c3", "INTEGER"), ("q", "DOUBLE"),
     ("verified_q", "DOUBLE"), ("q_part", "DOUBLE"), ("covered", "BOOLEAN"), ("fit_rms", "DOUBLE"),
 ) + tuple((c, "DOUBLE") for c in _XYZ + _NXYZ)
-TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS}
+BUILDABLE_COLUMNS = (
+    ("design_id", "BIGINT"), ("template", "VARCHAR"), ("template_rank", "INTEGER"), ("size", "VARCHAR"),
+    ("passed", "BOOLEAN"), ("failed", "VARCHAR[]"), ("reasons", "VARCHAR[]"), ("margin_deg", "DOUBLE"),
+    ("forces_n", "DOUBLE[]"), ("sizes_tried", "VARCHAR[]"),
+)
+TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS,
+          "design_buildable": BUILDABLE_COLUMNS}
+_REQUIRED = ("solves", "designs", "design_parts")  # what a project solved before buildability has
 
 
 @dataclass(frozen=True)
@@ -73,21 +89,27 @@ class DesignRecord:
 
 
 def ensure_tables(con) -> None:
-    """Create the three tables when missing (idempotent)."""
+    """Create the tables when missing and add the columns a project solved by an older
+    gripdesign lacks (idempotent)."""
     for name, cols in TABLES.items():
         con.execute(f"CREATE TABLE IF NOT EXISTS {name} ({', '.join(f'{c} {t}' for c, t in cols)})")
+        for c, t in cols:
+            con.execute(f"ALTER TABLE {name} ADD COLUMN IF NOT EXISTS {c} {t}")
+
+
+def _tables(con) -> set:
+    return {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
 
 
 def has_tables(con) -> bool:
-    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
-    return set(TABLES) <= got
+    return set(_REQUIRED) <= _tables(con)
 
 
-def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int:
+def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], buildable: list[dict] = ()) -> int:
     """Replace the stored solve by this one, in ONE transaction; returns its solve_id.
 
-    ``solve``, ``designs``, ``parts``: rows keyed by the column names above
-    (``solve_id`` is assigned here).
+    ``solve``, ``designs``, ``parts``, ``buildable``: rows keyed by the column names above
+    (``solve_id`` is assigned here; missing columns are NULL).
     """
     con.execute("BEGIN TRANSACTION")
     try:
@@ -99,6 +121,7 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
+        _insert(con, "design_buildable", BUILDABLE_COLUMNS, list(buildable))
     except BaseException:
         con.execute("ROLLBACK")
         raise
@@ -112,7 +135,7 @@ def _insert(con, table: str, cols, rows: list[dict]) -> None:
     names = [c for c, _ in cols]
     marks = ", ".join("?" for _ in names)
     con.executemany(f"INSERT INTO {table} ({', '.join(names)}) VALUES ({marks})",
-                    [[_plain(r[c]) for c in names] for r in rows])
+                    [[_plain(r.get(c)) for c in names] for r in rows])
 
 
 def _plain(v):
@@ -180,15 +203,22 @@ def summary(con, top: int | None = None) -> dict | None:
     by_id: dict[int, list] = {}
     for r in _rows(con, "SELECT * FROM design_parts ORDER BY design_id, part_id"):
         by_id.setdefault(int(r["design_id"]), []).append(r)
+    verdicts = buildable_verdicts(con)
     cover = [int(i) for i in (solve["cover"] or [])]
     full = [d for d in designs if d["complete"]]
     part = [d for d in designs if not d["complete"]]
     if top is not None:
         full = full[:top]
         part = [d for i, d in enumerate(part) if i < top or int(d["design_id"]) in cover]
+    templates = list(solve.get("templates") or [])
     return {
-        "designs": [_design_json(d, by_id.get(int(d["design_id"]), [])) for d in full],
-        "partial": [_design_json(d, by_id.get(int(d["design_id"]), [])) for d in part],
+        "designs": [_design_json(d, by_id.get(int(d["design_id"]), []), verdicts) for d in full],
+        "partial": [_design_json(d, by_id.get(int(d["design_id"]), []), verdicts) for d in part],
+        "templates": templates,
+        "buildable_counts": {t: sum(1 for v in verdicts.values() for x in v if x["template"] == t and x["passed"])
+                             for t in templates},
+        "buildable_checked": solve.get("buildable_checked"),
+        "best_buildable": best_buildable(con),
         "cover": cover,
         "cover_exact": solve["cover_exact"],
         "cover_lower_bound": solve["cover_lower_bound"],
@@ -200,12 +230,37 @@ def summary(con, top: int | None = None) -> dict | None:
         "n_designs": solve["n_designs"],
         "n_taking": solve["n_taking"],
         "seconds": solve["seconds"],
+        "buildable_seconds": solve.get("buildable_seconds"),
+        "search_rule": solve.get("search_rule"),
         "stats": {k: solve[k] for k in ("subsets_searched", "max_states", "max_candidates")},
     }
 
 
-def _design_json(d: dict, rows: list[dict]) -> dict:
+def buildable_verdicts(con) -> dict:
+    """{design_id: [verdict dicts, in the project's template order]} of the checked designs."""
+    if "design_buildable" not in _tables(con):
+        return {}
+    out: dict[int, list] = {}
+    for r in _rows(con, "SELECT * FROM design_buildable ORDER BY design_id, template_rank"):
+        out.setdefault(int(r["design_id"]), []).append(
+            {"template": r["template"], "size": r["size"], "passed": bool(r["passed"]), "failed": list(r["failed"]),
+             "margin_deg": r["margin_deg"], "reasons": list(r["reasons"]),
+             "forces_n": None if r["forces_n"] is None else list(r["forces_n"]),
+             "sizes_tried": list(r["sizes_tried"] or [])})
+    return out
+
+
+def best_buildable(con) -> int | None:
+    """The id of the best design some template builds (designs are ranked so), or None."""
+    if "design_buildable" not in _tables(con):
+        return None
+    row = con.execute("SELECT min(design_id) FROM design_buildable WHERE passed").fetchone()
+    return None if row[0] is None else int(row[0])
+
+
+def _design_json(d: dict, rows: list[dict], verdicts: dict) -> dict:
     covered = [r for r in rows if r["covered"]]
+    checked = int(d["design_id"]) in verdicts
     return {
         "id": int(d["design_id"]),
         "worst_q": d["worst_q"],
@@ -216,4 +271,6 @@ def _design_json(d: dict, rows: list[dict]) -> dict:
         "failed": [{"part": r["part"], "verified_q": r["verified_q"], "q_part": r["q_part"]}
                    for r in rows if not r["covered"]],
         "stored_q": d["stored_q"],
+        "buildable": verdicts[int(d["design_id"])] if checked else None,
+        "builds_with": [v["template"] for v in verdicts.get(int(d["design_id"]), []) if v["passed"]],
     }

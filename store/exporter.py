@@ -15,7 +15,9 @@ to the target that is then renamed into place:
 - part_<name>.png: the gripper holding each part (software z-buffer render);
 - design.json (see ``design_document``).
 
-Nothing is written when a check fails (unless force) or any input is bad.
+Whether the template builds the design is engine.buildable.judge's verdict, the same
+function solve stores its buildability with (docs/gripper.md). Nothing is written when
+the verdict fails (unless force) or any input is bad.
 """
 from __future__ import annotations
 
@@ -32,13 +34,14 @@ from pathlib import Path
 import numpy as np
 
 from gripdesign.engine import collide
+from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.fingers import to_arrays
 from gripdesign.engine.gripper import GripperBuild, build_gripper, failed_checks
 from gripdesign.engine.render import render
 
 __all__ = ["GripperBuild", "build_gripper", "design_document", "export_design", "read_usd_mesh", "read_usd_part",
-           "stl_bytes", "usd_variant_names", "write_usd"]
+           "stl_bytes", "usd_variant_names", "write_export", "write_usd"]
 
 GENERATOR = "gripdesign export 1"
 FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
@@ -55,6 +58,10 @@ CHECK_RULES = {
                         "the distance from p_Pk - s_Pk d_k to the finished finger is <= contact_tol_mm (for an "
                         "uncarved pad also every part's depth into the pad)",
     "jaw_travel": "stroke_mm + s_Pk + grip_reserve_mm <= the actuator's travel, and s_Pk > -stroke_mm",
+    "forces_balance": "pneumatic fingers: set forces F_k in the template's range (one for all with equal_forces) "
+                      "such that, with f_k . d_k = F_k and every contact force f_k in its friction pyramid, every "
+                      "part is in equilibrium under a load of load_capacity_n along each of +-x, +-y, +-z, and "
+                      "load_capacity_n / sqrt(3) >= the part's weight x (g + extra acceleration) when its mass is known",
     "open_approach_clear": "each finger backed off stroke_mm along its opening direction, and the palm and slide "
                            "bodies, swept along -z past the mounting face meet no part in more than tolerance_mm3",
     "fingers_apart": "centric: no two fingers overlap closed or open; independent fingers: no two fingers' sweeps "
@@ -82,7 +89,8 @@ def _safe_name(name: str, taken: set) -> str:
     return out
 
 
-def design_document(design, template, build: GripperBuild, mu: float, files: dict, force: bool) -> dict:
+def design_document(design, template, build: GripperBuild, mu: float, files: dict, force: bool,
+                    verdict=None) -> dict:
     """design.json: `parts` [{part, transform (4x4 row-major, part mm -> gripper mm), verified_q, ...}],
     `fingers` (finger STL names), the configuration, template, jaw assignment, margins, clearances, checks."""
     pose, checks = build.pose, build.checks
@@ -121,7 +129,9 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
         "frame": "gripper frame: origin at the mounting face centre, +z from the gripper toward the part",
         "mu": float(mu),
         "template": {"name": template.name, "kind": template.kind, "description": template.description,
-                     "params": template.params(), "overridden": list(template.overridden)},
+                     "size": template.size, "sizes": list(template.sizes), "params": template.params(),
+                     "overridden": list(template.overridden)},
+        "buildable": None if verdict is None else verdict.as_dict(),
         "jaws": jaws, "jaw_assignment": [j["jaw"] for j in jaws],
         "approach": {"axis_tilt_deg": math.degrees(pose.tilt), "axis_azimuth_deg": math.degrees(pose.azimuth),
                      "side": pose.side, "search": build.search},
@@ -133,7 +143,7 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
                       "gap_search_mm": collide.GAP_SEARCH, "template_clearance_mm": template.spec.clearance},
         "parts": parts, "fingers": files["fingers"], "palm": files.get("palm"),
         "assembly": {"stl": files["gripper"], "usd": files["usd"]},
-        "checks": checks, "check_rules": CHECK_RULES, "passed": not failed, "failed": failed,
+        "checks": checks, "check_rules": {k: CHECK_RULES[k] for k in checks}, "passed": not failed, "failed": failed,
         "forced": bool(force and failed),
     }
 
@@ -431,27 +441,41 @@ def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict
 
 
 def export_design(design, meshes: dict, template, out_dir, force: bool = False, *, mu: float = 0.6,
-                  parents: bool = False) -> dict:
-    """Build, check and write design `design` (a DesignRecord) into `out_dir`; returns design.json.
+                  parents: bool = False, loads: dict | None = None) -> dict:
+    """Judge and write design `design` (a DesignRecord) into `out_dir`; returns design.json.
 
     meshes: {part name: PartMesh} for every part of the design (part frames, mm);
-    template: a store.templates.Template; mu: the project's friction coefficient (the
-    friction cone half-angle atan(mu) of the closing-direction margin). A failing check
-    refuses the export (GripError naming it) unless force; nothing is left behind on any
-    error: the files are written into a temporary folder beside out_dir and renamed.
-    parents: create out_dir's missing parent folders (removed again if the export fails).
+    template: a store.templates.Template, or a list of one template's sizes to try,
+    smallest first (store.templates.template_series); mu: the project's friction
+    coefficient; loads: {part name: N} for the force balance. The verdict is
+    engine.buildable.judge's; see write_export.
     """
     out = check_target(out_dir, parents)
-    build = build_gripper(design, meshes, template, mu)
+    series = list(template) if isinstance(template, (list, tuple)) else [template]
+    return write_export(design, meshes, judge(design, meshes, series, mu, loads), out, force, mu=mu, parents=parents)
+
+
+def write_export(design, meshes: dict, judgement: Judgement, out_dir, force: bool = False, *, mu: float = 0.6,
+                 parents: bool = False) -> dict:
+    """Write a judged design into `out_dir`; returns design.json.
+
+    A failing verdict refuses the export (GripError naming the template, its size and the
+    failing checks) unless force, which writes the chosen pose's full build; nothing is left
+    behind on any error: the files are written into a temporary folder beside out_dir and
+    renamed. parents: create out_dir's missing parent folders (removed again on failure).
+    """
+    out = check_target(out_dir, parents)
+    verdict, template = judgement.verdict, judgement.template
+    if not verdict.passed and not force:
+        raise GripError(f"design {design.id}: export refused, {template.label}: {'; '.join(verdict.reasons)} "
+                        "(--force writes it anyway)")
+    build = judgement.build(mu)
     taken: set = set()
     files = {"fingers": [f"finger_{k + 1}.stl" for k in range(3)], "gripper": "gripper.stl", "usd": "gripper.usda",
              "images": [f"part_{_safe_name(pg.part, taken)}.png" for pg in design.parts]}
     if build.palm is not None:
         files["palm"] = "palm.stl"
-    doc = design_document(design, template, build, mu, files, force)
-    if doc["failed"] and not force:
-        raise GripError(f"design {design.id}: export refused, {'; '.join(doc['failed'])} "
-                        "(--force writes it anyway)")
+    doc = design_document(design, template, build, mu, files, force, verdict)
     made, stage = [], None
     try:
         made = _make_parents(out) if parents else []

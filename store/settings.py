@@ -54,7 +54,8 @@ class Tolerances:
 
 @dataclass(frozen=True)
 class GripperLimits:
-    template: str = "centric3"
+    templates: tuple = ("centric3", "palm3")  # allowed templates, in order of preference
+    template: str = ""  # when set, the one template used (overrides templates)
     max_span_mm: float = 0.0  # 0 = off
     min_finger_spacing_mm: float = 0.0  # 0 = off
 
@@ -103,12 +104,14 @@ eps_theta_deg = "auto"    # in-plane normal angles, circular; "auto" as above
 label_margin_pct = 10.0   # store every labeling admissible within this edge tolerance (>= eps_d_pct)
 
 [gripper]
-template = "centric3"     # see `gripdesign templates`
+templates = ["centric3", "palm3"]  # allowed templates, preferred first (see `gripdesign templates`)
+# template = "palm3"      # use this one template only (overrides templates)
 max_span_mm = 0.0         # longest contact-triangle edge the gripper reaches; 0 = off
 min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
 
-# Template parameters can be overridden per template, e.g.
+# Template parameters can be overridden per template, and a size pinned, e.g.
 # [template.centric3]
+# size = "64"             # else solve and export take the smallest size that builds
 # pad_radius_mm = 6.0
 """
 
@@ -124,7 +127,7 @@ _SCHEMA = {
         "label_margin_pct": (float, 0.0, 100.0),
     },
     "gripper": {
-        "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
+        "templates": (list, None, None), "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
         "min_finger_spacing_mm": (float, 0.0, 1e7),
     },
 }
@@ -132,6 +135,11 @@ _SCHEMA = {
 
 def _check_value(path: Path, key: str, value, spec):
     kind, lo, hi = spec
+    if kind is list:
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value) \
+                or len(set(value)) != len(value):
+            raise GripError(f"setting {key} must be a non-empty list of distinct names, got {value!r}", path)
+        return tuple(value)
     if kind is str:
         if not isinstance(value, str) or not value:
             raise GripError(f"setting {key} must be a non-empty string, got {value!r}", path)

@@ -3,7 +3,9 @@
 DESIGN.md, "A solution" / "Every design is then verified". The search itself (exact,
 bounded, in DuckDB SQL on its own connection off the catalog) is store.search; this
 module clusters its witnesses into designs, verifies each on the real surfaces, ranks
-them, finds partial covers when nothing covers all parts, and stores the solve.
+them, finds partial covers when nothing covers all parts, and stores the solve. Which
+templates build the best designs (and the rule that keeps the search to what some
+template can build) is store.buildable, called from solve() (docs/gripper.md).
 """
 from __future__ import annotations
 
@@ -276,9 +278,10 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
     GripError leaves the project unchanged; a solve that finds nothing is not
     an error (the summary then holds the partial designs and the cover).
     """
-    from gripdesign.store import designs as store_designs, schema
+    from gripdesign.store import buildable, designs as store_designs, schema
     from gripdesign.store.catalog import Project, project_lock
     from gripdesign.store.parts import env_hook
+    from gripdesign.store.templates import project_toml
 
     if req.top is not None and req.top < 1:
         raise GripError(f"--top must be at least 1, got {req.top}")
@@ -291,6 +294,8 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         pids = [int(p["part_id"]) for p in parts]
         gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
         view = pr._view_body(parts, "labels_file", schema.LABELS_SCHEMA)  # the committed files, as now
+        settings, origin = pr.settings, project_toml(pr.path)
+        view = buildable.search_view(view, settings, origin)  # what some allowed template can build
         verifier = Verifier(pr, parts)
     hook = env_hook()  # test-only pause point "search": the catalog is closed here
     with search_connection(root, view) as con:
@@ -306,14 +311,16 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         except duckdb.IOException as exc:  # e.g. a shard removed by a concurrent replace, or a full disk
             raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]}); if "
                             "add-part or remove-part ran meanwhile, solve again", root) from None
+    ranked, verdicts, b_seconds = buildable.solve_step(ranked, parts, verifier, settings, origin, tick)
     row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
     rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
+    rows_b = buildable.stamp_rows(row, rows_d, ranked, verdicts, settings, b_seconds, origin)
     with project_lock(root, message):
         with Project.open(root) as pr:
             if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:
                 raise GripError("the parts changed while solving (add-part or remove-part ran); solve again",
                                 pr.path)
-            store_designs.write_solve(pr.con, row, rows_d, rows_p)
+            store_designs.write_solve(pr.con, row, rows_d, rows_p, rows_b)
             return store_designs.summary(pr.con, req.top)
 
 

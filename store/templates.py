@@ -5,19 +5,26 @@ A template file is TOML data only (no code, nothing evaluated):
 name = "centric3"            # = the file's stem
 kind = "centric"             # "centric" (sliding jaws) or "palm" (fixed palm, flange, a slide per finger)
 description = "..."
-[params]                     # every parameter of the kind, mm and degrees
+[params]                     # every parameter of the kind, mm, degrees and N
 stroke_mm = 6.0
 ...
+[sizes.40]                   # optional size series, smallest first: each size overrides [params]
+gripper_stroke_mm = 2.5
 ```
 The shipped files are read from the installed package (importlib.resources);
 a project overrides parameters in gripdesign.toml under ``[template.NAME]``
-(Settings.template_overrides). Every value is type- and range-checked here and
-the cross-parameter rules (holes fit their block, the stroke fits the gripper,
-...) are enforced; any problem is one GripError line naming the file, the
-template and the parameter. The result carries the engine's GripperSpec (mm, rad).
+(Settings.template_overrides), where ``size = "NAME"`` pins one size. Every value
+is type- and range-checked here and the cross-parameter rules (holes fit their
+block, the stroke fits the gripper, ...) are enforced for [params] and for every
+size; any problem is one GripError line naming the file, the template and the
+parameter. The result carries the engine's GripperSpec (mm, rad, N).
+``template_series`` lists the sizes a solve or export tries, smallest first
+(docs/gripper.md).
 """
 from __future__ import annotations
 
+import copy
+import functools
 import math
 import tomllib
 from dataclasses import dataclass
@@ -29,6 +36,9 @@ from gripdesign.engine.fingers import GripperSpec, PalmSpec, SlideSpec
 
 # name: (type, min, max, unit, meaning). Lengths mm, angles deg (TOML units).
 _COMMON = {
+    "actuator": (str, ("pneumatic", "position"), None, "", "pneumatic: a set force pushes each finger (the force "
+                                                           "balance check applies); position: the actuators hold "
+                                                           "their position"),
     "jaw_phase_deg": (float, -360.0, 360.0, "deg", "azimuth of jaw 1's opening direction from the gripper +x axis; "
                                                    "jaws 2 and 3 follow at +120 and +240 deg"),
     "stroke_mm": (float, 0.1, 200.0, "mm", "how far each finger backs off from the grasp for the approach"),
@@ -54,12 +64,17 @@ _COMMON = {
 _KINDS = {
     "centric": {
         **_COMMON,
+        "actuator": (str, ("position",), None, "", "the coupled jaws close together by one amount and hold the part "
+                                                   "by position (one piston drives all three)"),
         "jaw_radius_mm": (float, 0.0, 1000.0, "mm", "radius of the mount block's centre (jaw interface) at the grasp"),
         "gripper_stroke_mm": (float, 0.1, 500.0, "mm", "the gripper's stroke per jaw (its data sheet)"),
         "grip_reserve_mm": (float, 0.0, 100.0, "mm", "jaw travel left past the grasp so the jaws keep squeezing"),
     },
     "palm": {
         **_COMMON,
+        "slide_force_n": (float, 0.1, 1e5, "N", "largest set force of a slide (pneumatic: at the supply pressure)"),
+        "slide_force_min_n": (float, 0.0, 1e5, "N", "smallest set force a slide's regulator holds reliably"),
+        "equal_forces": (bool, None, None, "", "one regulator: the same set force on all three slides"),
         "free_directions": (bool, None, None, "", "choose each finger's closing direction on its own "
                                                   "(else 120 deg apart from jaw_phase_deg)"),
         "slide_stroke_mm": (float, 0.1, 500.0, "mm", "each finger slide's travel"),
@@ -99,6 +114,13 @@ class Template:
     overridden: tuple
     spec: GripperSpec
     source: str
+    size: str | None = None  # the size these values are (None: [params] as they stand)
+    sizes: tuple = ()  # the template's size names, smallest first
+
+    @property
+    def label(self) -> str:
+        """name, with the size when there is one ("centric3 size 64")."""
+        return self.name if self.size is None else f"{self.name} size {self.size}"
 
     def params(self) -> dict:
         """{parameter: value} in TOML units (mm, deg)."""
@@ -109,8 +131,12 @@ class Template:
         defaults = dict(self.defaults)
         out = []
         for key, (kind, lo, hi, unit, doc) in _KINDS[self.kind].items():
-            out.append({"name": key, "value": self.params()[key], "default": defaults[key], "unit": unit,
-                        "min": lo, "max": hi, "type": kind.__name__, "meaning": doc})
+            row = {"name": key, "value": self.params()[key], "default": defaults[key], "unit": unit,
+                   "min": None if kind is str else lo, "max": None if kind is str else hi, "type": kind.__name__,
+                   "meaning": doc}
+            if kind is str:
+                row["choices"] = list(lo)
+            out.append(row)
         return out
 
 
@@ -128,6 +154,10 @@ def template_names() -> list[str]:
 def _value(where: str, origin, key: str, value, spec):
     """Type- and range-check one parameter value."""
     kind, lo, hi, unit, _ = spec
+    if kind is str:
+        if not isinstance(value, str) or value not in lo:
+            raise GripError(f"{where} {key} must be one of {', '.join(repr(c) for c in lo)}, got {value!r}", origin)
+        return value
     if kind is bool:
         if not isinstance(value, bool):
             raise GripError(f"{where} {key} must be true or false, got {value!r}", origin)
@@ -147,10 +177,21 @@ def _read_file(name: str) -> tuple[dict, str]:
         raise GripError(f"unknown template {name!r} (known: {', '.join(sorted(files)) or 'none'})")
     res = files[name]
     try:
-        data = tomllib.loads(res.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = res.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
         raise GripError(f"template is not valid TOML ({exc})", res) from None
-    extra = sorted(set(data) - {"name", "kind", "description", "params"})
+    return copy.deepcopy(_parse(name, text, str(res))), str(res)
+
+
+@functools.lru_cache(maxsize=32)
+def _parse(name: str, text: str, res: str) -> dict:
+    """The checked TOML of a template file's text (cached on the text: a solve loads every
+    size of every template for each design it checks)."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise GripError(f"template is not valid TOML ({exc})", res) from None
+    extra = sorted(set(data) - {"name", "kind", "description", "params", "sizes"})
     if extra:
         raise GripError(f"unknown template key {extra[0]!r}", res)
     if data.get("name") != name:
@@ -159,7 +200,10 @@ def _read_file(name: str) -> tuple[dict, str]:
         raise GripError(f"template kind must be one of {', '.join(sorted(_KINDS))}, got {data.get('kind')!r}", res)
     if not isinstance(data.get("params"), dict):
         raise GripError("template has no [params] table", res)
-    return data, str(res)
+    sizes = data.get("sizes", {})
+    if not isinstance(sizes, dict) or not all(isinstance(v, dict) for v in sizes.values()):
+        raise GripError("[sizes.NAME] must be tables of parameters", res)
+    return data
 
 
 def _checked(where: str, origin, kind: str, params: dict, complete: bool) -> dict:
@@ -199,6 +243,9 @@ def _cross_check(where: str, origin, kind: str, p: dict) -> None:
           "pad_radius_mm must not exceed pad_radius_max_mm")
     _rule(p["pad_thickness_mm"] <= p["pad_thickness_max_mm"], where, origin,
           "pad_thickness_mm must not exceed pad_thickness_max_mm")
+    if kind == "palm":
+        _rule(p["slide_force_min_n"] <= p["slide_force_n"], where, origin,
+              "slide_force_min_n must not exceed slide_force_n")
     if kind == "centric":
         need = p["stroke_mm"] + p["grip_reserve_mm"]
         _rule(need <= p["gripper_stroke_mm"], where, origin,
@@ -253,40 +300,96 @@ def _spec(kind: str, p: dict) -> GripperSpec:
         beam_width=p["beam_width_mm"], beam_thickness=p["beam_thickness_mm"], pad_radius=p["pad_radius_mm"],
         pad_thickness=p["pad_thickness_mm"], clearance=p["clearance_mm"], contact_tol=p["contact_tol_mm"],
         carve=p["carve"], palm=palm, travel=travel, grip_reserve=p["grip_reserve_mm"],
-        pad_radius_max=p["pad_radius_max_mm"], pad_thickness_max=p["pad_thickness_max_mm"], slide=slide, palm_rim=p.get("palm_rim_mm", 0.0))
+        pad_radius_max=p["pad_radius_max_mm"], pad_thickness_max=p["pad_thickness_max_mm"], slide=slide,
+        palm_rim=p.get("palm_rim_mm", 0.0), actuator=p["actuator"], force_max=p.get("slide_force_n", 0.0),
+        force_min=p.get("slide_force_min_n", 0.0), equal_forces=bool(p.get("equal_forces", False)))
 
 
-def load_template(name: str, overrides: dict | None = None, origin: object | None = None) -> Template:
+def load_template(name: str, overrides: dict | None = None, origin: object | None = None,
+                  size: str | None = None) -> Template:
     """Template `name` with `overrides` ({parameter: value}, TOML units) applied.
 
-    origin: where the overrides come from (the project's gripdesign.toml), for messages.
+    size: one of the template's sizes (its [sizes.SIZE] values over [params]); default the
+    size the overrides pin ("size" key), else [params] as they stand. origin: where the
+    overrides come from (the project's gripdesign.toml), for messages.
     """
     data, source = _read_file(name)
     kind = data["kind"]
     defaults = _checked(f"template {name}:", source, kind, data["params"], complete=True)
     _cross_check(f"template {name}:", source, kind, defaults)
+    sizes = {str(k): v for k, v in data.get("sizes", {}).items()}
     if overrides is not None and not isinstance(overrides, dict):
         raise GripError(f"[template.{name}] must be a table of parameters", origin)
-    over = _checked(f"[template.{name}]", origin, kind, dict(overrides or {}), complete=False)
-    values = {**defaults, **over}
+    over = dict(overrides or {})
+    pinned = over.pop("size", None)
+    if pinned is not None and str(pinned) not in sizes:
+        raise GripError(f"[template.{name}] size = {pinned!r} is not a size of {name} "
+                        f"(sizes: {', '.join(sizes) or 'none'})", origin)
+    if size is not None and str(size) not in sizes:
+        raise GripError(f"unknown size {size!r} of template {name} (sizes: {', '.join(sizes) or 'none'})")
+    chosen = str(size) if size is not None else (str(pinned) if pinned is not None else None)
+    base = dict(defaults)
+    if chosen is not None:
+        where = f"template {name} size {chosen}:"
+        base.update(_checked(where, source, kind, sizes[chosen], complete=False))
+        _cross_check(where, source, kind, base)
+    over = _checked(f"[template.{name}]", origin, kind, over, complete=False)
+    values = {**base, **over}
     _cross_check(f"[template.{name}] (with overrides)" if over else f"template {name}:",
                  origin if over else source, kind, values)
     order = list(_KINDS[kind])
     return Template(name=name, kind=kind, description=str(data.get("description", "")),
-                    values=tuple((k, values[k]) for k in order), defaults=tuple((k, defaults[k]) for k in order),
-                    overridden=tuple(k for k in order if k in over), spec=_spec(kind, values), source=source)
+                    values=tuple((k, values[k]) for k in order), defaults=tuple((k, base[k]) for k in order),
+                    overridden=tuple(k for k in order if k in over), spec=_spec(kind, values), source=source,
+                    size=chosen, sizes=tuple(sizes))
 
 
-def template_for(settings, name: str | None = None, origin: object | None = None) -> Template:
-    """The project's template: `name` or settings.gripper.template, with its [template.NAME]
-    overrides. An override section for a template that does not exist is refused."""
+def _overrides(settings, origin) -> dict:
+    """The project's [template.NAME] tables, refused for a template that does not exist."""
     overrides = dict(getattr(settings, "template_overrides", {}) or {})
     known = template_names()
     for key in overrides:
         if key not in known:
             raise GripError(f"[template.{key}]: unknown template {key!r} (known: {', '.join(known)})", origin)
-    chosen = name or settings.gripper.template
-    return load_template(chosen, overrides.get(chosen), origin=origin)
+    return overrides
+
+
+def project_templates(settings, origin: object | None = None) -> list[str]:
+    """The templates a project allows, in its order of preference: gripper.template when set
+    (it overrides the list), else gripper.templates (each checked to exist)."""
+    g = settings.gripper
+    names = [g.template] if getattr(g, "template", "") else list(getattr(g, "templates", ()) or ())
+    known = template_names()
+    for n in names:
+        if n not in known:
+            raise GripError(f"unknown template {n!r} in the gripper settings (known: {', '.join(known)})", origin)
+    _overrides(settings, origin)
+    return names
+
+
+def template_for(settings, name: str | None = None, origin: object | None = None, size: str | None = None) -> Template:
+    """The project's template: `name`, else the first the project allows, with its
+    [template.NAME] overrides (and the size they pin, unless `size` is given)."""
+    overrides = _overrides(settings, origin)
+    chosen = name or project_templates(settings, origin)[0]
+    return load_template(chosen, overrides.get(chosen), origin=origin, size=size)
+
+
+def template_series(settings, name: str, size: str | None = None, origin: object | None = None) -> list[Template]:
+    """The sizes of template `name` that a solve or export tries, smallest first: only
+    `size` when given, else only the size the project pins, else every size (the template
+    as it stands when it has no sizes)."""
+    overrides = _overrides(settings, origin).get(name)
+    first = load_template(name, overrides, origin=origin, size=size)
+    if size is not None or first.size is not None or not first.sizes:
+        return [first]
+    out = []
+    for s in first.sizes:  # a size the overrides do not fit (e.g. a stroke beyond its travel) is left out
+        try:
+            out.append(load_template(name, overrides, origin=origin, size=s))
+        except GripError:
+            continue
+    return out or [first]
 
 
 def all_templates(settings=None, origin: object | None = None) -> list[Template]:

@@ -10,7 +10,8 @@ from hypothesis import given, settings, strategies as st
 
 from gripdesign.engine.errors import GripError
 from gripdesign.store.settings import parse_settings
-from gripdesign.store.templates import all_templates, load_template, template_for, template_names
+from gripdesign.store.templates import (all_templates, load_template, project_templates, template_for,
+                                         template_names, template_series)
 
 
 def test_shipped_templates_are_data_and_load():
@@ -18,11 +19,81 @@ def test_shipped_templates_are_data_and_load():
     for name in template_names():
         text = resources.files("gripdesign.templates").joinpath(f"{name}.toml").read_text()
         data = tomllib.loads(text)
-        assert set(data) == {"name", "kind", "description", "params"}
-        assert all(isinstance(v, (int, float, bool)) for v in data["params"].values())
+        assert set(data) == {"name", "kind", "description", "params", "sizes"}
+        assert all(isinstance(v, (int, float, bool, str)) for v in data["params"].values())
         t = load_template(name)
-        assert t.name == name and t.overridden == ()
+        assert t.name == name and t.overridden == () and t.size is None
         assert t.params() == data["params"]
+        assert t.sizes == tuple(data["sizes"])
+        for size in t.sizes:  # every size is valid and is [params] with its own values over them
+            sized = load_template(name, size=size)
+            assert sized.size == size and sized.params() == {**data["params"], **data["sizes"][size]}
+
+
+@pytest.mark.parametrize("name, key", [("centric3", "gripper_stroke_mm"), ("palm3", "slide_stroke_mm")])
+def test_sizes_run_smallest_first(name, key):
+    t = load_template(name)
+    travel = [load_template(name, size=s).params()[key] for s in t.sizes]
+    assert travel == sorted(travel) and len(set(travel)) == len(travel)
+    assert [x.size for x in template_series(parse_settings("gripdesign.toml", ""), name)] == list(t.sizes)
+
+
+def test_centric3_sizes_have_the_pzn_plus_strokes_per_jaw():
+    strokes = {s: load_template("centric3", size=s).spec.travel for s in load_template("centric3").sizes}
+    assert strokes == {"40": 2.5, "50": 4.0, "64": 6.0, "80": 8.0, "100": 10.0, "125": 13.0}
+    assert load_template("centric3", size="100").params() == load_template("centric3").params()
+
+
+def test_palm3_slides_push_with_the_force_of_two_pistons_at_six_bar():
+    for size in load_template("palm3").sizes:
+        t = load_template("palm3", size=size)
+        bore = float(size)
+        assert t.spec.actuator == "pneumatic" and not t.spec.equal_forces
+        assert t.spec.force_max == pytest.approx(2 * math.pi / 4 * bore ** 2 * 0.6, rel=0.01)
+        assert 0 < t.spec.force_min < t.spec.force_max
+
+
+def test_a_project_pins_a_size_and_export_can_pin_another():
+    st_ = parse_settings("gripdesign.toml", '[template.centric3]\nsize = "64"\npad_radius_mm = 4.5\n')
+    series = template_series(st_, "centric3")
+    assert [t.size for t in series] == ["64"] and series[0].spec.pad_radius == 4.5
+    assert series[0].overridden == ("pad_radius_mm",)
+    assert [t.size for t in template_series(st_, "centric3", size="80")] == ["80"]
+    with pytest.raises(GripError, match=r"size = '63' is not a size of centric3 \(sizes: 40, 50, 64, 80, 100, 125\)"):
+        template_series(parse_settings("gripdesign.toml", '[template.centric3]\nsize = "63"\n'), "centric3")
+    with pytest.raises(GripError, match=r"unknown size '7' of template palm3"):
+        template_series(st_, "palm3", size="7")
+
+
+def test_sizes_an_override_does_not_fit_are_left_out():
+    # a 5 mm approach stroke needs 5.5 mm of jaw stroke: sizes 40 and 50 cannot take it
+    st_ = parse_settings("gripdesign.toml", "[template.centric3]\nstroke_mm = 5.0\n")
+    assert [t.size for t in template_series(st_, "centric3")] == ["64", "80", "100", "125"]
+    st_ = parse_settings("gripdesign.toml", "[template.centric3]\nstroke_mm = 14.0\n")
+    with pytest.raises(GripError, match="exceeds what the gripper allows"):
+        template_series(st_, "centric3")
+
+
+def test_project_templates_order_and_override():
+    assert project_templates(parse_settings("gripdesign.toml", "")) == ["centric3", "palm3"]
+    assert project_templates(parse_settings("gripdesign.toml", '[gripper]\ntemplates = ["palm3"]\n')) == ["palm3"]
+    st_ = parse_settings("gripdesign.toml", '[gripper]\ntemplates = ["palm3", "centric3"]\ntemplate = "centric3"\n')
+    assert project_templates(st_) == ["centric3"]
+    with pytest.raises(GripError, match="unknown template 'jaws9' in the gripper settings"):
+        project_templates(parse_settings("gripdesign.toml", '[gripper]\ntemplates = ["palm3", "jaws9"]\n'))
+    for bad in ('[]', '["palm3", "palm3"]', '"palm3"', '[1]'):
+        with pytest.raises(GripError, match="gripper.templates must be a non-empty list of distinct names"):
+            parse_settings("gripdesign.toml", f"[gripper]\ntemplates = {bad}\n")
+
+
+def test_actuator_is_checked_and_overridable():
+    assert load_template("palm3", {"actuator": "position"}).spec.actuator == "position"
+    with pytest.raises(GripError, match=r"actuator must be one of 'pneumatic', 'position', got 'hydraulic'"):
+        load_template("palm3", {"actuator": "hydraulic"})
+    with pytest.raises(GripError, match=r"actuator must be one of 'position', got 'pneumatic'"):
+        load_template("centric3", {"actuator": "pneumatic"})
+    with pytest.raises(GripError, match="slide_force_min_n must not exceed slide_force_n"):
+        load_template("palm3", {"slide_force_min_n": 200.0})
 
 
 def test_centric3_is_a_three_jaw_centric_gripper():

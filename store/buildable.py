@@ -1,0 +1,215 @@
+"""Buildability in the project: which allowed templates build a design, for solve and export.
+
+Both ``gripdesign solve`` and ``gripdesign export`` judge a design with
+``judge_templates``, which calls engine.buildable.judge for each template the
+project allows (store.templates.project_templates, in its order of preference)
+on that template's sizes (store.templates.template_series), with the same meshes,
+friction and part loads: a design solve calls buildable with a template exports
+with it (docs/gripper.md).
+
+Solve checks only designs that verified on every part (complete designs), and only the
+first CHECK_TOP of them in the order of worst verified Q; it then ranks the checked
+designs that some template builds first (``rank_buildable``), the others after them,
+each group by worst verified Q, and stores the verdicts (store.designs). The search itself
+reads only the labelings some allowed template can build (``search_view``, the rules
+of docs/gripper.md "Search rules").
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from gripdesign.engine.buildable import Judgement, judge
+from gripdesign.engine.errors import GripError
+from gripdesign.engine.gripper import DesignInputs
+
+CHECK_TOP = 5  # complete designs (in worst verified Q order) whose buildability a solve checks
+
+
+def part_loads(settings, rows: list[dict]) -> dict:
+    """{part name: N} each part's load for the force balance: mass x (gravity + accel) for a
+    part added with --mass, else 0 (its mass is unknown)."""
+    g = settings.grasp.gravity
+    out = {}
+    for r in rows:
+        mass = r.get("mass")
+        out[r["name"]] = 0.0 if mass is None else float(mass) * (g + float(r.get("accel") or 0.0))
+    return out
+
+
+def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, templates: list[str] | None = None,
+                    size: str | None = None, first_pass: bool = False) -> list[Judgement]:
+    """The judgements of the project's templates (or `templates`) on one design, in order.
+
+    size: try only this size of each template (export --size); first_pass: stop at the first
+    template that builds the design (export without --template)."""
+    from gripdesign.store.templates import project_templates, template_series
+
+    names = templates or project_templates(settings, origin)
+    inputs = DesignInputs.of(design, meshes, loads)
+    out = []
+    for name in names:
+        series = template_series(settings, name, size, origin)
+        out.append(judge(design, meshes, series, settings.grasp.mu, inputs=inputs))
+        if first_pass and out[-1].verdict.passed:
+            break
+    return out
+
+
+def refusal(design_id: int, judgements: list[Judgement], best: int | None) -> str:
+    """The one-line refusal of an export no allowed template can build: per template its
+    failing checks, and the best design that some template builds."""
+    parts = []
+    for j in judgements:
+        v = j.verdict
+        where = v.template + (f" size {v.size}" if v.size is not None else "")
+        parts.append(f"{where}: {'; '.join(v.reasons)}")
+    hint = (f"the best buildable design is {best} (`gripdesign export {best}`)" if best is not None else
+            "no checked design of the last solve is buildable (see docs/gripper.md for templates and sizes)")
+    return f"design {design_id}: no allowed template builds it: {' | '.join(parts)}; {hint} (--force writes it anyway)"
+
+
+def record_of(design, names: dict, design_id: int):
+    """The DesignRecord of a verified solve Design (exactly what export loads from the store)."""
+    from gripdesign.store.designs import FEATURES, DesignRecord, PartGrasp
+
+    parts = []
+    for pid in design.searched:
+        r = design.results[pid]
+        if not r.covered:
+            continue
+        parts.append(PartGrasp(part=names[pid], part_id=int(pid), grasp_id=int(r.row.grasp_id),
+                               contacts=np.array(r.row.contacts, dtype=np.int64),
+                               points=np.array(r.points, dtype=np.float64), normals=np.array(r.normals, dtype=np.float64),
+                               q=float(r.row.q), verified_q=float(r.verified_q)))
+    conf = design.chosen.configuration
+    return DesignRecord(id=design_id, worst_q=float(design.worst_q),
+                        features={f: float(conf[k]) for k, f in enumerate(FEATURES)}, parts=parts)
+
+
+def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, settings, loads: dict, origin=None,
+                  top: int = CHECK_TOP, tick=None) -> dict:
+    """{id(design): [verdict dicts in template order]} for the first `top` complete designs
+    of `ranked` (solve's order); meshes: {part_id: PartMesh}."""
+    complete = [d for d in ranked if len(d.covered) == n_parts][:top]
+    out = {}
+    for i, d in enumerate(complete, start=1):
+        rec = record_of(d, names, i)
+        by_name = {names[p]: meshes[p] for p in d.searched}
+        out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin)]
+        if tick:
+            tick("buildable", i, len(complete))
+    return out
+
+
+def rank_buildable(ranked: list, verdicts: dict, n_parts: int) -> list:
+    """Complete designs that some template builds first, then the other complete designs,
+    each group in the given order (worst verified Q); partial designs after them."""
+    def builds(d):
+        return any(v["passed"] for v in verdicts.get(id(d), []))
+
+    full = [d for d in ranked if len(d.covered) == n_parts]
+    rest = [d for d in ranked if len(d.covered) != n_parts]
+    return [d for d in full if builds(d)] + [d for d in full if not builds(d)] + rest
+
+
+def verdict_rows(ranked: list, verdicts: dict, templates: list[str]) -> list[dict]:
+    """design_buildable rows (store.designs.BUILDABLE_COLUMNS) of the ranked designs (ids are ranks)."""
+    rows = []
+    for i, d in enumerate(ranked, start=1):
+        for rank, v in enumerate(verdicts.get(id(d), [])):
+            rows.append({"design_id": i, "template": v["template"], "template_rank": rank, "size": v["size"],
+                         "passed": v["passed"], "failed": v["failed"], "reasons": v["reasons"],
+                         "margin_deg": v["margin_deg"], "forces_n": v["forces_n"], "sizes_tried": v["sizes_tried"]})
+    return rows
+
+
+def solve_step(ranked: list, parts: list[dict], verifier, settings, origin=None, tick=None) -> tuple:
+    """solve's buildability step: (ranked designs, buildable ones first; verdicts by
+    id(design); seconds). parts: the solved parts' rows; verifier: solve's Verifier (meshes)."""
+    t0 = time.perf_counter()
+    names = {int(p["part_id"]): p["name"] for p in parts}
+    meshes = {pid: verifier.mesh(pid) for pid in names}
+    verdicts = check_designs(ranked, len(names), names, meshes, settings, part_loads(settings, parts), origin,
+                             tick=tick)
+    return rank_buildable(ranked, verdicts, len(names)), verdicts, time.perf_counter() - t0
+
+
+def stamp_rows(row: dict, rows_d: list[dict], ranked: list, verdicts: dict, settings, seconds: float,
+               origin=None) -> list[dict]:
+    """Add the buildability columns to solve's rows; returns the design_buildable rows."""
+    from gripdesign.store.templates import project_templates
+
+    row.update(templates=project_templates(settings, origin), buildable_checked=len(verdicts),
+               buildable_seconds=round(seconds, 3), search_rule=search_rule(settings, origin))
+    for d, r in zip(ranked, rows_d):
+        r["buildable"] = None if id(d) not in verdicts else any(v["passed"] for v in verdicts[id(d)])
+    return verdict_rows(ranked, verdicts, row["templates"])
+
+
+def check_solve_templates(settings, origin=None) -> list[str]:
+    """The allowed templates, validated before the search starts (a bad name is refused early)."""
+    from gripdesign.store.templates import project_templates, template_series
+
+    names = project_templates(settings, origin)
+    for n in names:
+        template_series(settings, n, None, origin)
+    if not names:
+        raise GripError("gripper.templates is empty", origin)
+    return names
+
+
+# ----------------------------------------------------------------------------- search rules
+
+SEARCH_SLACK_DEG = 15.0  # deg each stored contact normal may move in verification (docs/gripper.md "Search rules")
+
+
+def fixed_jaw_rule(mu: float, slack_deg: float = SEARCH_SLACK_DEG) -> float | None:
+    """rad: the least angle two inward contact normals of a grasp may make for 120-deg jaws
+    to close inside both friction cones (120 deg - 2 atan(mu)), less 2 x slack for the
+    normals' move in verification; None when that leaves no rule (<= 0)."""
+    least = 2.0 * math.pi / 3.0 - 2.0 * math.atan(mu) - 2.0 * math.radians(slack_deg)
+    return least if least > 0.0 else None
+
+
+def pair_cosines_sql() -> tuple[str, str, str]:
+    """SQL (on a labelings row) of cos(angle(u_i, u_j)) for the pairs (1,2), (2,3), (1,3).
+
+    In the triangle frame (n_f = z, a_1 = unit(p2 - p1) = x) the inward normal u_i has
+    polar angle phi_i and azimuth psi_i = angle(a_i) + theta_i, with a_2 at pi - gamma2 and
+    a_3 at pi + gamma1 (docs/grasp-rules.md's features), so cos(angle(u_i, u_j)) =
+    sin phi_i sin phi_j cos(psi_i - psi_j) + cos phi_i cos phi_j, with
+    cos(psi_1 - psi_2) = -cos(theta1 - theta2 + gamma2), cos(psi_2 - psi_3) =
+    cos(theta2 - theta3 - gamma1 - gamma2), cos(psi_1 - psi_3) = -cos(theta1 - theta3 - gamma1)."""
+    def pair(i, j, azimuth):
+        return f"(sin(phi{i}) * sin(phi{j}) * ({azimuth}) + cos(phi{i}) * cos(phi{j}))"
+
+    return (pair(1, 2, "-cos(theta1 - theta2 + gamma2)"), pair(2, 3, "cos(theta2 - theta3 - gamma1 - gamma2)"),
+            pair(1, 3, "-cos(theta1 - theta3 - gamma1)"))
+
+
+def search_rule(settings, origin=None) -> str | None:
+    """The SQL predicate a labeling must meet for some allowed template to build it, or None
+    when some allowed template admits every grasp (free closing directions)."""
+    from gripdesign.store.templates import template_series
+
+    rules = []
+    for name in check_solve_templates(settings, origin):
+        spec = template_series(settings, name, None, origin)[0].spec
+        if spec.free_directions:
+            return None  # every force-closure grasp closes inside its cones at the contact plane's axis
+        least = fixed_jaw_rule(settings.grasp.mu)
+        if least is None:
+            return None
+        bound = math.cos(least) + 1e-9
+        rules.append(" AND ".join(f"{c} <= {bound!r}" for c in pair_cosines_sql()))
+    return " OR ".join(f"({r})" for r in dict.fromkeys(rules)) if rules else None
+
+
+def search_view(view_sql: str, settings, origin=None) -> str:
+    """The labelings the search reads: `view_sql` restricted to what some allowed template can
+    build (search_rule); unchanged when every grasp may be built."""
+    rule = search_rule(settings, origin)
+    return view_sql if rule is None else f"SELECT * FROM ({view_sql}) AS lab WHERE {rule}"
