@@ -35,7 +35,7 @@ BUILDS_PER_SIZE = 3  # candidate poses built (solids and collision checks) at mo
 @dataclass(frozen=True)
 class Verdict:
     """Whether `template` builds a design. size: the size that builds it, else the size whose
-    failure is reported; failed: the failing checks' names (engine.gripper.CHECK_ORDER);
+    failure is reported (None: the template has no sizes, or no size can pass); failed: the failing checks' names (engine.gripper.CHECK_ORDER);
     reasons: one phrase per failing check; margin_deg: the closing margin of the chosen pose
     (failed: the best any pose reaches, or the 120-deg bound); forces_n: the chosen set
     forces (N per finger) of a pneumatic template; sizes_tried: the sizes judged."""
@@ -48,6 +48,11 @@ class Verdict:
     margin_deg: float
     forces_n: tuple | None
     sizes_tried: tuple
+
+    @property
+    def label(self) -> str:
+        """The template and size ("palm3 size 8")."""
+        return self.template + (f" size {self.size}" if self.size is not None else "")
 
     def as_dict(self) -> dict:
         """The `designs[].buildable` entry of solve --json."""
@@ -101,22 +106,23 @@ def _bound_check(bound: dict, mu: float) -> dict:
 
 def judge(design, meshes: dict, series: list, mu: float, loads: dict | None = None,
           inputs: DesignInputs | None = None, max_tries: int = MAX_TRIES,
-          builds_per_size: int = BUILDS_PER_SIZE) -> Judgement:
+          builds_per_size: int = BUILDS_PER_SIZE, report: bool = True) -> Judgement:
     """The verdict of one template on one design (module docstring).
 
     design: a DesignRecord; meshes: {part name: PartMesh}; series: the template's sizes to
     try, smallest first (store.templates.Template objects, one template); mu: friction
     coefficient; loads: {part name: N} each part's load for the force balance (default 0);
-    inputs: the design's DesignInputs when the caller judges several templates."""
+    inputs: the design's DesignInputs when the caller judges several templates; report=False
+    (solve) leaves out of the checks the figures that decide none of them (the verdict is
+    the same; Judgement.build then rebuilds the chosen pose with them)."""
     inputs = inputs or DesignInputs.of(design, meshes, loads)
     first = series[0]
     if not first.spec.free_directions:
         bound = cone_bound(inputs, mu)
         if bound["bound"] < 0.0:
             checks = {"closing_in_cone": _bound_check(bound, mu)}
-            verdict = Verdict(first.name, first.size, False, ("closing_in_cone",),
-                              tuple(failed_checks(checks, first.name)), math.degrees(bound["bound"]), None,
-                              (first.size,) if first.size is not None else ())
+            verdict = Verdict(first.name, None, False, ("closing_in_cone",),
+                              tuple(failed_checks(checks, first.name)), math.degrees(bound["bound"]), None, ())
             return Judgement(verdict, first, None, inputs)
     searches, results = {}, []
     for tmpl in series:
@@ -124,7 +130,7 @@ def judge(design, meshes: dict, series: list, mu: float, loads: dict | None = No
         if key not in searches:
             searches[key] = inputs.search(tmpl.spec, mu)
         search = searches[key]
-        outcome = run_trials(tmpl.spec, search, inputs, mu, max_tries, builds_per_size)
+        outcome = run_trials(tmpl.spec, search, inputs, mu, max_tries, builds_per_size, report)
         results.append((tmpl, outcome, search))
         if outcome.passed or search.best_margin < 0.0:  # no size closes in the cones: the first says so
             break
@@ -140,7 +146,8 @@ def _verdict(tmpl, outcome: Outcome, search, results: list) -> Verdict:
     chosen = outcome.chosen
     forces = chosen.checks.get("forces_balance", {}).get("forces_n")
     margin = chosen.pose.margin if outcome.passed else search.best_margin
-    return Verdict(template=tmpl.name, size=tmpl.size, passed=outcome.passed, failed=tuple(chosen.failed),
-                   reasons=tuple(failed_checks(chosen.checks, tmpl.name)), margin_deg=math.degrees(margin),
-                   forces_n=None if forces is None else tuple(float(f) for f in forces),
-                   sizes_tried=tuple(r[0].size for r in results if r[0].size is not None))
+    every_size = search.best_margin < 0.0  # no pose closes inside the cones: no size is to blame
+    return Verdict(template=tmpl.name, size=None if every_size else tmpl.size, passed=outcome.passed,
+                   failed=tuple(chosen.failed), reasons=tuple(failed_checks(chosen.checks, tmpl.name)),
+                   margin_deg=math.degrees(margin), forces_n=None if forces is None else tuple(float(f) for f in forces),
+                   sizes_tried=() if every_size else tuple(r[0].size for r in results if r[0].size is not None))

@@ -31,6 +31,12 @@ min_gap distances (mm), on solids in the gripper frame:
   that move on their own, no two overlap anywhere along their travel (each
   finger's pieces swept along its closing line over its whole travel) and none
   meets another finger's fixed slide body, nor do two slide bodies meet.
+
+Every check takes report=False to leave out (NaN) the figures that decide nothing
+(distances of what does not collide, the pads' overlaps): a solve judging many designs
+needs only the verdict, an export writes the whole report; the verdicts are the same.
+Overlaps and distances skip the boolean when the solids' bounding boxes show the answer
+(apart: no overlap; farther than GAP_SEARCH: that cap).
 """
 from __future__ import annotations
 
@@ -86,16 +92,17 @@ def swept(pieces, opening: np.ndarray, stroke: float, depth: float):
 
 
 def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, travel=None,
-                 clearance: float = 0.0) -> dict:
+                 clearance: float = 0.0, report: bool = True, depth: bool = True) -> dict:
     """Closed pose: body overlaps must vanish and the body keep `clearance` mm from every
     part. parts: as the fingers see them (each finger closed onto it); travel: (m,) mm, how
     far the finger opens from there to its open pose (None: the closing path is not
     checked). Returns {ok, worst_body_overlap_mm3, body_overlap_mm3 (m,3),
     closing_path_overlap_mm3 (m,3), pad_overlap_mm3 (m,3), pad_depth_mm (m,3), body_gap_mm
-    (m,3), clearance_mm} as lists."""
+    (m,3), clearance_mm} as lists. report=False leaves out (NaN) what decides nothing: the
+    pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them)."""
     body = np.array([[overlap(f.body, p) for f in fingers] for p in parts])
-    pad = np.array([[overlap(f.pad, p) for f in fingers] for p in parts])
-    depth = np.array([[pad_depth(f, p) for f in fingers] for p in parts])
+    pad = np.array([[overlap(f.pad, p) if report else np.nan for f in fingers] for p in parts])
+    depth = np.array([[pad_depth(f, p) if report or depth else np.nan for f in fingers] for p in parts])
     gaps = np.array([[gap(f.body, p) for f in fingers] for p in parts])
     path = np.zeros_like(body)
     if travel is not None:
@@ -183,13 +190,14 @@ def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, de
     return pad_report(dict(fit, ok=bool(ok.all())), radii, contact_tol, landing)
 
 
-def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL) -> dict:
+def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL,
+                   report: bool = True) -> dict:
     """Open fingers (backed off by the stroke) clear every part along the approach.
-    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3), ...}."""
+    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}."""
     depth = _sweep_depth(parts)
     sweeps = [swept(f.pieces, f.opening, stroke, depth) for f in fingers]
     vol = np.array([[overlap(s, p) for s in sweeps] for p in parts])
-    gaps = np.array([[gap(s, p) for s in sweeps] for p in parts])
+    gaps = np.array([[gap(s, p) if report else np.nan for s in sweeps] for p in parts])
     return {"ok": bool((vol <= tol).all()), "stroke_mm": stroke, "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "gap_mm": gaps.tolist(), "worst_overlap_mm3": float(vol.max()), "min_gap_mm": float(gaps.min())}
 
@@ -210,7 +218,8 @@ def _sweep_depth(parts: list) -> float:
     return max(tops + [0.0]) + 10.0
 
 
-def check_apart(fingers: list[Finger], stroke: float, tol: float = VOLUME_TOL, closed_shift: float = 0.0) -> dict:
+def check_apart(fingers: list[Finger], stroke: float, tol: float = VOLUME_TOL, closed_shift: float = 0.0,
+                report: bool = True) -> dict:
     """No two fingers overlap at the closed pose (each moved by closed_shift mm along its
     opening direction: negative = further closed) or at the open pose (backed off by the stroke)."""
     rows = []
@@ -219,10 +228,12 @@ def check_apart(fingers: list[Finger], stroke: float, tol: float = VOLUME_TOL, c
         b = opened(fingers[j].solid, fingers[j].opening, closed_shift)
         ao = opened(fingers[i].solid, fingers[i].opening, stroke)
         bo = opened(fingers[j].solid, fingers[j].opening, stroke)
-        rows.append({"fingers": [i + 1, j + 1], "closed_overlap_mm3": overlap(a, b), "closed_gap_mm": gap(a, b),
-                     "open_overlap_mm3": overlap(ao, bo), "open_gap_mm": gap(ao, bo)})
+        rows.append({"fingers": [i + 1, j + 1], "closed_overlap_mm3": overlap(a, b),
+                     "closed_gap_mm": gap(a, b) if report else math.nan,
+                     "open_overlap_mm3": overlap(ao, bo), "open_gap_mm": gap(ao, bo) if report else math.nan})
     ok = all(r["closed_overlap_mm3"] <= tol and r["open_overlap_mm3"] <= tol for r in rows)
     return {"ok": ok, "tolerance_mm3": tol, "pairs": rows,
+            "worst_overlap_mm3": max(max(r["closed_overlap_mm3"], r["open_overlap_mm3"]) for r in rows),
             "min_gap_mm": min(min(r["closed_gap_mm"], r["open_gap_mm"]) for r in rows)}
 
 
@@ -236,7 +247,7 @@ def travel_sweep(finger: Finger, lo: float, hi: float):
 
 
 def check_apart_travel(fingers: list[Finger], ranges: list[tuple[float, float]], fixed: list,
-                       tol: float = VOLUME_TOL) -> dict:
+                       tol: float = VOLUME_TOL, report: bool = True) -> dict:
     """Fingers on their own slides never meet: ranges[k] = (lo, hi) mm of finger k's travel
     along its opening direction (lo < 0: closed past nominal, hi = the open stroke); fixed[k]
     the k-th finger's slide body (or []). Checks every pair of travel sweeps, each sweep
@@ -245,12 +256,14 @@ def check_apart_travel(fingers: list[Finger], ranges: list[tuple[float, float]],
     rows = []
     for i, j in itertools.combinations(range(len(fingers)), 2):
         row = {"fingers": [i + 1, j + 1], "travel_overlap_mm3": overlap(sweeps[i], sweeps[j]),
-               "travel_gap_mm": gap(sweeps[i], sweeps[j])}
+               "travel_gap_mm": gap(sweeps[i], sweeps[j]) if report else math.nan}
         if fixed:
             row["slide_overlap_mm3"] = max(overlap(sweeps[i], fixed[j]), overlap(sweeps[j], fixed[i]),
                                            overlap(fixed[i], fixed[j]))
-            row["slide_gap_mm"] = min(gap(sweeps[i], fixed[j]), gap(sweeps[j], fixed[i]), gap(fixed[i], fixed[j]))
+            row["slide_gap_mm"] = (min(gap(sweeps[i], fixed[j]), gap(sweeps[j], fixed[i]), gap(fixed[i], fixed[j]))
+                                   if report else math.nan)
         rows.append(row)
     ok = all(r["travel_overlap_mm3"] <= tol and r.get("slide_overlap_mm3", 0.0) <= tol for r in rows)
     return {"ok": ok, "tolerance_mm3": tol, "pairs": rows, "travel_mm": [list(map(float, r)) for r in ranges],
+            "worst_overlap_mm3": max(max(r["travel_overlap_mm3"], r.get("slide_overlap_mm3", 0.0)) for r in rows),
             "min_gap_mm": min(min(r["travel_gap_mm"], r.get("slide_gap_mm", math.inf)) for r in rows)}

@@ -23,10 +23,13 @@ loads are a force of gamma newtons along each of +-x, +-y, +-z of the gripper fr
 cases, each with its own contact forces, the set forces shared: a held part must also stay
 held when the robot turns); the unknowns are the set forces F (3, or 1 when the three
 slides share one regulator) in [f_min, f_max] and gamma >= 0, and the LP maximises gamma,
-the load every part withstands in every axis direction. gamma = 0 is exactly static
-equilibrium without a load (a pair of opposite load cases averages to it). The design
-balances when the LP is feasible and gamma reaches each part's required load (its weight
-times (g + extra acceleration), 0 when its mass is unknown).
+the load every part withstands along every axis direction. gamma = 0 is exactly static
+equilibrium without a load (a pair of opposite load cases averages to it). With the set
+forces fixed the loads a part withstands form a convex set holding the six axis loads, so
+it holds every load of at most gamma / sqrt(3) in any direction (the cross-polytope of
+radius gamma holds that ball). The design balances when the LP is feasible and
+gamma / sqrt(3) reaches each part's required load (its weight times (g + extra
+acceleration), 0 when its mass is unknown).
 
 Arrays float64; lengths mm, forces N, gripper frame.
 """
@@ -59,6 +62,7 @@ class Balance:
     failing: tuple
     equal_forces: bool
     force_range_n: tuple
+    contact_forces: np.ndarray | None = None  # (m,6,3,3) N: each load case's contact forces f_k (feasible only)
 
 
 def linprog_module():
@@ -84,8 +88,9 @@ def pyramid_edges(normals: np.ndarray, mu: float, sides: int = CONE_SIDES) -> np
 
 
 def _part_rows(points, normals, directions, com, mu, n_force):
-    """Equality rows of one part for one load case: (A_lambda (9, 3s), A_F (9, n_force),
-    scale) with rows 0-2 force balance, 3-5 torque balance / scale, 6-8 f_k . d_k - F_k."""
+    """Equality rows of one part for one load case: (A_lambda (9, 3s), A_F (9, n_force))
+    with rows 0-2 force balance, 3-5 torque balance / scale (the largest lever, mm, for
+    conditioning), 6-8 f_k . d_k - F_k."""
     edges = pyramid_edges(normals, mu)  # (3,s,3)
     s = edges.shape[1]
     arm = points - com  # (3,3)
@@ -103,7 +108,8 @@ def _part_rows(points, normals, directions, com, mu, n_force):
 
 
 def _solve(points, normals, directions, coms, mu, required, equal, f_range):
-    """The LP of `balance` over the given parts; returns (forces (3,) or None, gamma or None)."""
+    """The LP of `balance` over the given parts; returns (forces (3,), gamma, contact forces
+    (m,6,3,3)), or (None, None, None) when no set forces hold them."""
     linprog = linprog_module()
     m = points.shape[0]
     n_force = 1 if equal else 3
@@ -123,12 +129,15 @@ def _solve(points, normals, directions, coms, mu, required, equal, f_range):
             rhs.append(np.zeros(9))
     cost = np.zeros(n_var)
     cost[n_force] = -1.0  # maximise gamma
-    bounds = [f_range] * n_force + [(float(max(required, default=0.0)), None)] + [(0.0, None)] * (n_var - n_force - 1)
+    bounds = [f_range] * n_force + [(math.sqrt(3.0) * float(max(required, default=0.0)), None)] \
+        + [(0.0, None)] * (n_var - n_force - 1)
     res = linprog(cost, A_eq=np.vstack(rows), b_eq=np.concatenate(rhs), bounds=bounds, method="highs")
     if res.status != 0:
-        return None, None
+        return None, None, None
     forces = np.repeat(res.x[:1], 3) if equal else res.x[:3].copy()
-    return forces, float(res.x[n_force])
+    lam = res.x[n_force + 1:].reshape(m, n_cases, 3, -1)  # (m,6,3,s)
+    edges = np.stack([pyramid_edges(normals[p], mu) for p in range(m)])  # (m,3,s,3)
+    return forces, float(res.x[n_force]), np.einsum("pckj,pkjx->pckx", lam, edges)
 
 
 def balance(points: np.ndarray, normals: np.ndarray, directions: np.ndarray, coms: np.ndarray, mu: float,
@@ -145,8 +154,8 @@ def balance(points: np.ndarray, normals: np.ndarray, directions: np.ndarray, com
     directions, coms = np.asarray(directions, dtype=np.float64), np.asarray(coms, dtype=np.float64)
     required = np.asarray(required, dtype=np.float64)
     f_range = (float(f_min), float(f_max))
-    forces, gamma = _solve(points, normals, directions, coms, mu, required.tolist(), equal, f_range)
-    ok = forces is not None and gamma + LOAD_TOL >= float(required.max(initial=0.0))
+    forces, gamma, contact = _solve(points, normals, directions, coms, mu, required.tolist(), equal, f_range)
+    ok = forces is not None and gamma + LOAD_TOL >= math.sqrt(3.0) * float(required.max(initial=0.0))
     failing = ()
     if forces is None:
         failing = tuple(p for p in range(points.shape[0])
@@ -154,4 +163,4 @@ def balance(points: np.ndarray, normals: np.ndarray, directions: np.ndarray, com
                                   [float(required[p])], equal, f_range)[0] is None)
     return Balance(ok=bool(ok), forces_n=forces, capacity_n=gamma, required_n=required,
                    unbalanced=float(np.linalg.norm(directions.sum(axis=0))),
-                   failing=failing, equal_forces=bool(equal), force_range_n=f_range)
+                   failing=failing, equal_forces=bool(equal), force_range_n=f_range, contact_forces=contact)

@@ -69,6 +69,7 @@ class GripperBuild:
     checks: dict
     slides: list = field(default_factory=list)
     search: dict = field(default_factory=dict)
+    complete: bool = True  # False: built with report=False (figures that decide nothing left out)
 
     @property
     def closure(self) -> np.ndarray:
@@ -168,13 +169,14 @@ class Outcome:
 
 
 def run_trials(spec, search: PoseSearch, inputs: DesignInputs, mu: float, max_tries: int = MAX_TRIES,
-               max_builds: int | None = None) -> Outcome:
+               max_builds: int | None = None, report: bool = True) -> Outcome:
     """The staged checks of the candidate poses in turn (module docstring): at most
-    max_tries candidates, and at most max_builds of them built (None: no cap)."""
+    max_tries candidates, and at most max_builds of them built (None: no cap); report=False
+    leaves out the figures that decide no check (engine.collide)."""
     poses = search.poses(spec.floor_z, min_contact_z(spec), limit=max_tries)
     trials = []
     for i, pose in enumerate(poses):
-        trial = _trial(spec, i, pose, inputs, mu)
+        trial = _trial(spec, i, pose, inputs, mu, report)
         trials.append(trial)
         if trial.passed or (max_builds is not None and sum(t.build is not None for t in trials) >= max_builds):
             break
@@ -183,7 +185,7 @@ def run_trials(spec, search: PoseSearch, inputs: DesignInputs, mu: float, max_tr
     return Outcome(trials=trials, chosen=chosen, candidates=len(search.rows), max_tries=max_tries)
 
 
-def _trial(spec, index: int, pose: GripperPose, inputs: DesignInputs, mu: float) -> Trial:
+def _trial(spec, index: int, pose: GripperPose, inputs: DesignInputs, mu: float, report: bool = True) -> Trial:
     """One candidate through the stages (stops at the first stage with a failing check)."""
     checks = {"closing_in_cone": cone_check(spec, pose)}
     if not checks["closing_in_cone"]["ok"]:
@@ -193,7 +195,7 @@ def _trial(spec, index: int, pose: GripperPose, inputs: DesignInputs, mu: float)
     trial = Trial(index, pose, STAGE_SEATED, checks, seated=seated)
     if trial.failed:
         return trial
-    build = _build_at(spec, seated, inputs, mu, checks)
+    build = _build_at(spec, seated, inputs, mu, checks, report)
     return Trial(index, pose, STAGE_BUILT, build.checks, build=build, seated=seated)
 
 
@@ -213,7 +215,7 @@ def full_build(spec, outcome: Outcome, inputs: DesignInputs, mu: float) -> Gripp
     """The chosen trial's GripperBuild with every check (built now if it stopped early)."""
     trial = outcome.chosen
     build = trial.build
-    if build is None:
+    if build is None or not build.complete:
         seated = trial.seated or _seat(spec, trial.pose)
         checks = {"closing_in_cone": cone_check(spec, trial.pose), **_seated_checks(spec, seated, inputs, mu)}
         build = _build_at(spec, seated, inputs, mu, checks)
@@ -273,7 +275,7 @@ def forces_check(spec, pose: GripperPose, inputs: DesignInputs, mu: float) -> di
                     "load_capacity_n / sqrt(3) >= each part's required load"}
 
 
-def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict) -> GripperBuild:
+def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict, report: bool = True) -> GripperBuild:
     """Stage c: the gripper solids for one seated candidate and every check."""
     pose, strokes, centres, radii = seated
     normals = pose.nominal_normals
@@ -293,13 +295,13 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         palm = palm_plate(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
         palm = palm_plate(spec, openings)
-    solid = _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel)
+    solid = _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
         out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
         out["fingers_solid"]["flange_bolts_under_slides"] = flange_bolts_covered(spec, slides, phase)
     return GripperBuild(pose=pose, strokes=strokes, fingers=fingers, palm=palm, parts=parts, checks=out,
-                        slides=slides)
+                        slides=slides, complete=report)
 
 
 def _transform(solid, t: np.ndarray):
@@ -335,24 +337,25 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
     return out
 
 
-def _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel) -> dict:
+def _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report: bool = True) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
-    dict with "ok"."""
+    dict with "ok"; report=False leaves out the figures that decide nothing."""
     checks = {}
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
-                                       clearance=spec.clearance) for f in fingers]
+                                       clearance=spec.clearance, report=report, depth=not spec.carve)
+                  for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
     checks["pads_on_contacts"] = collide.check_pads(fingers, _local(pose, strokes), spec.contact_tol, depth)
     fixed = ([palm.hull()] if palm is not None else []) + [s.solid for s in slides]
-    approach = [collide.check_approach([f], parts, spec.stroke) for f in fingers]
+    approach = [collide.check_approach([f], parts, spec.stroke, report=report) for f in fingers]
     checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed) if fixed else None)
     if spec.synchronized:
         squeeze = max(float(strokes.max()), 0.0)
-        checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze)
+        checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze, report=report)
     else:
         ranges = [(-(float(strokes[:, k].max()) + spec.grip_reserve), spec.stroke) for k in range(3)]
-        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides])
+        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides], report=report)
     checks["fingers_solid"] = _solid_check(fingers)
     return checks
 
@@ -461,7 +464,7 @@ def failed_checks(checks: dict, template_name: str = "") -> list[str]:
         "jaw_travel": travel,
         "forces_balance": forces,
         "open_approach_clear": lambda c: f"open fingers hit a part on the approach ({c['worst_overlap_mm3']:.3g} mm^3)",
-        "fingers_apart": lambda c: f"fingers hit each other (least gap {c['min_gap_mm']:.2f} mm)",
+        "fingers_apart": lambda c: f"fingers hit each other ({c['worst_overlap_mm3']:.3g} mm^3)",
         "fingers_solid": lambda c: f"a finger falls apart into {max(c['pieces'])} pieces",
     }
     return [f"{k}: {words[k](checks[k])}" for k in CHECK_ORDER if k in checks and not checks[k]["ok"]]

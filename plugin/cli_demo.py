@@ -20,8 +20,9 @@ def register(app: typer.Typer) -> None:
         """Run Sintov & Shapiro's experiment: handset, bottle, banana -> one common gripper.
 
         Creates a project in OUT/project, adds the three example parts with the paper's settings
-        (400 contacts, mu 0.6, 5-sided pyramids, Q > 0.1), solves, exports the best design to
-        OUT/export and prints the figures beside the paper's.
+        (400 contacts, mu 0.6, 5-sided pyramids, Q > 0.1), solves, reports how many of the best
+        designs each gripper template builds, exports the best buildable design to OUT/export
+        and prints the figures beside the paper's.
 
         Example:  gripdesign demo --out /tmp/demo
         """
@@ -54,11 +55,16 @@ def _report(rep: dict) -> None:
     say(f"  note: {rep['q_note']}")
     if not rep["designs"]:
         say(f"  no design covers all parts: {rep['partial']} partial designs; smallest cover {rep['cover']}")
+    b = rep.get("buildable") or {}
+    if b.get("checked"):
+        counts = ", ".join(f"{t} {n}" for t, n in (b.get("counts") or {}).items())
+        say(f"buildable among the best {b['checked']} designs checked: {counts}")
     say(f"total {rep['seconds']:.1f} s (paper: {paper['hours']:g} hours in MATLAB)")
     say(f"project: {rep['project']}")
     if rep["export"]:
         ex = rep["export"]
-        say(f"design {ex['design_id']} exported (template {ex['template']}) to {ex['folder']}:")
+        size = f" size {ex['size']}" if ex.get("size") is not None else ""
+        say(f"design {ex['design_id']} exported (template {ex['template']}{size}) to {ex['folder']}:")
         say("  " + " ".join(ex["files"]))
         if ex["failed_checks"]:
             err_console.print("  export checks that failed: " + "; ".join(ex["failed_checks"]), markup=False)

@@ -7,10 +7,11 @@ on that template's sizes (store.templates.template_series), with the same meshes
 friction and part loads: a design solve calls buildable with a template exports
 with it (docs/gripper.md).
 
-Solve checks only designs that verified on every part (complete designs), and only the
-first CHECK_TOP of them in the order of worst verified Q; it then ranks the checked
-designs that some template builds first (``rank_buildable``), the others after them,
-each group by worst verified Q, and stores the verdicts (store.designs). The search itself
+Solve checks only designs that verified on every part (complete designs), in the order of
+worst verified Q, until BUILDABLE_WANTED of them are buildable or CHECK_TOP have been
+checked; it then ranks the checked designs that some template builds first
+(``rank_buildable``), the others after them, each group by worst verified Q, and stores
+the verdicts (store.designs). The search itself
 reads only the labelings some allowed template can build (``search_view``, the rules
 of docs/gripper.md "Search rules").
 """
@@ -25,7 +26,8 @@ from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.gripper import DesignInputs
 
-CHECK_TOP = 5  # complete designs (in worst verified Q order) whose buildability a solve checks
+CHECK_TOP = 8  # complete designs (in worst verified Q order) whose buildability a solve checks at most
+BUILDABLE_WANTED = 3  # a solve stops checking once this many designs are buildable
 
 
 def part_loads(settings, rows: list[dict]) -> dict:
@@ -40,11 +42,12 @@ def part_loads(settings, rows: list[dict]) -> dict:
 
 
 def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, templates: list[str] | None = None,
-                    size: str | None = None, first_pass: bool = False) -> list[Judgement]:
+                    size: str | None = None, first_pass: bool = False, report: bool = True) -> list[Judgement]:
     """The judgements of the project's templates (or `templates`) on one design, in order.
 
     size: try only this size of each template (export --size); first_pass: stop at the first
-    template that builds the design (export without --template)."""
+    template that builds the design (export without --template); report=False: solve's
+    verdict-only checks (engine.buildable.judge)."""
     from gripdesign.store.templates import project_templates, template_series
 
     names = templates or project_templates(settings, origin)
@@ -52,7 +55,7 @@ def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, te
     out = []
     for name in names:
         series = template_series(settings, name, size, origin)
-        out.append(judge(design, meshes, series, settings.grasp.mu, inputs=inputs))
+        out.append(judge(design, meshes, series, settings.grasp.mu, inputs=inputs, report=report))
         if first_pass and out[-1].verdict.passed:
             break
     return out
@@ -61,11 +64,7 @@ def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, te
 def refusal(design_id: int, judgements: list[Judgement], best: int | None) -> str:
     """The one-line refusal of an export no allowed template can build: per template its
     failing checks, and the best design that some template builds."""
-    parts = []
-    for j in judgements:
-        v = j.verdict
-        where = v.template + (f" size {v.size}" if v.size is not None else "")
-        parts.append(f"{where}: {'; '.join(v.reasons)}")
+    parts = [f"{j.verdict.label}: {'; '.join(j.verdict.reasons)}" for j in judgements]
     hint = (f"the best buildable design is {best} (`gripdesign export {best}`)" if best is not None else
             "no checked design of the last solve is buildable (see docs/gripper.md for templates and sizes)")
     return f"design {design_id}: no allowed template builds it: {' | '.join(parts)}; {hint} (--force writes it anyway)"
@@ -90,15 +89,22 @@ def record_of(design, names: dict, design_id: int):
 
 
 def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, settings, loads: dict, origin=None,
-                  top: int = CHECK_TOP, tick=None) -> dict:
-    """{id(design): [verdict dicts in template order]} for the first `top` complete designs
-    of `ranked` (solve's order); meshes: {part_id: PartMesh}."""
+                  top: int | None = None, wanted: int | None = None, tick=None) -> dict:
+    """{id(design): [verdict dicts in template order]} of the complete designs of `ranked`
+    (solve's order), checked in turn until `wanted` (BUILDABLE_WANTED) are buildable or `top`
+    (CHECK_TOP) are checked; meshes: {part_id: PartMesh}."""
+    top = CHECK_TOP if top is None else top
+    wanted = BUILDABLE_WANTED if wanted is None else wanted
     complete = [d for d in ranked if len(d.covered) == n_parts][:top]
-    out = {}
+    out, found = {}, 0
     for i, d in enumerate(complete, start=1):
+        if found >= wanted:
+            break
         rec = record_of(d, names, i)
         by_name = {names[p]: meshes[p] for p in d.searched}
-        out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin)]
+        out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin,
+                                                                   report=False)]
+        found += any(v["passed"] for v in out[id(d)])
         if tick:
             tick("buildable", i, len(complete))
     return out

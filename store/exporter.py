@@ -467,7 +467,7 @@ def write_export(design, meshes: dict, judgement: Judgement, out_dir, force: boo
     out = check_target(out_dir, parents)
     verdict, template = judgement.verdict, judgement.template
     if not verdict.passed and not force:
-        raise GripError(f"design {design.id}: export refused, {template.label}: {'; '.join(verdict.reasons)} "
+        raise GripError(f"design {design.id}: export refused, {verdict.label}: {'; '.join(verdict.reasons)} "
                         "(--force writes it anyway)")
     build = judgement.build(mu)
     taken: set = set()

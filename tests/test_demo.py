@@ -64,3 +64,30 @@ def test_demo_export_files_exist_and_reload(demo):
     assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.001)
     for part in ("phone_handset", "bottle", "banana"):
         assert (folder / f"part_{part}.png").stat().st_size > 1000
+
+
+def test_demo_reports_buildability_and_exports_the_best_buildable_design(demo):
+    out, rep = demo
+    b = rep["buildable"]
+    assert set(b["counts"]) == {"centric3", "palm3"} and b["checked"] >= 1 and sum(b["counts"].values()) >= 1
+    ex = rep["export"]
+    assert ex["failed_checks"] == [] and ex["refused"] == [] and b["counts"][ex["template"]] >= 1
+    doc = json.loads((out / "export" / "design.json").read_text())
+    assert doc["passed"] and doc["buildable"]["passed"] and doc["template"]["size"] == ex["size"]
+
+
+def test_export_1_with_the_default_settings_succeeds_on_the_demo(demo, tmp_path):
+    from buildable_checks import cli
+    from cli_checks import ok
+
+    out, _ = demo
+    res = ok(cli("export", "1", "-p", out / "project", "--out", tmp_path / "jaws", "--json"))
+    doc = json.loads(res.stdout)
+    assert doc["design_id"] == 1 and doc["passed"] and doc["failed"] == []
+
+
+def test_solve_and_export_agree_on_the_demos_checked_designs(demo, tmp_path):
+    from buildable_checks import assert_solve_and_export_agree
+
+    out, _ = demo
+    assert_solve_and_export_agree(out / "project", tmp_path)

@@ -3,7 +3,8 @@
 Their matched contact triangles are large (edges 80-145 mm) and differ within the
 solve tolerances (edges by up to 4 %, normals by up to ~17 deg), and their contacts
 push two-against-one: a centric 3-jaw gripper cannot hold them and must say why, a
-palm with one slide per finger (palm3) must produce fingers that pass every check.
+palm with one slide per finger (palm3) must produce fingers that pass every check, its
+pneumatic slides set to forces that balance.
 """
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from buildable_checks import assert_solve_and_export_agree, fully_checked_copy
+from gripdesign.engine.buildable import judge
 from gripdesign.engine.errors import GripError
 from gripdesign.store.catalog import Project
 from gripdesign.store.demo import PAPER_PARTS, example_file
@@ -21,7 +24,7 @@ from gripdesign.store.designs import load_design
 from gripdesign.store.exporter import export_design
 from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.solve import SolveRequest, solve
-from gripdesign.store.templates import template_for
+from gripdesign.store.templates import load_template, template_for, template_series
 
 CONTACTS = 250  # the smallest count (seed 0) at which the three parts share designs
 
@@ -84,13 +87,38 @@ def test_centric3_refuses_the_real_design_and_says_why(real_project, tmp_path):
     proj, summary = real_project
     design, meshes, settings = _load(proj, summary["designs"][0]["id"])
     with pytest.raises(GripError) as err:
-        export_design(design, meshes, template_for(settings, "centric3"), tmp_path / "c", mu=settings.grasp.mu)
+        export_design(design, meshes, template_series(settings, "centric3"), tmp_path / "c", mu=settings.grasp.mu)
     text = str(err.value)
-    assert "\n" not in text and "closing_in_cone: a jaw closes" in text and "outside its friction cone" in text
+    assert "\n" not in text and "closing_in_cone: 120-deg jaws cannot close inside the friction cones" in text
     assert "120 deg apart" in text and "palm3" in text
-    # two contacts push the same way, one against them: about 180 deg between the two sides
-    pushes = [float(x) for x in text.split("push along azimuths ")[1].split(" deg")[0].replace(" and", ",").split(",")]
-    gaps = sorted((pushes[(i + 1) % 3] - pushes[i]) % 360.0 for i in range(3))
-    assert gaps[0] < 60.0 and gaps[2] > 120.0
+    # two contacts push the same way: far less than 120 deg - 2 atan(mu) = 58 deg apart
+    apart = float(text.split(" push ")[1].split(" deg apart")[0])
+    assert apart < 58.0
     assert not (tmp_path / "c").exists()
     assert math.isfinite(summary["designs"][0]["worst_q"])
+
+
+def test_the_best_design_needs_chosen_set_forces_on_pneumatic_slides(real_project):
+    """Two fingers push one way, one the other: with one set force for all three the part is
+    pushed out of the grasp; with a force per slide (the lone finger pushing about as hard as
+    the pair) it balances."""
+    proj, summary = real_project
+    design, meshes, settings = _load(proj, summary["designs"][0]["id"])
+    equal = judge(design, meshes, [load_template("palm3", {"equal_forces": True})], settings.grasp.mu)
+    assert not equal.verdict.passed and "forces_balance" in equal.verdict.failed
+    balance = equal.outcome.chosen.checks["forces_balance"]
+    assert balance["forces_n"] is None and balance["closing_directions_net"] > 0.5
+    assert "holds" in next(r for r in equal.verdict.reasons if r.startswith("forces_balance"))
+    chosen = judge(design, meshes, [load_template("palm3")], settings.grasp.mu)
+    assert chosen.verdict.passed and chosen.verdict.forces_n is not None
+    forces = np.array(chosen.verdict.forces_n)
+    assert forces.max() / forces.min() > 1.5  # unequal, chosen per finger
+    position = judge(design, meshes, [load_template("palm3", {"actuator": "position"})], settings.grasp.mu)
+    assert position.verdict.passed and "forces_balance" not in position.outcome.chosen.checks
+
+
+def test_solve_and_export_agree_on_every_design_of_the_paper_parts(real_project, tmp_path_factory, tmp_path):
+    proj, _ = real_project
+    copy, summary = fully_checked_copy(proj, tmp_path_factory.mktemp("all") / "proj")
+    assert all(d["buildable"] is not None for d in summary["designs"])
+    assert_solve_and_export_agree(copy, tmp_path)
