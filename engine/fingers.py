@@ -171,6 +171,7 @@ class Finger:
     origin: np.ndarray = None
     block_x: float = 0.0
     pad_thickness: float = 0.0
+    n_pieces: int | None = None  # connected pieces of solid (counted when it was built)
 
 
 def manifold_module():
@@ -204,12 +205,27 @@ def to_arrays(solid) -> tuple[np.ndarray, np.ndarray]:
 
 def drop_slivers(solid, min_volume: float = 1e-6):
     """The solid without the zero-volume shells a boolean can leave (volume <= min_volume mm^3)."""
+    return drop_slivers_counted(solid, min_volume)[0]
+
+
+def drop_slivers_counted(solid, min_volume: float = 1e-6) -> tuple:
+    """(drop_slivers(solid), how many connected pieces it has): the pieces are disjoint, so
+    their union decomposes into exactly the pieces kept."""
     m3 = manifold_module()
     pieces = solid.decompose()
     if len(pieces) <= 1:
-        return solid
+        return solid, len(pieces)
     keep = [p for p in pieces if p.volume() > min_volume]
-    return m3.Manifold.batch_boolean(keep, m3.OpType.Add) if keep else solid
+    if not keep:
+        return solid, len(pieces)
+    return m3.Manifold.batch_boolean(keep, m3.OpType.Add), len(keep)
+
+
+def _boxes_meet(a, b) -> bool:
+    """Whether the bounding boxes of two Manifolds meet (else the solids cannot)."""
+    lo_a, hi_a = np.asarray(a.bounding_box()).reshape(2, 3)
+    lo_b, hi_b = np.asarray(b.bounding_box()).reshape(2, 3)
+    return bool((lo_a <= hi_b).all() and (lo_b <= hi_a).all())
 
 
 def _affine(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
@@ -354,16 +370,19 @@ def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.
     body = (m3.Manifold.batch_boolean([plain, *beam], m3.OpType.Add) - holes).transform(to_grip)
     pad = pad_disc(q, m, radius, spec.pad_thickness).transform(to_grip)
     pieces = tuple(p.transform(to_grip) for p in (plain, *beam)) + (pad,)
-    touching = [p for p in parts if (pad ^ p).volume() > 0.0]
-    cut = pad - m3.Manifold.batch_boolean(touching, m3.OpType.Add) if spec.carve and touching else pad
-    solid = drop_slivers(body + cut)
+    cut = pad
+    if spec.carve:  # pad - (A u B u C) as ((pad - A) - B) - C: each boolean meets only the pad's region
+        for p in parts:
+            if _boxes_meet(cut, p):
+                cut = cut - p
+    solid, n_pieces = drop_slivers_counted(body + cut)
     frame = np.eye(4)
     frame[:3, :3] = rot
     frame[:3, 3] = origin + rot @ np.array([block_x, 0.0, spec.base_z])
     return Finger(index=index, pieces=pieces, body=body, pad=pad, solid=solid, opening=np.asarray(opening, float),
                   centre=np.asarray(centre, float), normal=np.asarray(normal, float), r_out=float(r_out),
                   jaw_frame=frame, pad_radius=radius, origin=origin, block_x=float(block_x),
-                  pad_thickness=spec.pad_thickness)
+                  pad_thickness=spec.pad_thickness, n_pieces=n_pieces)
 
 
 @dataclass(frozen=True)

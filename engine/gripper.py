@@ -405,7 +405,7 @@ def _merge_approach(rows: list[dict], fixed: dict | None) -> dict:
 
 def _solid_check(fingers) -> dict:
     """Each finger is one non-empty closed solid."""
-    pieces = [len(f.solid.decompose()) for f in fingers]
+    pieces = [f.n_pieces if f.n_pieces is not None else len(f.solid.decompose()) for f in fingers]
     vols = [float(f.solid.volume()) for f in fingers]
     return {"ok": all(p == 1 for p in pieces) and all(v > 0 for v in vols), "pieces": pieces, "volume_mm3": vols}
 

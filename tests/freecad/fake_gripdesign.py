@@ -14,9 +14,11 @@ Canned behaviour:
   ``error: <canned message>`` on stderr and exit 2, as the real CLI does;
 - add-part reads the STL it is given and reports its facet count and
   bounding box (so tests can check what the addon sent);
-- solve returns two designs over the parts added so far;
+- solve returns two designs over the parts added so far, design 1 buildable
+  by palm3 (size 8) only, design 2 by no template;
 - export writes finger_1..3.stl (boxes in the gripper frame), gripper.stl,
-  gripper.usda and design.json whose per-part transform is canned_transform(i).
+  gripper.usda and design.json whose per-part transform is canned_transform(i)
+  and whose template is --template's (default centric3).
 """
 import json
 import math
@@ -163,14 +165,19 @@ def cmd_solve(args):
     for did, worst in ((1, 0.31), (2, 0.2)):
         rows = [{"part": p["name"], "grasp_id": 10 * did + i, "contacts": [i, i + 5, i + 9],
                  "q": worst + 0.05, "verified_q": worst + 0.01 * i} for i, p in enumerate(parts)]
+        buildable = [{"template": "centric3", "size": None, "passed": False, "failed": ["closing_in_cone"],
+                      "margin_deg": -20.0},
+                     {"template": "palm3", "size": "8", "passed": did == 1, "failed": [] if did == 1 else
+                      ["fingers_apart"], "margin_deg": 10.0}]
         designs.append({"id": did, "worst_q": worst, "features": dict(FEATURES, d=FEATURES["d"] + did),
-                        "parts": rows})
-    print(json.dumps({"designs": designs, "partial": [], "cover": []}))
+                        "parts": rows, "buildable": buildable})
+    print(json.dumps({"designs": designs, "partial": [], "cover": [], "templates": ["centric3", "palm3"]}))
 
 
 def cmd_export(args):
     proj = project_of(args)
     out = option(args, "--out", default="export")
+    template = option(args, "--template", "-t", default="centric3")
     did = int(args[0])
     if did not in (1, 2):
         fail("unknown design id %d" % did)
@@ -189,7 +196,8 @@ def cmd_export(args):
     parts = [{"part": p["name"], "transform": canned_transform(i), "verified_q": 0.3 + 0.01 * i}
              for i, p in enumerate(load_parts(proj))]
     with open(os.path.join(out, "design.json"), "w") as fh:
-        json.dump({"design_id": did, "parts": parts, "fingers": names, "test_double": True}, fh)
+        json.dump({"design_id": did, "parts": parts, "fingers": names, "test_double": True,
+                   "template": {"name": template, "size": "8" if template == "palm3" else None}}, fh)
     print("exported design %d to %s" % (did, out))
 
 

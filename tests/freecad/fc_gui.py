@@ -133,17 +133,27 @@ def test_solve_command_lists_designs_and_inserts_one():
     pump()
     panel = c.LAST_PANEL
     assert Gui.Control.activeDialog() and panel is not None
-    assert panel.table.rowCount() == 2 and panel.table.columnCount() == 6
+    assert panel.table.rowCount() == 2 and panel.table.columnCount() == 7
     assert panel.table.item(0, 0).text() == "1" and panel.table.item(0, 1).text() == "0.310"
+    heads = [panel.table.horizontalHeaderItem(i).text() for i in range(3)]
+    assert heads == ["Design", "Worst Q", "Buildable"], heads
+    assert panel.table.item(0, 2).text() == "palm3 8"
+    assert panel.table.item(1, 2).text() == "no: centric3 closing_in_cone; palm3 fingers_apart"
     assert panel.part_box.currentText() == "Cyl_2"  # the selected solid
+    items = [panel.template_box.itemText(i) for i in range(panel.template_box.count())]
+    assert items == [c.AUTO_TEMPLATE, "centric3", "palm3"], items
     panel.table.selectRow(1)
-    n_objects = len(doc.Objects)
+    panel.template_box.setCurrentIndex(items.index("centric3"))  # the user picks a template
+    n_objects, n_calls = len(doc.Objects), len(log_calls(LOG))
     panel.accept()
     pump()
     assert not Gui.Control.activeDialog()
+    (export,) = [call for call in log_calls(LOG)[n_calls:] if call[0] == "export"]
+    assert export[1] == "2" and export[export.index("--template") + 1] == "centric3", export
     made = doc.Objects[n_objects:]
     groups = [o for o in made if o.TypeId == "App::DocumentObjectGroup"]
     assert len(groups) == 1 and groups[0].DesignId == 2 and groups[0].PartName == "Cyl_2"
+    assert groups[0].Template == "centric3"
     fingers = [o for o in made if o.TypeId == "Part::Feature"]
     assert len(fingers) == 3 and all(f.Shape.isValid() and f.ViewObject.Visibility for f in fingers)
 
@@ -158,6 +168,23 @@ def test_insert_command_reuses_the_last_solve():
     c.LAST_PANEL.reject()
     pump()
     assert not Gui.Control.activeDialog()
+
+
+def test_insert_uses_the_designs_first_buildable_template():
+    c = commands()
+    doc = state["doc"]
+    Gui.runCommand("GripDesign_InsertDesign")
+    pump()
+    panel = c.LAST_PANEL
+    panel.table.selectRow(0)  # design 1: palm3 builds it, centric3 does not
+    assert panel.template_box.currentText() == c.AUTO_TEMPLATE
+    n_objects, n_calls = len(doc.Objects), len(log_calls(LOG))
+    panel.accept()
+    pump()
+    (export,) = [call for call in log_calls(LOG)[n_calls:] if call[0] == "export"]
+    assert export[1] == "1" and export[export.index("--template") + 1] == "palm3", export
+    group = next(o for o in doc.Objects[n_objects:] if o.TypeId == "App::DocumentObjectGroup")
+    assert group.DesignId == 1 and group.Template == "palm3" and group.TemplateSize == "8"
 
 
 def test_panel_without_designs_explains():
@@ -237,6 +264,7 @@ run([
     test_add_parts_command_adds_the_selection,
     test_solve_command_lists_designs_and_inserts_one,
     test_insert_command_reuses_the_last_solve,
+    test_insert_uses_the_designs_first_buildable_template,
     test_panel_without_designs_explains,
     test_errors_reach_the_report_view_as_one_line,
     test_long_run_shows_progress_and_keeps_the_gui_alive,

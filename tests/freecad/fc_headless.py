@@ -243,8 +243,12 @@ def test_insert_design_places_fingers_around_the_part():
     doc, box, cyl, cut = three_solids("Insert")
     api.add_parts(doc, [box, cyl, cut], project)
     design = api.solve(project)["designs"][0]
-    n_before = len(doc.Objects)
+    assert api.first_buildable(design) == "palm3" and api.buildable_text(design) == "palm3 8"
+    n_before, n_calls = len(doc.Objects), len(log_calls(LOG))
     objs = api.insert_design(doc, project, design["id"], "Cyl_2", design=design)
+    (export,) = calls_since(n_calls, "export")
+    assert export[export.index("--template") + 1] == "palm3", export  # the design's first buildable template
+    assert objs[0].Template == "palm3" and objs[0].TemplateSize == "8"
     assert len(objs) == 4 and len(doc.Objects) == n_before + 4
     group, fingers = objs[0], objs[1:]
     assert group.TypeId == "App::DocumentObjectGroup"
@@ -277,7 +281,7 @@ def test_insert_design_uses_the_global_placement():
     n = len(log_calls(LOG))
     objs = api.insert_design(doc, project, 2, box, force=True)  # by object, no solve result
     (export,) = calls_since(n, "export")
-    assert export[:2] == ["export", "2"] and "--force" in export
+    assert export[:2] == ["export", "2"] and "--force" in export and "--template" not in export
     glob = holder.Placement.multiply(box.Placement)
     assert transforms.max_abs_diff(box.getGlobalPlacement(), glob) < 1e-9
     check_fingers(objs[1:], glob, fake.canned_transform(0))

@@ -71,8 +71,11 @@ def test_solve_ranks_designs():
     result = api.solve(state["project"])
     designs = result["designs"]
     assert designs, "no common design for the three parts: %s" % json.dumps(result)[:400]
-    worst = [d["worst_q"] for d in designs]
-    assert worst == sorted(worst, reverse=True), worst
+    built = [d for d in designs if api.first_buildable(d)]
+    assert built and designs[:len(built)] == built, [d["buildable"] for d in designs]  # buildable first
+    for group in (built, designs[len(built):]):
+        worst = [d["worst_q"] for d in group]
+        assert worst == sorted(worst, reverse=True), worst
     for d in designs:
         assert sorted(p["part"] for p in d["parts"]) == sorted(state["names"])
         assert all(p["verified_q"] > 0 for p in d["parts"])
@@ -88,6 +91,8 @@ def insert_and_check(index, out):
     entry = next(p for p in data["parts"] if p["part"] == name)
     group, fingers = made[0], made[1:]
     assert len(fingers) == len(data["fingers"]) == 3
+    assert data["template"]["name"] == group.Template == api.first_buildable(best)  # Insert uses it
+    assert data["passed"]
     close(group.VerifiedQ, entry["verified_q"], 1e-12, "verified q")
     close(group.WorstQ, best["worst_q"], 1e-12, "worst q")
     want = expected_placement(obj.Placement, entry["transform"])

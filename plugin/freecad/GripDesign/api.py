@@ -196,8 +196,10 @@ def _unique(name, taken):
 def solve(project, extra_args=(), runner=None):
     """Run ``gripdesign solve -p PROJECT --json`` and return its object.
 
-    Keys (CLI contract): ``designs`` ranked best first, each {id, worst_q,
-    features{nine}, parts: [{part, grasp_id, contacts, q, verified_q}]},
+    Keys (CLI contract): ``designs`` ranked best first (the buildable ones first),
+    each {id, worst_q, features{nine}, parts: [{part, grasp_id, contacts, q,
+    verified_q}], buildable: [{template, size, passed, failed, margin_deg}] or
+    None when not checked}, ``templates`` (the project's, in order),
     ``partial`` and ``cover`` when no design covers every part.
     """
     project = project_dir(project)
@@ -211,10 +213,36 @@ def solve(project, extra_args=(), runner=None):
 
 # ---------------------------------------------------------------- designs in
 
-def export_design(project, design_id, out_dir, force=False, runner=None):
-    """``gripdesign export ID -p PROJECT --out OUT [--force]``; returns design.json as a dict."""
+def first_buildable(design):
+    """The first template (in the project's order) that solve found builds `design` (a
+    design dict of solve()), or None (not checked, or no template builds it)."""
+    for verdict in (design or {}).get("buildable") or []:
+        if verdict.get("passed"):
+            return verdict.get("template")
+    return None
+
+
+def buildable_text(design):
+    """The designs panel's buildability cell: the templates (and sizes) that build the
+    design, else each template's first failing check; '-' when solve did not check it."""
+    verdicts = (design or {}).get("buildable")
+    if verdicts is None:
+        return "-"
+    built = ["%s %s" % (v["template"], v["size"]) if v.get("size") else v["template"]
+             for v in verdicts if v.get("passed")]
+    if built:
+        return ", ".join(built)
+    return "no: " + "; ".join("%s %s" % (v["template"], (v.get("failed") or ["?"])[0]) for v in verdicts)
+
+
+def export_design(project, design_id, out_dir, force=False, runner=None, template=None):
+    """``gripdesign export ID -p PROJECT --out OUT [--template T] [--force]``; returns
+    design.json as a dict. Without template the CLI takes the first template the project
+    allows that builds the design."""
     project = project_dir(project)
     args = ["export", str(int(design_id)), "-p", project, "--out", out_dir] + (["--force"] if force else [])
+    if template:
+        args += ["--template", str(template)]
     _runner.run_cli(args, "Exporting design %s" % design_id, runner)
     path = os.path.join(out_dir, "design.json")
     try:
@@ -307,6 +335,11 @@ def _design_props(design_id, name, design, data, entry, project):
         ("GripDesign", "VerifiedQ", "App::PropertyFloat", float(entry["verified_q"]),
          "verified Q on this part"),
     ]
+    tmpl = data.get("template")
+    if isinstance(tmpl, dict) and tmpl.get("name"):
+        props.append(("GripDesign", "Template", "App::PropertyString", str(tmpl["name"]), "gripper template"))
+        if tmpl.get("size") is not None:
+            props.append(("GripDesign", "TemplateSize", "App::PropertyString", str(tmpl["size"]), "template size"))
     if isinstance(feats, dict):
         for f in FEATURE_NAMES:
             if f in feats:
@@ -323,14 +356,18 @@ def _contacts_of(design, name, entry):
     return entry.get("contacts") if isinstance(entry.get("contacts"), list) else []
 
 
-def insert_design(doc, project, design_id, part, design=None, out_dir=None, force=False, runner=None):
+def insert_design(doc, project, design_id, part, design=None, out_dir=None, force=False, runner=None,
+                  template=None):
     """Insert design ``design_id``'s fingers around ``part``; returns created objects.
 
     part: the part's document object or its part name.  design: the design's
-    dict from solve() (adds worst_q/features when design.json lacks them).
-    out_dir: where ``gripdesign export`` writes (new, empty or a previous
-    export); default a temporary folder removed afterwards.  force: pass
-    ``--force`` (export even when a finger check fails).
+    dict from solve() (adds worst_q/features when design.json lacks them, and
+    names the template that builds it).  template: the gripper template to
+    export with; default the design's first buildable template (first_buildable),
+    else the CLI's choice (the first that builds it).  out_dir: where
+    ``gripdesign export`` writes (new, empty or a previous export); default a
+    temporary folder removed afterwards.  force: pass ``--force`` (export even
+    when no template passes its checks).
     Returns [group, finger_1, finger_2, finger_3]: an App::DocumentObjectGroup
     per design holding one Part::Feature solid per finger, each placed at
     P_part_global * T^-1 (* the finger's own transform, if design.json gives
@@ -343,7 +380,7 @@ def insert_design(doc, project, design_id, part, design=None, out_dir=None, forc
         tmp = tempfile.mkdtemp(prefix="gripdesign-design-")
         out_dir = os.path.join(tmp, "design_%d" % int(design_id))
     try:
-        data = export_design(project, design_id, out_dir, force, runner)
+        data = export_design(project, design_id, out_dir, force, runner, template or first_buildable(design))
         return _build(doc, project, int(design_id), obj, name, design, data, out_dir)
     finally:
         if tmp is not None:

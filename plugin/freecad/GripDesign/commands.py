@@ -30,6 +30,8 @@ PROJECT_KEY = "Project"        # preference: the current project folder
 DEFLECTION_KEY = "Deflection"  # preference: STL linear deflection (mm), default api.DEFAULT_DEFLECTION
 CONTACTS_KEY = "Contacts"      # preference: contacts per part, 0 = the project's setting
 
+#: the template choice that inserts a design with its first buildable template
+AUTO_TEMPLATE = "first that builds the design"
 #: last solve result per project folder (the panel and InsertDesign reuse it)
 RESULTS = {}
 #: the most recently shown DesignsPanel (tests inspect it)
@@ -222,7 +224,9 @@ def _fmt(value, spec="%.3f"):
 
 
 class DesignsPanel:
-    """Task panel: the ranked designs; OK inserts the chosen one around the chosen part."""
+    """Task panel: the ranked designs with the templates that build them; OK inserts the
+    chosen one around the chosen part, with the chosen template (by default the design's
+    first buildable template)."""
 
     def __init__(self, doc, project, result, preferred_parts=()):
         self.doc, self.project, self.result = doc, project, result
@@ -244,20 +248,28 @@ class DesignsPanel:
                 self.part_box.setCurrentIndex(self.parts.index(name))
                 break
         layout.addWidget(self.part_box)
+        layout.addWidget(QtGui.QLabel("Gripper template:"))
+        self.template_box = QtGui.QComboBox()
+        self.templates = [AUTO_TEMPLATE] + list(result.get("templates") or
+                                                sorted({v["template"] for d in self.designs
+                                                        for v in d.get("buildable") or []}))
+        self.template_box.addItems(self.templates)
+        layout.addWidget(self.template_box)
         self.force_box = QtGui.QCheckBox("Insert even when an export check fails (--force)")
         layout.addWidget(self.force_box)
         self.inserted = []
 
     def _summary_text(self):
         if self.designs:
-            return "%d design(s), best first. Pick one and press OK to insert it." % len(self.designs)
+            return ("%d design(s), buildable first, then by worst Q. Pick one and press OK to insert it."
+                    % len(self.designs))
         partial = self.result.get("partial") or []
         cover = self.result.get("cover") or []
         return ("No design covers every part. Best partial covers: %d; designs that together cover "
                 "every part: %s." % (len(partial), ", ".join(str(c) for c in cover) or "none"))
 
     def _table(self):
-        heads = ["Design", "Worst Q", "d (mm)"] + ["Q " + p for p in self.parts]
+        heads = ["Design", "Worst Q", "Buildable", "d (mm)"] + ["Q " + p for p in self.parts]
         table = QtGui.QTableWidget(len(self.designs), len(heads))
         table.setHorizontalHeaderLabels(heads)
         table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
@@ -265,7 +277,7 @@ class DesignsPanel:
         table.setEditTriggers(QtGui.QAbstractItemView.NoEditTriggers)
         for row, design in enumerate(self.designs):
             verified = {p["part"]: p.get("verified_q") for p in design.get("parts", [])}
-            cells = [str(design.get("id")), _fmt(design.get("worst_q")),
+            cells = [str(design.get("id")), _fmt(design.get("worst_q")), api.buildable_text(design),
                      _fmt(design.get("features", {}).get("d"), "%.2f")]
             cells += [_fmt(verified.get(p)) for p in self.parts]
             for col, text in enumerate(cells):
@@ -281,6 +293,12 @@ class DesignsPanel:
         row = max(0, self.table.currentRow())
         return self.designs[row], self.part_box.currentText()
 
+    def chosen_template(self, design):
+        """The template to insert `design` with: the one picked, else (the first entry) the
+        design's first buildable template (None: gripdesign export chooses)."""
+        picked = self.template_box.currentText()
+        return api.first_buildable(design) if picked == AUTO_TEMPLATE else picked
+
     def getStandardButtons(self):
         return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
 
@@ -289,9 +307,11 @@ class DesignsPanel:
         design, part = self.chosen()
         if design is None:
             return True
+        template = self.chosen_template(design)
         self.inserted = api.insert_design(self.doc, self.project, design["id"], part, design=design,
-                                          force=self.force_box.isChecked(), runner=_runner())
-        report("inserted design %s around %s (%s)" % (design["id"], part, self.inserted[0].Label))
+                                          force=self.force_box.isChecked(), runner=_runner(), template=template)
+        report("inserted design %s around %s (%s, template %s)"
+               % (design["id"], part, self.inserted[0].Label, getattr(self.inserted[0], "Template", template)))
         return True
 
     def accept(self):
