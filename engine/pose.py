@@ -287,15 +287,23 @@ def _grid_axes(side: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tilt, azim, _axes(side, tilt, azim)
 
 
-def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: int = 3):
-    """Maximise the worst margin on one side: returns (worst angle, x, perm)."""
+def _free_side_grid(side: int, inward: np.ndarray) -> tuple:
+    """(tilt, azimuth, ua, ub, worst angle, azimuth index) of the free-direction grid on one
+    side (_grid_axes, _components, _grid_free), shared by _solve_side and _free_grid."""
     tilt, azim, axes = _grid_axes(side)
     ua, ub = _components(inward, axes)
+    return (tilt, azim, ua, ub, *_grid_free(ua, ub))
+
+
+def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: int = 3, grid: tuple | None = None):
+    """Maximise the worst margin on one side: returns (worst angle, x, perm). grid: the
+    side's _free_side_grid (free directions; computed when None)."""
     if free:
-        value, idx = _grid_free(ua, ub)
+        tilt, azim, ua, ub, value, idx = grid if grid is not None else _free_side_grid(side, inward)
         starts = [(np.r_[tilt[e], azim[e], _SPINS[idx[e]]], None) for e in np.argsort(value, kind="stable")[:seeds]]
     else:
-        value, spin, perm = _grid_centric(ua, ub, phase)
+        tilt, azim, axes = _grid_axes(side)
+        value, spin, perm = _grid_centric(*_components(inward, axes), phase)
         starts = [(np.r_[tilt[e], azim[e], _SPINS[spin[e]]], PERMUTATIONS[perm[e]])
                   for e in np.argsort(value, kind="stable")[:seeds]]
     best = None
@@ -426,8 +434,9 @@ def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarr
     alpha = math.atan(mu)
     rot, trans, tri_pts, inward, tri_verts = _prepare(points, normals, vertices)
     sols = {}
+    grids = {side: _free_side_grid(side, inward) for side in (1, -1)} if free_directions else {}
     for side in (1, -1):
-        f, x, perm = _solve_side(side, inward, jaw_phase, free_directions)
+        f, x, perm = _solve_side(side, inward, jaw_phase, free_directions, grid=grids.get(side))
         axis = _axes(side, np.array([x[0]]), np.array([x[1]]))[0]
         sols[side] = (alpha - f, _depth(axis, tri_pts, tri_verts), x, perm)
     best_margin = max(s[0] for s in sols.values())
@@ -435,23 +444,21 @@ def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarr
     first = min(good, key=lambda s: (sols[s][1], -sols[s][0]))
     rows = [(s, sols[s][2], sols[s][3], sols[s][0]) for s in (first, -first)]
     if grid and free_directions:
-        rows += _free_grid(inward, alpha)
+        rows += _free_grid(inward, alpha, grids)
         score = [round(r[3] - TILT_COST * r[1][0], 9) for r in rows]
         rows = [rows[i] for i in sorted(range(len(rows)), key=lambda i: -score[i])]
     return PoseSearch(rot=rot, trans=trans, normals=normals, tri_pts=tri_pts, tri_verts=tri_verts, alpha=alpha,
                       phase=jaw_phase, free=free_directions, rows=tuple(rows))
 
 
-def _free_grid(inward: np.ndarray, alpha: float) -> list[tuple]:
+def _free_grid(inward: np.ndarray, alpha: float, grids: dict) -> list[tuple]:
     """[(side, x = (tilt, azimuth, th1, th2, th3), None, margin)] of the grid axes whose best
     per-finger directions keep every closing direction inside its friction cone, in
     descending margin (ties: smaller tilt, then grid order), each finger's direction
-    polished for its axis (_best_directions)."""
+    polished for its axis (_best_directions); grids: {side: _free_side_grid}."""
     rows = []
     for side in (1, -1):
-        tilt, azim, axes = _grid_axes(side)
-        ua, ub = _components(inward, axes)
-        value, idx = _grid_free(ua, ub)
+        tilt, azim, ua, ub, value, idx = grids[side]
         keep = np.flatnonzero(value < alpha)
         if keep.size == 0:
             continue

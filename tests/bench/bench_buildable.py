@@ -6,8 +6,9 @@
 
 Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to warm up, then
 alternates solves without the checks (store.buildable.BUILDABLE_WANTED = 0: no design is
-judged) and with them (the defaults), and prints each solve's wall time, the solve's own
-`seconds` and `buildable_seconds`, the medians and their ratio. Note the machine's load
+judged) and with them (the defaults), and prints each solve's wall and CPU time (the
+process's user + system; DuckDB's two threads make a solve's CPU exceed its wall on an idle
+machine), the solve's own `seconds` and `buildable_seconds`, the medians and their ratios. Note the machine's load
 (`uptime`) next to the figures: the cores may be shared.
 """
 from __future__ import annotations
@@ -61,18 +62,22 @@ def main(argv=None) -> int:
     for _ in range(args.reps):
         for w in (0, wanted):
             buildable.BUILDABLE_WANTED = w
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), os.times()
             s = solve(proj, SolveRequest())
-            rows[w].append((time.perf_counter() - t0, s["seconds"], s["buildable_seconds"], s["buildable_checked"]))
+            c1 = os.times()
+            cpu = c1.user - c0.user + c1.system - c0.system
+            rows[w].append((time.perf_counter() - t0, cpu, s["seconds"], s["buildable_seconds"], s["buildable_checked"]))
     buildable.BUILDABLE_WANTED = wanted
     print(f"{args.family} family, {contacts} contacts, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     for w, label in ((0, "without checks"), (wanted, "with checks")):
-        for wall, sec, bsec, n in rows[w]:
-            print(f"  {label:15s} wall {wall:6.2f} s  solve {sec:6.2f} s  checks {bsec:6.2f} s  ({n} designs checked)")
-    base = statistics.median(r[0] for r in rows[0])
-    full = statistics.median(r[0] for r in rows[wanted])
-    print(f"median wall: without {base:.2f} s, with {full:.2f} s, ratio {full / base:.2f} "
-          f"(+{100 * (full / base - 1):.0f} %)")
+        for wall, cpu, sec, bsec, n in rows[w]:
+            print(f"  {label:15s} wall {wall:6.2f} s  cpu {cpu:6.2f} s  solve {sec:6.2f} s  checks {bsec:6.2f} s  "
+                  f"({n} designs checked)")
+    for i, what in ((0, "wall"), (1, "cpu")):
+        base = statistics.median(r[i] for r in rows[0])
+        full = statistics.median(r[i] for r in rows[wanted])
+        print(f"median {what}: without {base:.2f} s, with {full:.2f} s, ratio {full / base:.2f} "
+              f"(+{100 * (full / base - 1):.0f} %)")
     return 0
 
 
