@@ -13,8 +13,8 @@ template's GripperSpec, ``run_trials``
    b. the fingers closed onto every part (engine.pose.seat_parts: one common jaw travel per
       part for a centric gripper, one stroke per finger and part for independent fingers),
       the pad sizes (every part's contact must land on its pad), then the travel, the pads'
-      fit and, for set-force actuators, the force balance (engine.forces): all decided from
-      the strokes and pads without a solid;
+      fit and, for set-force actuators once those pass, the force balance (engine.forces):
+      all decided from the strokes and pads without a solid;
    c. the fingers built (engine.fingers, routed behind their pads around every posed part),
       the slides and the palm, and the collision checks (engine.collide);
 3. keeps the first candidate whose checks all pass; else the one that got furthest (built
@@ -217,7 +217,7 @@ def full_build(spec, outcome: Outcome, inputs: DesignInputs, mu: float) -> Gripp
     build = trial.build
     if build is None or not build.complete:
         seated = trial.seated or _seat(spec, trial.pose)
-        checks = {"closing_in_cone": cone_check(spec, trial.pose), **_seated_checks(spec, seated, inputs, mu)}
+        checks = {"closing_in_cone": cone_check(spec, trial.pose), **_seated_checks(spec, seated, inputs, mu, True)}
         build = _build_at(spec, seated, inputs, mu, checks)
     return GripperBuild(pose=build.pose, strokes=build.strokes, fingers=build.fingers, palm=build.palm,
                         parts=build.parts, checks=build.checks, slides=build.slides, search=outcome.search_report())
@@ -249,14 +249,15 @@ def _local(pose: GripperPose, strokes: np.ndarray) -> np.ndarray:
     return pose.points - strokes[..., None] * pose.directions[None]
 
 
-def _seated_checks(spec, seated: tuple, inputs: DesignInputs, mu: float) -> dict:
+def _seated_checks(spec, seated: tuple, inputs: DesignInputs, mu: float, every: bool = False) -> dict:
     """Stage b: travel, the pads' fit (the solid-free part of pads_on_contacts) and, for
-    set-force actuators, the force balance."""
+    set-force actuators, the force balance (a linear program: only when the travel and the
+    pads pass, unless every)."""
     pose, strokes, centres, radii = seated
     out = {"jaw_travel": travel_check(spec, strokes)}
     fit = collide.pad_fit(_local(pose, strokes), centres, pose.nominal_normals, radii, spec.contact_tol)
     out["pads_on_contacts"] = collide.pad_report(fit, radii, spec.contact_tol, None)
-    if spec.actuator == "pneumatic":
+    if spec.actuator == "pneumatic" and (every or all(c["ok"] for c in out.values())):
         out["forces_balance"] = forces_check(spec, pose, inputs, mu)
     return out
 

@@ -86,8 +86,10 @@ def test_export_1_with_the_default_settings_succeeds_on_the_demo(demo, tmp_path)
     assert doc["design_id"] == 1 and doc["passed"] and doc["failed"] == []
 
 
-def test_solve_and_export_agree_on_the_demos_checked_designs(demo, tmp_path):
-    from buildable_checks import assert_solve_and_export_agree
+def test_solve_and_export_agree_on_every_design_of_the_demo(demo, tmp_path):
+    from buildable_checks import assert_solve_and_export_agree, fully_checked_copy
 
     out, _ = demo
-    assert_solve_and_export_agree(out / "project", tmp_path)
+    copy, summary = fully_checked_copy(out / "project", tmp_path / "all")
+    assert summary["designs"] and all(d["buildable"] is not None for d in summary["designs"])
+    assert_solve_and_export_agree(copy, tmp_path)
