@@ -23,10 +23,10 @@ from small_family import CONTACTS, NAMES, write_family
 from gripdesign.engine.buildable import judge
 from gripdesign.store import buildable
 from gripdesign.store.catalog import Project
-from gripdesign.store.designs import buildable_verdicts, load_design
+from gripdesign.store.designs import load_design
 from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.solve import SolveRequest, solve
-from gripdesign.store.templates import load_template, project_toml
+from gripdesign.store.templates import load_template
 
 SLICER = shutil.which("prusa-slicer")
 CUT_TOL_MM3 = 0.05  # a finger may overlap a posed part by this much (float32 STL rounding of the carve)
