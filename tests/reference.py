@@ -44,3 +44,39 @@ def reference_quality(points, normals, tangents, com, rho, mu, s, triplets) -> n
     """Per-triplet Qhull Q for triplets (m, 3) of contact ids: (m,) float64."""
     w = contact_wrenches(points, normals, tangents, com, rho, mu, s)
     return np.array([qhull_quality(w[t].reshape(-1, 6)) for t in np.asarray(triplets)])
+
+
+def paper_wrenches(points, normals, tangents, com, mu, s) -> np.ndarray:
+    """The paper's wrenches, literally: edges f = u + mu (cos(2 pi k/s) t1 + sin(2 pi k/s) t2)
+    (unit normal component), torque (p - c) x f in N mm, undivided: (n, s, 6)."""
+    u = -np.asarray(normals, dtype=np.float64)
+    t1 = np.asarray(tangents, dtype=np.float64)
+    t2 = np.cross(u, t1)
+    ang = 2.0 * np.pi * np.arange(s) / s
+    f = u[:, None, :] + mu * (np.cos(ang)[None, :, None] * t1[:, None, :] + np.sin(ang)[None, :, None] * t2[:, None, :])
+    r = np.asarray(points, dtype=np.float64) - np.asarray(com, dtype=np.float64)
+    tau = np.cross(np.broadcast_to(r[:, None, :], f.shape), f)
+    return np.concatenate([f, tau], axis=-1)
+
+
+def scaled_wrenches(points, normals, tangents, com, rho, mu, s, scale) -> np.ndarray:
+    """(n, s, 6) wrenches at a torque scale, each from its definition: "rho" divides torques by rho,
+    a length L (mm, a float) by L (unit edges both), "paper" is paper_wrenches."""
+    if scale == "paper":
+        return paper_wrenches(points, normals, tangents, com, mu, s)
+    return contact_wrenches(points, normals, tangents, com, rho if scale == "rho" else float(scale), mu, s)
+
+
+def signed_offset(w: np.ndarray) -> float:
+    """Qhull's min facet offset of conv(w) (negative: the origin outside; 0.0 for a flat hull)."""
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return 0.0
+    return float((-hull.equations[:, -1] / np.linalg.norm(hull.equations[:, :-1], axis=1)).min())
+
+
+def scaled_reference(points, normals, tangents, com, rho, mu, s, scale, triplets) -> np.ndarray:
+    """Per-triplet Qhull min facet offset (signed; 0 for a flat hull) at a torque scale: (m,)."""
+    w = scaled_wrenches(points, normals, tangents, com, rho, mu, s, scale)
+    return np.array([signed_offset(w[t].reshape(-1, 6)) for t in np.asarray(triplets)])

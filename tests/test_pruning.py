@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from kernel_checks import candidate_values
 from reference import reference_quality
 
 from gripdesign.engine import _qkernel as K
@@ -163,23 +164,6 @@ def test_kept_decisions_refuses_unsorted_triplets():
         kept_decisions(cd, np.array([[3, 1, 2]]), 0.1)
 
 
-def _one_values(cd, tris: np.ndarray) -> np.ndarray:
-    """v of every polygon + edge + vertex, then edge + edge + edge candidate of each triplet,
-    evaluated one at a time (the remembered candidates' path): (m, 6 s^2 + s^3), inf = no facet."""
-    ru, fv, ft, ck, cos_a, _ = pack(cd)
-    s = fv.shape[2]
-    s3, ss, tri = quality._block_scratch(s)
-    out = np.full((len(tris), 6 * s * s + s ** 3), np.inf)
-    for r, t in enumerate(tris):
-        tri[:3] = t
-        K._geometry(tri, ru, s3)
-        for h in range(out.shape[1]):
-            x = h - 6 * s * s
-            out[r, h] = (K._pev_one(tri, ru, fv, ft, ck, cos_a, s3, h // (s * s), (h // s) % s, h % s) if x < 0
-                         else K._e3_one(tri, ru, fv, ft, ck, s3, ss, x // (s * s), (x // s) % s, x % s))
-    return out
-
-
 def _loop_q(cd, t, stop: float, hints=()) -> float:
     """triplet_q of triplet t down to stop: unhinted, or trying the candidates hints first."""
     ru, fv, ft, ck, cos_a, _ = pack(cd)
@@ -199,7 +183,7 @@ def test_remembered_candidates_are_the_loops_candidates(name):
     tris = _sample(300, 2000, 5)
     vals = kept_decisions(cd, tris, FC_EPS)
     tris = np.concatenate([tris[vals > 0.05][:40], tris[(vals > FC_EPS) & (vals <= 0.05)][:20], tris[:20]])
-    one = _one_values(cd, tris)
+    one = candidate_values(cd, tris)
     ref = reference_quality(*args, tris)
     fc = ref > FC_EPS
     assert fc.sum() >= 20

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import pytest
+from kernel_checks import first_bad
 from reference import lp_force_closure, qhull_quality, reference_quality
 from scipy.spatial import ConvexHull, QhullError
 
@@ -93,11 +94,7 @@ def twin(request, sampled_contacts, cad_box_contacts):
 
 
 def _first_bad(case: TwinCase, bad: np.ndarray, fast: np.ndarray, ref: np.ndarray) -> str:
-    """A failure message naming the first differing triplets (fast value, twin value)."""
-    lines = [f"{case.name}: {int(bad.sum())} of {len(bad)} triplets differ"]
-    for r in np.flatnonzero(bad)[:5]:
-        lines.append(f"  row {r} triplet {case.triplets[r].tolist()}: fast {fast[r]!r} twin {ref[r]!r}")
-    return "\n".join(lines)
+    return first_bad(case.name, case.triplets, bad, fast, ref)
 
 
 # ----------------------------------------------------------------------------- fast path vs the Qhull twin
