@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import GripError
+from .scales import RHO, TorqueScale
 
 UNITS_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 MAX_FILE_BYTES = 512 * 1024 * 1024
@@ -76,6 +77,8 @@ class PartMesh:
     repairs: human-readable notes of what was changed, in order.
     watertight: every edge shared by exactly two faces with opposite directions.
     n_bodies: number of edge-connected shells (orientable patches when open).
+    torque_scale: the engine.scales.TorqueScale of the part's wrenches ("rho" as loaded; a stored
+        part's mesh carries the scale its FCGS was computed on, so verification rates it the same).
     Arrays are read-only; equality is identity (``eq=False``: arrays do not compare).
     """
 
@@ -87,6 +90,7 @@ class PartMesh:
     repairs: tuple[str, ...]
     watertight: bool
     n_bodies: int
+    torque_scale: TorqueScale = RHO
 
 
 # ----------------------------------------------------------------------------- loading

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripdesign.engine.contacts import closest_surface
-from gripdesign.engine.quality import grasp_quality
+from gripdesign.engine.scales import scaled_quality
 
 
 def design_triangle(features: np.ndarray) -> np.ndarray:
@@ -85,8 +85,8 @@ class Verification:
 def verify(mesh, features: np.ndarray, contact_points: np.ndarray, mu: float, s: int) -> Verification:
     """Place, project and re-rate ``m`` designs on one part.
 
-    ``mesh`` a :class:`gripdesign.engine.mesh.PartMesh` (``com``, ``rho`` scale the
-    wrenches); ``features (m, 9)``; ``contact_points (m, 3, 3)`` mm, the matched
+    ``mesh`` a :class:`gripdesign.engine.mesh.PartMesh` (``com``, ``rho`` and ``torque_scale``
+    fix the wrenches, engine.scales); ``features (m, 9)``; ``contact_points (m, 3, 3)`` mm, the matched
     contacts in finger order; ``mu`` friction coefficient, ``s`` pyramid sides.
     """
     m = len(features)
@@ -96,5 +96,5 @@ def verify(mesh, features: np.ndarray, contact_points: np.ndarray, mu: float, s:
     tips, rms = place_fingertips(features, contact_points)
     c = closest_surface(mesh, tips.reshape(-1, 3))
     pts, nrm, tan = (np.asarray(a, dtype=np.float64).reshape(m, 3, 3) for a in (c.points, c.normals, c.tangents))
-    q = grasp_quality(pts, nrm, tan, mesh.com, mesh.rho, mu, s)
+    q = scaled_quality(pts, nrm, tan, mesh.com, mesh.rho, mu, s, mesh.torque_scale)
     return Verification(pts, nrm, tan, np.asarray(c.face_ids).reshape(m, 3), np.asarray(q, dtype=np.float64), rms)

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+from rich import box
 from rich.table import Table
 from typer.core import TyperGroup
 
@@ -81,6 +82,8 @@ def add_part(
                                                                           "project's contacts_per_part)."),
     mass: Optional[float] = typer.Option(None, "--mass", help="Part mass in kg: raises the bound to m a / F."),
     accel: float = typer.Option(0.0, "--accel", help="Extra acceleration in m/s^2, added to gravity (with --mass)."),
+    q_min: Optional[float] = typer.Option(None, "--q-min", help="This part's bound: keep grasps with Q > Q (default: "
+                                                                "the project's grasp.q_min; --mass may raise it)."),
     replace: bool = typer.Option(False, "--replace", help="Replace a part of the same name."),
     allow_open: bool = typer.Option(False, "--allow-open", help="Accept an open mesh; its centre of mass and volume "
                                                                 "then come from its convex hull."),
@@ -99,13 +102,15 @@ def add_part(
 
     Example:  gripdesign add-part housing.stl --units mm --mass 0.4
 
+    A lower bound for one part:  gripdesign add-part carton.stl --q-min 0.05
+
     On a Ray cluster:  gripdesign add-part housing.stl --executor ray=auto
     """
     from gripdesign.store.parts import AddRequest
     from gripdesign.store.parts import add_part as run
 
     req = AddRequest(file=file, name=name, units=units, contacts=contacts, mass=mass, accel=accel, replace=replace,
-                     allow_open=allow_open, workers=workers, executor=executor, count_fc=count_fc)
+                     allow_open=allow_open, workers=workers, executor=executor, count_fc=count_fc, q_min=q_min)
     with Bar(f"deciding triplets of {file.name}", quiet=as_json) as bar:
         res = run(project, req, progress=bar.update, message=bar.note)
     if as_json:
@@ -121,20 +126,29 @@ def _fc_text(n_fc, short: bool = False) -> str:
     return "-" if short else "not counted (add-part --count-fc counts it)"
 
 
+def _best_text(res: dict) -> str:
+    """best Q, with the contacts reaching it when known."""
+    if res["best_q"] is None:
+        return "-"
+    who = "" if not res.get("best_contacts") else "  (contacts " + ", ".join(map(str, res["best_contacts"])) + ")"
+    return f"{res['best_q']:.4f}{who}"
+
+
 def _print_part_summary(res: dict) -> None:
     head = "reused the stored FCGS (same file and settings)" if res["reused"] else "stored"
     out_console.print(f"{head}: part {res['name']!r} (id {res['part_id']})", markup=False)
     for r in res["repairs"]:
         out_console.print(f"  repaired: {r}", markup=False)
-    best = "-" if res["best_q"] is None else f"{res['best_q']:.4f}"
     rows = [("faces", f"{res['n_faces']:,}"), ("contacts", f"{res['n_contacts']:,}"),
             ("triplets decided", f"{res['n_triplets']:,}"), ("force closure", _fc_text(res["n_fc"])),
-            (f"kept (Q > {res['q_part']:.4g})", f"{res['n_grasps']:,}"), ("best Q", best),
-            ("seconds", f"{res['seconds']:.2f}")]
+            (f"kept (Q > {res['q_part']:.4g})", f"{res['n_grasps']:,}"), ("best Q", _best_text(res)),
+            ("torque scale", res["torque_scale"]), ("seconds", f"{res['seconds']:.2f}")]
     table = Table(show_header=False, box=None, pad_edge=False)
     for k, v in rows:
         table.add_row(f"  {k}", v)
     out_console.print(table)
+    for k, line in enumerate(res.get("advice") or ()):
+        out_console.print(("note: " if k == 0 else "  - ") + line, markup=False, soft_wrap=True)
 
 
 @app.command("parts")
@@ -153,14 +167,22 @@ def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
     if not rows:
         out_console.print("no parts yet: add one with `gripdesign add-part FILE`")
         return
-    table = Table("id", "name", "faces", "contacts", "triplets", "FC", "kept", "best Q", "q_part", "s")
+    counted = any(r["n_fc"] is not None for r in rows)  # the FC column only when some part has it
+    heads = ["id", "name", "contacts"] + (["FC"] if counted else []) + ["kept", "best Q", "q_part", "scale", "s"]
+    table = Table(*heads, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
     for r in rows:
         best = "-" if r["best_q"] is None else f"{r['best_q']:.4f}"
-        table.add_row(str(r["part_id"]), r["name"], f"{r['n_faces']:,}", f"{r['n_contacts']:,}",
-                      f"{r['n_triplets']:,}", _fc_text(r["n_fc"], short=True), f"{r['n_grasps']:,}", best,
-                      f"{r['q_part']:.3g}",
-                      f"{r['seconds']:.2f}")
+        fc = [_fc_text(r["n_fc"], short=True)] if counted else []
+        table.add_row(str(r["part_id"]), r["name"], f"{r['n_contacts']:,}", *fc, f"{r['n_grasps']:,}", best,
+                      f"{r['q_part']:.3g}", r["torque_scale"], f"{r['seconds']:.1f}")
+    for c in table.columns[2:]:
+        c.justify = "right"
+    table.columns[1].overflow = "fold"
     out_console.print(table)
+    few = [r["name"] for r in rows if r["advice"]]
+    if few:
+        out_console.print(f"note: {', '.join(few)} keep{'s' if len(few) == 1 else ''} fewer than 10 grasps: "
+                          "`gripdesign parts --json` gives the ways out", markup=False, soft_wrap=True)
 
 
 @app.command("remove-part")

@@ -33,6 +33,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.scales import parse_scale
 from gripdesign.engine.grid import cell_widths
 from gripdesign.engine.features import FEATURE_NAMES
 from gripdesign.store import schema
@@ -277,6 +278,7 @@ class Project:
         self.settings = settings
         self.con = con
         self.read_only = read_only
+        self._select = ", ".join(schema.PART_NAMES)  # the parts columns as this catalog reads them (open())
 
     # -- lifecycle -----------------------------------------------------------------
     @classmethod
@@ -330,7 +332,8 @@ class Project:
         try:
             project._configure()
             have = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-            con.execute(f"SELECT {', '.join(schema.PART_NAMES)} FROM parts LIMIT 0")
+            project._select = schema.part_select(_part_columns(con))
+            con.execute(f"SELECT {project._select} FROM parts LIMIT 0")
         except duckdb.Error:
             have = None
         if have is None:
@@ -430,20 +433,20 @@ class Project:
     # -- reading -------------------------------------------------------------------
     def parts(self) -> list[dict]:
         """All part rows as dicts, ordered by part_id."""
-        cur = self.con.execute(f"SELECT {', '.join(schema.PART_NAMES)} FROM parts ORDER BY part_id")
+        cur = self.con.execute(f"SELECT {self._select} FROM parts ORDER BY part_id")
         return [dict(zip(schema.PART_NAMES, row)) for row in cur.fetchall()]
 
     def part(self, name: str) -> dict:
-        cur = self.con.execute(f"SELECT {', '.join(schema.PART_NAMES)} FROM parts WHERE name = ?", [name])
-        row = cur.fetchone()
+        cur = self.con.execute(f"SELECT {self._select} FROM parts WHERE name = ?", [name])
+        row = next(iter(cur.fetchall()), None)  # fetchall: no unfinished result left on the connection
         if row is None:
             known = ", ".join(p["name"] for p in self.parts()) or "none"
             raise GripError(f"no part named {name!r} (parts: {known})", self.path)
         return dict(zip(schema.PART_NAMES, row))
 
     def part_by_id(self, part_id: int) -> dict:
-        cur = self.con.execute(f"SELECT {', '.join(schema.PART_NAMES)} FROM parts WHERE part_id = ?", [part_id])
-        row = cur.fetchone()
+        cur = self.con.execute(f"SELECT {self._select} FROM parts WHERE part_id = ?", [part_id])
+        row = next(iter(cur.fetchall()), None)
         if row is None:
             raise GripError(f"no part with id {part_id}", self.path)
         return dict(zip(schema.PART_NAMES, row))
@@ -471,7 +474,7 @@ class Project:
                             "`gripdesign check --repair`, then add the part again", self.path) from None
         repairs = tuple(r for r in row["repairs"].split("\n") if r)
         return PartMesh(vertices=v, faces=f, com=com, rho=rho, volume=volume, repairs=repairs,
-                        watertight=OPEN_NOTE not in repairs, n_bodies=1)
+                        watertight=OPEN_NOTE not in repairs, n_bodies=1, torque_scale=parse_scale(row["torque_scale"]))
 
     def contacts(self, part_id: int):
         """The part's stored contacts as engine Contacts (rows ordered by contact_id)."""
@@ -586,12 +589,15 @@ class Project:
         staged = self.stage_part(fcgs, labels, mesh, replace_id, hook)
         return self.commit_staged(row, contacts, staged, hook)
 
-    @staticmethod
-    def _upgrade(con) -> None:
+    def _upgrade(self, con) -> None:
         """Bring a catalog of an older schema_version to this one, inside the caller's transaction."""
         have = int(con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0])
         if have < 2:  # version 2: n_fc NULL when not counted
             con.execute("ALTER TABLE parts ALTER COLUMN n_fc DROP NOT NULL")
+        if have < 3:  # version 3: torque_scale, best_c1..3
+            for stmt in schema.part_upgrades(_part_columns(con)):
+                con.execute(stmt)
+            self._select = ", ".join(schema.PART_NAMES)
         if have < schema.SCHEMA_VERSION:
             con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", [str(schema.SCHEMA_VERSION)])
 
@@ -617,6 +623,12 @@ class Project:
             self._refresh_views()
         self._remove_files(row)
         return row
+
+
+def _part_columns(con) -> set[str]:
+    """The column names of the catalog's parts table."""
+    return {r[0] for r in con.execute("SELECT column_name FROM duckdb_columns() WHERE table_name = 'parts' "
+                                      "AND schema_name = 'main' AND database_name = current_database()").fetchall()}
 
 
 def _shard_problem(path: Path, sch: pa.Schema) -> str | None:

@@ -21,12 +21,14 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from gripdesign.engine.bestq import best_grasp, sample_best
 from gripdesign.engine.contacts import sample_contacts
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
 from gripdesign.engine.grid import cell_indices
 from gripdesign.engine.mesh import load_part
 from gripdesign.engine.quality import Enumeration, contact_data, enumerate_blocks
+from gripdesign.engine.scales import PAPER, RHO, parse_scale, q_ceiling
 from gripdesign.store.executors import make_executor, parse_executor
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project, Spool, mesh_bytes, project_lock, sha256_file
@@ -37,7 +39,8 @@ UNITS = ("mm", "cm", "m", "in")
 MAX_NAME = 64
 MAX_WORKERS = 256
 STREAM_GRASPS = 1 << 18  # kept grasps turned into rows and written at a time (bounds memory)
-Q_MAX = math.sqrt(2.0)  # |w_ik| <= sqrt(2) (unit edges, torque / rho), so Q < sqrt(2) for every grasp
+FEW_GRASPS = 10  # a part keeping fewer grasps than this gets its best Q and the ways out (add-part)
+SAMPLE_HINT = 20_000  # triplets of the other-scale estimate (engine.bestq.SAMPLE)
 _NAME_RE = re.compile(r"[\w][\w.\-+]{0,%d}" % (MAX_NAME - 1))
 
 
@@ -75,6 +78,7 @@ class AddRequest:
     workers: int | None = None
     executor: str = "local"  # "local" (threads here) or "ray" / "ray=ADDRESS" (store.executors)
     count_fc: bool = False  # also count the force-closure triplets (n_fc; slower)
+    q_min: float | None = None  # this part's q_min (default: the project's grasp.q_min)
 
 
 def q_bound(q_min: float, mass: float | None, accel: float, gravity: float, force: float) -> float:
@@ -95,6 +99,8 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
         raise GripError(f"--mass {req.mass} must be a positive number of kg", path)
     if not np.isfinite(req.accel) or req.accel < 0:
         raise GripError(f"--accel {req.accel} must be a non-negative number of m/s^2", path)
+    if req.q_min is not None and not (np.isfinite(req.q_min) and 0.0 <= req.q_min <= 10.0):
+        raise GripError(f"--q-min {req.q_min} must be a number in [0, 10]", path)
     if req.workers is not None and not 1 <= req.workers <= MAX_WORKERS:
         raise GripError(f"--workers {req.workers} is out of range (1 to {MAX_WORKERS})", path)
     parse_executor(req.executor, path)
@@ -102,37 +108,49 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
     return name, n
 
 
+def _q_min(settings, req: AddRequest) -> float:
+    return settings.grasp.q_min if req.q_min is None else float(req.q_min)
+
+
 def _shaping(settings, req: AddRequest, n: int, q_part: float) -> str:
-    shaping = dict(settings.fcgs_shaping(), contacts=n, units=req.units, q_part=q_part,
-                   allow_open=req.allow_open, algorithm=ALGORITHM_VERSION)
+    shaping = dict(settings.fcgs_shaping(), q_min=_q_min(settings, req), contacts=n, units=req.units,
+                   q_part=q_part, allow_open=req.allow_open, algorithm=ALGORITHM_VERSION)
     return settings_digest(shaping)
 
 
 def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=None, executor=None, root=None,
-                 count_fc: bool = False) -> dict:
+                 count_fc: bool = False, message=None) -> dict:
     """Contacts, kept grasps, labelings and keys of a loaded part, streamed a chunk at a time.
 
-    The kept grasps arrive block by block (engine.quality.enumerate_blocks) and every
-    STREAM_GRASPS of them become FCGS and labelings rows at once (features, admissible
-    labelings, grid keys), so memory stays bounded whatever the part. root: the project
-    folder: the rows go to Spools there (store.catalog), else into arrow tables.
+    The kept grasps arrive block by block (engine.quality.enumerate_blocks, on unit edges at the
+    torque length of grasp.torque_scale; engine.scales) and every STREAM_GRASPS of them become
+    FCGS and labelings rows at once (features, admissible labelings, grid keys), so memory stays
+    bounded whatever the part. root: the project folder: the rows go to Spools there
+    (store.catalog), else into arrow tables. When nothing is kept, the exact best Q over all
+    triplets is searched (engine.bestq; message(text) is told first).
     Returns contacts, n_triplets, n_fc (None unless count_fc), n_grasps, n_labelings,
-    best_q, and fcgs / labels (Spools, or tables with the Enumeration as "enumeration").
+    best_q and best_triplet (the contacts reaching it, ascending, or None), the scale's
+    estimate (see _estimate) and fcgs / labels (Spools, or tables with the Enumeration as
+    "enumeration").
     """
-    g = settings.grasp
+    g, lim = settings.grasp, settings.gripper
+    scale = g.torque_scale
     contacts = sample_contacts(mesh, n, g.seed)
-    cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, mesh.rho, g.mu, g.cone_sides)
-    lim = settings.gripper
-    blocks = enumerate_blocks(cd, q_part, lim.max_span_mm, lim.min_finger_spacing_mm, rho=mesh.rho,
-                              workers=workers, executor=executor, count_fc=count_fc)
+    length = scale.length(mesh.rho)
+    cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, length, g.mu, g.cone_sides)
+    blocks = enumerate_blocks(cd, scale.kernel_bound(q_part, g.mu), lim.max_span_mm, lim.min_finger_spacing_mm,
+                              rho=length, workers=workers, executor=executor, count_fc=count_fc)
     out = _Rows(root)
     total, done, fc = math.comb(n, 3), 0, 0
     try:
         pend_t, pend_q, held = [], [], 0  # kept grasps not yet written, and how many
         for b in blocks:
-            pend_t.append(b.triplets)
-            pend_q.append(b.quality)
-            held += len(b.quality)
+            tris, qs = b.triplets, scale.scaled(b.quality, g.mu)
+            if qs is not b.quality:  # the paper's factor: keep exactly the Q above q_part at this scale
+                tris, qs = tris[qs > q_part], qs[qs > q_part]
+            pend_t.append(tris)
+            pend_q.append(qs)
+            held += len(qs)
             fc += b.n_fc or 0
             done += b.n_triplets
             if held >= STREAM_GRASPS:
@@ -146,20 +164,40 @@ def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=N
         if pend_q:
             out.add(contacts, settings, np.concatenate(pend_t), np.concatenate(pend_q))
         out.close()
+        res = dict(out.result(), contacts=contacts, n_triplets=total, n_fc=fc if count_fc else None)
+        if res["n_grasps"] == 0:
+            if message is not None:
+                message(f"no grasp has Q > {q_part:.4g}; searching the exact best Q over all {total:,} triplets ...")
+            best, tri = best_grasp(cd, contacts.points, lim.max_span_mm, lim.min_finger_spacing_mm, rho=length,
+                                   workers=workers, executor=executor, progress=progress)
+            res.update(best_q=float(scale.scaled(np.float64(best), g.mu)) if tri is not None else 0.0,
+                       best_triplet=None if tri is None else tuple(int(x) for x in tri))
+        if res["n_grasps"] < FEW_GRASPS:
+            res["estimate"] = _estimate(mesh, contacts, settings)
     except BaseException:
         out.discard()
         raise
-    res = dict(out.result(), contacts=contacts, n_triplets=total, n_fc=fc if count_fc else None)
     if "enumeration" in res:
         res["enumeration"] = Enumeration(res["enumeration"].triplets, res["enumeration"].quality, total, res["n_fc"])
     return res
+
+
+def _estimate(mesh, contacts, settings) -> dict | None:
+    """The best Q of a seeded sample of triplets on the other torque scale worth trying ("paper" for
+    "rho" and lengths, "rho" for "paper"): {"torque_scale", "best_q", "sample"}, a hint for the user."""
+    g, lim = settings.grasp, settings.gripper
+    other = RHO if g.torque_scale == PAPER else PAPER
+    cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, other.length(mesh.rho), g.mu,
+                      g.cone_sides)
+    best, _ = sample_best(cd, contacts.points, lim.max_span_mm, lim.min_finger_spacing_mm)
+    return {"torque_scale": other.label, "best_q": float(other.scaled(np.float64(best), g.mu)), "sample": SAMPLE_HINT}
 
 
 class _Rows:
     """compute_fcgs's sink: FCGS and labelings rows of consecutive chunks of kept grasps."""
 
     def __init__(self, root):
-        self.root, self.n_grasps, self.n_labelings, self.best_q = root, 0, 0, None
+        self.root, self.n_grasps, self.n_labelings, self.best_q, self.best_triplet = root, 0, 0, None, None
         self.tables: tuple[list, list] = ([], [])
         self.raw: tuple[list, list] = ([], [])
         self.spools = None if root is None else (Spool(root, schema.FCGS_DIR, schema.FCGS_SCHEMA),
@@ -172,8 +210,9 @@ class _Rows:
         self.n_grasps += len(quality)
         self.n_labelings += labels.num_rows
         if len(quality):
-            top = float(quality.max())
-            self.best_q = top if self.best_q is None else max(self.best_q, top)
+            r = int(np.argmax(quality))  # the first maximum: the lexicographically first triplet reaching it
+            if self.best_q is None or quality[r] > self.best_q:
+                self.best_q, self.best_triplet = float(quality[r]), tuple(int(x) for x in triplets[r])
         for k, tab in enumerate((fcgs, labels)):
             if self.spools is not None:
                 self.spools[k].write(tab)
@@ -192,7 +231,8 @@ class _Rows:
             sp.discard()
 
     def result(self) -> dict:
-        res = dict(n_grasps=self.n_grasps, n_labelings=self.n_labelings, best_q=self.best_q)
+        res = dict(n_grasps=self.n_grasps, n_labelings=self.n_labelings, best_q=self.best_q,
+                   best_triplet=self.best_triplet)
         if self.spools is not None:
             return dict(res, fcgs=self.spools[0], labels=self.spools[1])
         tris = np.concatenate(self.raw[0]) if self.raw[0] else np.empty((0, 3), dtype=np.int32)
@@ -240,15 +280,64 @@ def _contact_columns(c) -> dict:
             "face_id": np.asarray(c.face_ids, dtype=np.int64)}
 
 
-def summary(row: dict, reused: bool = False, repairs: tuple = ()) -> dict:
-    """The one-screen summary of a stored part (also the --json object)."""
+def summary(row: dict, reused: bool = False, repairs: tuple = (), settings=None) -> dict:
+    """The one-screen summary of a stored part (also the --json object); with settings, a part
+    keeping fewer than FEW_GRASPS grasps also gets its "advice" (see _advice)."""
     keys = ("name", "part_id", "n_faces", "n_contacts", "n_triplets", "n_fc", "n_grasps", "n_labelings", "best_q",
-            "q_part", "rho", "volume", "seconds", "source")
+            "q_part", "torque_scale", "mass", "accel", "rho", "volume", "seconds", "source")
     out = {k: row[k] for k in keys}
+    out["best_contacts"] = None if row["best_c1"] is None else [row["best_c1"], row["best_c2"], row["best_c3"]]
     out["com"] = [row["com_x"], row["com_y"], row["com_z"]]
     out["reused"] = reused
     out["repairs"] = list(repairs) if repairs else [r for r in row["repairs"].split("\n") if r]
+    if settings is not None:
+        out.update(_advice(out, settings, None))
     return out
+
+
+def _advice(part: dict, settings, estimate: dict | None) -> dict:
+    """{"advice": lines, "estimate": ...} for a part keeping fewer than FEW_GRASPS grasps (else no
+    lines): its best Q and the contacts reaching it, and what would keep grasps: a lower --q-min
+    (or a smaller load, when the bound comes from --mass), another torque scale (with the sample
+    estimate when one was computed)."""
+    n, best, q_part, name = part["n_grasps"], part["best_q"], part["q_part"], part["name"]
+    if n >= FEW_GRASPS:
+        return {"advice": [], "estimate": estimate}
+    g, scale = settings.grasp, parse_scale(part["torque_scale"])
+    where = "" if part["best_contacts"] is None else " (contacts " + ", ".join(map(str, part["best_contacts"])) + ")"
+    kept = "keeps no grasp" if n == 0 else f"keeps only {n} grasp{'s' if n > 1 else ''}"
+    if best is None:
+        return {"advice": [f"{name!r} {kept} with Q > {q_part:.4g}; add it again (--replace) to find its best Q"],
+                "estimate": estimate}
+    if best <= 0.0:
+        lines = [f"{name!r} {kept}: none of its {part['n_triplets']:,} triplets is in force closure (best Q 0); "
+                 "more contacts (--contacts) or a larger grasp.mu may find some"]
+    else:
+        passing = "none passes" if n == 0 else f"only {n} pass{'es' if n == 1 else ''}"
+        lines = [f"{name!r} {kept}: its best Q is {best:.4g}, the exact maximum over all {part['n_triplets']:,} "
+                 f"triplets{where}, and {passing} its bound q_part = {q_part:.4g}"]
+        load = q_bound(0.0, part.get("mass"), part.get("accel") or 0.0, g.gravity, g.finger_force_n)
+        if load >= best:
+            lines.append(f"the bound comes from the load (m a / F = {load:.4g}): a lighter --mass, a smaller --accel "
+                         "or a larger grasp.finger_force_n keeps grasps")
+        else:
+            lines.append(f"a lower bound keeps grasps: add it again with --replace --q-min {_round_down(0.6 * best):g} "
+                         f"(any bound below {best:.4g} keeps at least the best one)")
+    if scale != PAPER:
+        hint = "" if estimate is None or estimate["torque_scale"] != PAPER.label else (
+            f"; a sample of {estimate['sample']:,} of this part's triplets reaches Q {estimate['best_q']:.3g} there")
+        lines.append('or the paper\'s torque scale: grasp.torque_scale = "paper" in gripdesign.toml (forces in N, '
+                     f"torques in N mm: Q is limited by the friction forces, not by the part's slenderness){hint}")
+    if scale == RHO:
+        lines.append("more contacts rarely help on \"rho\": a slender part's Q stays below about sin(atan mu) r / rho "
+                     "(r its section radius, rho its largest centre-of-mass-to-vertex distance)")
+    return {"advice": lines, "estimate": estimate}
+
+
+def _round_down(x: float) -> float:
+    """x rounded down to one significant digit (0.0575 -> 0.05)."""
+    e = 10.0 ** math.floor(math.log10(x))
+    return math.floor(x / e) * e
 
 
 def env_hook():
@@ -299,7 +388,7 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
         old = existing.get(name)
         damaged = bool(old is not None and pr.file_problems(old))
     g = settings.grasp
-    q_part = q_bound(g.q_min, req.mass, req.accel, g.gravity, g.finger_force_n)
+    q_part = q_bound(_q_min(settings, req), req.mass, req.accel, g.gravity, g.finger_force_n)
     file = Path(req.file)
     before = _stamp(file)
     mesh = load_part(file, units=req.units, allow_open=req.allow_open)
@@ -311,14 +400,16 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
         raise GripError("the file changed while it was read; add it again once it is written", file)
     shaping = _shaping(settings, req, n, q_part)
     if _reusable(old, sha, shaping, req.count_fc) and not damaged:
-        return summary(old, reused=True)
+        return summary(old, reused=True, settings=settings)
     if old is not None and not (req.replace or damaged or _reusable(old, sha, shaping, False)):
         raise GripError(f"a part named {name!r} already exists (use --replace, or --name to pick another)", file)
     if damaged and message is not None:
         message(f"the stored files of part {name!r} are damaged; recomputing it")
-    if q_part >= Q_MAX and message is not None:  # legitimate (solve then names the part), but likely a slip
-        message(f"note: q_part = {q_part:.4g} is at least {Q_MAX:.4f}, which no grasp reaches: the FCGS of "
-                f"{name!r} will be empty (check --mass, --accel and finger_force_n)")
+    top = q_ceiling(g.torque_scale, g.mu)
+    if q_part >= top and message is not None:  # legitimate (solve then names the part), but likely a slip
+        message(f"note: q_part = {q_part:.4g} is at least {top:.4f}, which no grasp reaches on torque scale "
+                f"{g.torque_scale.label}: the FCGS of {name!r} will be empty (check --q-min, --mass, --accel and "
+                "finger_force_n)")
 
     def tick(done: int, total: int) -> None:
         if progress is not None:
@@ -329,12 +420,13 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
     try:
         with make_executor(req.executor, req.workers, file, message) as executor:
             res = compute_fcgs(mesh, n, settings, q_part, executor=executor, progress=tick, root=root,
-                               count_fc=req.count_fc)
+                               count_fc=req.count_fc, message=message)
     except OSError as exc:  # the spools (a store folder that is a file, a full disk, ...)
         raise GripError(f"cannot write {_where(root, exc)} ({exc.strerror or exc})", root) from None
     try:
-        row = _part_row(name, file, sha, shaping, n, mesh, res, q_part, req)
-        return _store(root, file, row, res, mesh, req.replace or damaged, t0, message, hook)
+        row = _part_row(name, file, sha, shaping, n, mesh, res, q_part, req, settings)
+        out = _store(root, file, row, res, mesh, req.replace or damaged, t0, message, hook)
+        return dict(out, **_advice(out, settings, res.get("estimate")))
     finally:
         res["fcgs"].discard()  # a no-op once staged (renamed into place)
         res["labels"].discard()
@@ -350,9 +442,10 @@ def _where(root: Path, exc: OSError) -> str:
 
 def _reusable(old: dict | None, sha: str, shaping: str, count_fc: bool) -> bool:
     """The stored part answers this request: same file bytes and FCGS-shaping settings (and its
-    force-closure count is stored when the request asks for one)."""
+    force-closure count is stored when the request asks for one; an empty part stored before the
+    best-Q search, best_q NULL, is computed again to find it)."""
     return (old is not None and old["sha256"] == sha and old["shaping"] == shaping
-            and not (count_fc and old["n_fc"] is None))
+            and not (count_fc and old["n_fc"] is None) and not (old["n_grasps"] == 0 and old["best_q"] is None))
 
 
 def _stamp(file: Path):
@@ -364,7 +457,8 @@ def _stamp(file: Path):
     return st.st_size, st.st_mtime_ns
 
 
-def _part_row(name, file, sha, shaping, n, mesh, res, q_part, req) -> dict:
+def _part_row(name, file, sha, shaping, n, mesh, res, q_part, req, settings) -> dict:
+    best = res["best_triplet"] or (None, None, None)
     return {
         "name": name, "source": str(file.absolute()), "sha256": sha, "shaping": shaping,
         "n_faces": int(len(mesh.faces)), "n_contacts": n, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
@@ -374,6 +468,7 @@ def _part_row(name, file, sha, shaping, n, mesh, res, q_part, req) -> dict:
         "accel": req.accel if req.mass is not None else None, "units": req.units,
         "repairs": "\n".join(mesh.repairs),
         "added_at": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "torque_scale": settings.grasp.torque_scale.label, "best_c1": best[0], "best_c2": best[1], "best_c3": best[2],
     }
 
 
@@ -422,4 +517,4 @@ def remove_part(project_dir: Path | None, name: str, message=None) -> dict:
 
 def list_parts(project_dir: Path | None, message=None) -> list[dict]:
     with Project.open(project_dir, read_only=True, message=message) as pr:
-        return [summary(p) for p in pr.parts()]
+        return [summary(p, settings=pr.settings) for p in pr.parts()]

@@ -15,7 +15,8 @@ DB_NAME = "gripdesign.duckdb"
 FCGS_DIR = "fcgs"
 LABELS_DIR = "labels"
 MESH_DIR = "meshes"
-SCHEMA_VERSION = 2  # 2: parts.n_fc may be NULL (catalogs of version 1 are upgraded on their next write)
+SCHEMA_VERSION = 3  # 2: parts.n_fc may be NULL; 3: parts.torque_scale, best_c1..3 (older catalogs are
+# read with those columns' defaults and upgraded on their next write)
 
 KEY_NAMES = tuple(f"k_{f}" for f in FEATURE_NAMES)
 LENGTH_NAMES = ("len12", "len23", "len31")
@@ -52,8 +53,29 @@ PART_COLUMNS = (
     ("mesh_sha256", "VARCHAR NOT NULL"),
     ("repairs", "VARCHAR NOT NULL"),
     ("added_at", "VARCHAR NOT NULL"),
+    ("torque_scale", "VARCHAR NOT NULL"),  # engine.scales label: 'rho', 'paper' or '<L> mm'
+    ("best_c1", "INTEGER"),  # the contacts (ids, ascending) of a triplet reaching best_q; NULL: none in FC
+    ("best_c2", "INTEGER"),
+    ("best_c3", "INTEGER"),
 )
 PART_NAMES = tuple(c for c, _ in PART_COLUMNS)
+# columns added after version 2, with the value an older catalog's rows read as (SQL literals)
+PART_ADDED = {"torque_scale": "'rho'", "best_c1": "NULL", "best_c2": "NULL", "best_c3": "NULL"}
+
+
+def part_select(have: set[str]) -> str:
+    """The SELECT list of every parts column for a catalog holding columns ``have``: a column added
+    after version 2 that is missing reads as its PART_ADDED value (an older catalog, read-only)."""
+    types = dict(PART_COLUMNS)
+    return ", ".join(c if c in have or c not in PART_ADDED else
+                     f"CAST({PART_ADDED[c]} AS {types[c].split()[0]}) AS {c}" for c in PART_NAMES)
+
+
+def part_upgrades(have: set[str]) -> list[str]:
+    """ALTER statements adding the PART_ADDED columns a catalog lacks (their old rows get the default)."""
+    types = dict(PART_COLUMNS)
+    return [f"ALTER TABLE parts ADD COLUMN {c} {types[c].split()[0]} DEFAULT {PART_ADDED[c]}"
+            for c in PART_ADDED if c not in have]
 
 CONTACT_COLUMNS = (
     ("part_id", "BIGINT NOT NULL"), ("contact_id", "INTEGER NOT NULL"),

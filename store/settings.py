@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.scales import RHO, TorqueScale, parse_scale
 
 TOML_NAME = "gripdesign.toml"
 MAX_CONTACTS = 5000  # C(5000, 3) = 2.1e10 triplets: beyond that nothing finishes
@@ -37,6 +38,7 @@ class GraspSettings:
     seed: int = 0
     finger_force_n: float = 100.0
     gravity: float = 9.81
+    torque_scale: TorqueScale = RHO  # engine.scales: "rho", "paper" or a length in mm
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,8 @@ class Settings:
             "tolerances": self.tolerances.as_dict(), "label_margin": self.label_margin,
             "max_span_mm": self.gripper.max_span_mm,
             "min_finger_spacing_mm": self.gripper.min_finger_spacing_mm,
+            # only when not "rho", so that the digests of parts stored before the setting existed stay valid
+            **({} if g.torque_scale == RHO else {"torque_scale": g.torque_scale.setting}),
         }
 
 
@@ -93,6 +97,8 @@ contacts_per_part = 400   # contact candidates sampled per part (paper: 400)
 seed = 0                  # seed of the contact sampling (same seed, same contacts)
 finger_force_n = 100.0    # total finger force F: q_part = max(q_min, m a / F)
 gravity = 9.81            # m/s^2, added to add-part --accel when --mass is given
+torque_scale = "rho"      # Q's torques: "rho" (/ the part's largest com-to-vertex distance, scale-free),
+                          # "paper" (the paper's N and N mm, edges n + mu t), or a length in mm (torque / L)
 
 [tolerances]
 # A configuration covers a part when some grasp of it is within these of it.
@@ -116,7 +122,7 @@ _SCHEMA = {
     "grasp": {
         "mu": (float, MIN_MU, 5.0), "cone_sides": (int, 3, 64), "q_min": (float, 0.0, 10.0),
         "contacts_per_part": (int, MIN_CONTACTS, MAX_CONTACTS), "seed": (int, 0, 2**63 - 1),
-        "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4),
+        "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4), "torque_scale": (TorqueScale, None, None),
     },
     "tolerances": {
         "eps_d_pct": (float, MIN_TOL, 100.0), "eps_gamma_deg": (float, MIN_TOL, 90.0),
@@ -132,6 +138,11 @@ _SCHEMA = {
 
 def _check_value(path: Path, key: str, value, spec):
     kind, lo, hi = spec
+    if kind is TorqueScale:
+        try:
+            return parse_scale(value)
+        except ValueError as exc:
+            raise GripError(f"setting {key}: {exc}", path) from None
     if kind is str:
         if not isinstance(value, str) or not value:
             raise GripError(f"setting {key} must be a non-empty string, got {value!r}", path)

@@ -92,10 +92,18 @@ def select_parts(rows: list[dict], names) -> list[dict]:
     if len(rows) < 2:
         raise GripError(f"solve needs at least 2 parts, got {len(rows)}" + ("" if names else
                         " (add parts with `gripdesign add-part FILE`)"))
+    scales = {}
+    for r in rows:
+        scales.setdefault(r["torque_scale"], []).append(r["name"])
+    if len(scales) > 1:
+        raise GripError("the parts are on different torque scales and are never matched: " + "; ".join(
+            f"{s}: {', '.join(n)}" for s, n in scales.items()) + " (add them again on one grasp.torque_scale)")
     for r in rows:
         if int(r["n_grasps"]) == 0:
-            raise GripError(f"part {r['name']!r} has an empty FCGS (no grasp with Q > {r['q_part']:g}): no design "
-                            "can hold it; leave it out with --parts or add it with more contacts")
+            best = "" if r["best_q"] is None else f"; its best Q is {r['best_q']:.4g}"
+            raise GripError(f"part {r['name']!r} has an empty FCGS (no grasp with Q > {r['q_part']:g}{best}): no "
+                            "design can hold it; leave it out with --parts, or add it again with a lower --q-min or "
+                            "on another grasp.torque_scale (`gripdesign parts --json` gives its advice)")
     return sorted(rows, key=lambda r: int(r["part_id"]))
 
 

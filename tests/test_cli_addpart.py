@@ -97,9 +97,10 @@ def test_parts_table_and_empty_listing(project, part_files, run_cli):
     r = _ok(run_cli("parts", "-p", project))
     assert "no parts yet" in r.stdout
     assert json.loads(_ok(run_cli("parts", "-p", project, "--json")).stdout) == {"parts": []}
-    _ok(run_cli("add-part", part_files["sphere"], "-p", project, "--contacts", N))
+    res = json.loads(_ok(run_cli("add-part", part_files["sphere"], "-p", project, "--contacts", N, "--json")).stdout)
     r = _ok(run_cli("parts", "-p", project))
-    assert "sphere" in r.stdout and f"{math.comb(N, 3):,}" in r.stdout
+    assert "sphere" in r.stdout and f"{res['n_grasps']:,}" in r.stdout and f"{res['best_q']:.4f}" in r.stdout
+    assert " rho " in r.stdout  # the torque scale
 
 
 def test_project_is_found_from_the_working_directory(stocked, run_cli, monkeypatch):
