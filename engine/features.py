@@ -16,6 +16,8 @@ Admissible labelings (eps): |p1p2| (1 + eps) >= |p2p3| and |p2p3| (1 + eps) >= |
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
@@ -71,6 +73,7 @@ def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
 _PAIR = {frozenset((0, 1)): 0, frozenset((1, 2)): 1, frozenset((0, 2)): 2}
 EDGES = np.array([[_PAIR[frozenset((int(p[a]), int(p[(a + 1) % 3])))] for a in range(3)] for p in PERMS])
 _CHUNK = 1 << 18
+PASS = 8192  # grasps per pass of grasp_rows (its temporaries stay in the CPU caches)
 
 
 def _perm_lengths(points: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -168,3 +171,70 @@ def labelings(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, mar
         z = np.empty(0, dtype=np.int64)
         return z, z.astype(np.int8), np.empty((0, 3), np.int32), np.empty((0, 9)), np.empty((0, 3))
     return tuple(np.concatenate(x) for x in out)
+
+
+@dataclass(frozen=True)
+class GraspRows:
+    """The rows of kept grasps (k of them): canonical labels (k, 3) int32 and features (k, 9);
+    their admissible labelings (r rows, by grasp then perm, perm 0 first): grasp (r,) int64 index
+    into the triplets, perm (r,) int8 into PERMS, labels (r, 3) int32, features (r, 9), lengths
+    (r, 3) mm (as labelings()); canonical (k,) int64: each grasp's perm-0 row; keys: (r, ...)
+    the caller's keys of the labelings' features (grasp_rows' keys argument), or None."""
+
+    labels: np.ndarray
+    features: np.ndarray
+    grasp: np.ndarray
+    perm: np.ndarray
+    lab: np.ndarray
+    lfeat: np.ndarray
+    lengths: np.ndarray
+    canonical: np.ndarray
+    keys: np.ndarray | None = None
+
+
+def grasp_rows(points: np.ndarray, normals: np.ndarray, triplets: np.ndarray, margin: float,
+               keys=None) -> GraspRows:
+    """canonical_features() and labelings() of triplets (k, 3) at once, PASS grasps at a time.
+
+    The same numpy operations on the same values as those two (so the same bits; the tests hold
+    them side by side), arranged so that a pass's temporaries stay in the CPU caches (~3x
+    faster): points (n, 3) mm; normals (n, 3) outward unit; margin: the labelings' relative edge
+    tolerance; keys: a function of a pass's labelings features (r, 9) -> (r, ...) array (an
+    elementwise one, e.g. the grid cells), applied pass by pass, or None.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    triplets = np.asarray(triplets, dtype=np.int64).reshape(-1, 3)
+    parts = [_rows_pass(points, normals, triplets[lo:lo + PASS], margin, lo, keys)
+             for lo in range(0, len(triplets), PASS)]
+    if not parts:
+        parts = [_rows_pass(points, normals, triplets, margin, 0, keys)]
+    canon, grasp, perm, lab, lfeat, lengths, cells = (np.concatenate(x) if x[0] is not None else None
+                                                      for x in zip(*parts))
+    first = np.flatnonzero(perm == 0)  # perm 0 is each grasp's first row
+    return GraspRows(canon.astype(np.int32), lfeat[first], grasp, perm, lab, lfeat, lengths, first, cells)
+
+
+def _rows_pass(points, normals, tris, margin, offset, keys):
+    """One pass of grasp_rows: (canonical labels, grasp + offset, perm, labels, features, lengths, keys).
+
+    The labelings' lengths are the identity lengths rearranged (the same edge vectors up to an
+    exact sign, so the same norms, as labelings() computes them from the canonical labels)."""
+    ids = tris[:, PERMS]
+    ident = _perm_lengths(points, tris)  # (k, 6, 3): lengths of every labeling of the triplet as given
+    valid = _edge_order_ok(ident, TIE_EPS)
+    best = np.argmax(valid, axis=1)
+    tied = valid.sum(axis=1) > 1
+    if tied.any():
+        t = np.nonzero(tied)[0]
+        best[t] = _lex_first(_labeled(points, normals, ids[t]), ids[t], valid[t])
+    rows = np.arange(len(ids))
+    canon = ids[rows, best]
+    lengths = ident[rows, best][:, EDGES]  # the canonical labeling's edges, for each of its labelings
+    ok = _edge_order_ok(lengths, margin)
+    ok[:, 0] = True
+    grasp, perm = np.nonzero(ok)
+    lab = canon[grasp][np.arange(len(grasp))[:, None], PERMS[perm]]
+    feats = _labeled(points, normals, lab)
+    return (canon, grasp + offset, perm.astype(np.int8), lab.astype(np.int32), feats, lengths[grasp, perm],
+            None if keys is None else keys(feats))

@@ -24,7 +24,7 @@ import pyarrow as pa
 from gripdesign.engine.bestq import best_grasp, sample_best
 from gripdesign.engine.contacts import sample_contacts
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
+from gripdesign.engine.features import FEATURE_NAMES, grasp_rows
 from gripdesign.engine.grid import cell_indices
 from gripdesign.engine.mesh import load_part
 from gripdesign.engine.quality import Enumeration, contact_data, enumerate_blocks
@@ -244,14 +244,15 @@ class _Rows:
 
 def chunk_tables(contacts, settings, triplets: np.ndarray, quality: np.ndarray, first_id: int):
     """FCGS and labelings arrow tables of kept grasps triplets (m, 3) / quality (m,), numbered from first_id."""
-    labels, feats = canonical_features(contacts.points, contacts.normals, triplets)
-    grasp_ids = np.arange(first_id, first_id + len(labels), dtype=np.int64)
     tol = settings.tolerances
-    fcgs = _table(schema.FCGS_SCHEMA, grasp_ids, None, labels, quality, feats, None, cell_indices(feats, tol))
-    gi, perm, lab, lfeat, lengths = labelings(contacts.points, contacts.normals, triplets, settings.label_margin,
-                                              canonical=(labels, feats))
-    ltab = _table(schema.LABELS_SCHEMA, grasp_ids[gi], perm, lab, quality[gi], lfeat, lengths,
-                  cell_indices(lfeat, tol))
+    rows = grasp_rows(contacts.points, contacts.normals, triplets, settings.label_margin,
+                      keys=lambda f: cell_indices(f, tol))
+    grasp_ids = np.arange(first_id, first_id + len(rows.labels), dtype=np.int64)
+    cells = rows.keys  # the canonical rows' cells are their perm-0 rows'
+    fcgs = _table(schema.FCGS_SCHEMA, grasp_ids, None, rows.labels, quality, rows.features, None,
+                  cells[rows.canonical])
+    ltab = _table(schema.LABELS_SCHEMA, grasp_ids[rows.grasp], rows.perm, rows.lab, quality[rows.grasp], rows.lfeat,
+                  rows.lengths, cells)
     return fcgs, ltab
 
 

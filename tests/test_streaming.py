@@ -62,13 +62,13 @@ def test_live_spool_is_not_debris_but_a_dead_ones_is(project):
 
 
 def test_failed_add_part_leaves_no_temporary_shard(project, part_files, monkeypatch, tree_digest):
-    """An error while the chunks are written (here: in the labelings) removes the spools."""
+    """An error while the chunks are written (here: in the rows of the labelings) removes the spools."""
     before = tree_digest(project)
 
     def boom(*a, **k):
         raise GripError("simulated failure", part_files["box"])
 
-    monkeypatch.setattr(parts_mod, "labelings", boom)
+    monkeypatch.setattr(parts_mod, "grasp_rows", boom)
     with pytest.raises(GripError):
         add_part(project, AddRequest(file=part_files["box"], contacts=N))
     assert tree_digest(project) == before
@@ -83,5 +83,5 @@ def test_schema_version_1_catalog_is_upgraded_on_write(project, part_files):
     assert res["n_fc"] is None
     with Project.open(project, read_only=True) as pr:
         got = pr.con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0]
-        assert got == str(schema.SCHEMA_VERSION) == "2"
+        assert got == str(schema.SCHEMA_VERSION) == "3"
         assert pr.part_by_id(res["part_id"])["n_fc"] is None
