@@ -254,37 +254,67 @@ def banana(radius_mid: float = 22.0, arc: tuple[float, float] = BANANA_ARC,
     return sweep(centres, frames, rings, tips)
 
 
-def _handle() -> Mesh:
-    """The handset's grip: a 44 x 30 mm rounded section swept on an arc."""
+def _handle(arc: tuple[float, float] = HANDLE_ARC, width: float = 44.0, thick: float = 30.0) -> Mesh:
+    """The handset's grip: a ``width`` x ``thick`` mm rounded section swept on ``arc`` (radius, half angle)."""
     n = 25
-    centres, frames = arc_path(*HANDLE_ARC, n)
+    centres, frames = arc_path(*arc, n)
     t = np.linspace(-1.0, 1.0, n)
     dome = np.sqrt(np.clip(1.0 - np.maximum(np.abs(t) - 0.80, 0.0) ** 2 / 0.2 ** 2, 0.0, 1.0))
     dome = np.maximum(dome, 0.35)
-    sect = rounded_rect(30.0, 44.0, 11.0, 5)  # (u, v): 30 thick, 44 wide
+    sect = rounded_rect(thick, width, 11.0, 5)  # (u, v): thick along the arc's normal, width along y
     rings = dome[:, None, None] * sect[None]
-    ends = np.stack([centres[0] - 4.0 * arc_tangent(-HANDLE_ARC[1]),
-                     centres[-1] + 4.0 * arc_tangent(HANDLE_ARC[1])])
+    ends = np.stack([centres[0] - 4.0 * arc_tangent(-arc[1]),
+                     centres[-1] + 4.0 * arc_tangent(arc[1])])
     return sweep(centres, frames, rings, ends)
 
 
-def phone_handset() -> Mesh:
-    """A desk telephone handset, 181 mm long, 64 mm wide, 67 mm high.
+def phone_handset(arc: tuple[float, float] = HANDLE_ARC, cup_angle: float = CUP_ANGLE, width: float = 44.0,
+                  thick: float = 30.0, cup_radius: float = 32.0) -> Mesh:
+    """A desk telephone handset: by default 181 mm long, 64 mm wide, 67 mm high.
 
     A curved grip (:func:`_handle`) united (manifold3d) with two revolved
-    cups (24 sectors, 64 mm across), earpiece and mouthpiece, set on the
-    grip's arc at +-CUP_ANGLE with their axes along the arc's normal there.
+    cups (24 sectors, 2 ``cup_radius`` across), earpiece and mouthpiece, set on the
+    grip's arc at +-``cup_angle`` with their axes along the arc's normal there.
     """
+    k = cup_radius / 32.0
     cup = to_manifold(revolve(np.array(
-        [[0.0, -31.0], [30.0, -31.0], [32.0, -28.0], [31.5, -24.0], [27.0, -16.0],
-         [21.0, 0.0], [19.0, 12.0], [0.0, 12.0]]), 24))
-    parts = [to_manifold(_handle())]
+        [[0.0, -31.0], [30.0 * k, -31.0], [32.0 * k, -28.0], [31.5 * k, -24.0], [27.0 * k, -16.0],
+         [21.0 * k, 0.0], [19.0 * k, 12.0], [0.0, 12.0]]), 24))
+    parts = [to_manifold(_handle(arc, width, thick))]
     for side in (-1.0, 1.0):
-        t = side * CUP_ANGLE
-        radius, half = HANDLE_ARC
+        t = side * cup_angle
+        radius, half = arc
         at = [radius * np.sin(t), 0.0, radius * (np.cos(t) - np.cos(half))]
         parts.append(cup.rotate([0.0, float(np.degrees(t)), 0.0]).translate(at))
     return from_manifold(manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add))
+
+
+def handset_real() -> Mesh:
+    """A desk-phone handset at its real size, 213 mm long: the grip (a 40 x 28 mm section) on a
+    260 mm arc of half angle 0.38 rad, cups 56 mm across at +-0.34 rad."""
+    return phone_handset(arc=(260.0, 0.38), cup_angle=0.34, width=40.0, thick=28.0, cup_radius=28.0)
+
+
+def bottle_real() -> Mesh:
+    """A 0.5 l PET water bottle at its real size: 65 mm across, 205 mm tall (body to z = 140)."""
+    return bottle(radius=32.5, body_top=140.0, height=205.0)
+
+
+def banana_real() -> Mesh:
+    """A banana at its real size: 190 mm along its arc (radius 150 mm, half angle 0.633 rad),
+    36 mm thick at the middle, tapering as sin(pi s)^0.3, with five ridges."""
+    return banana(radius_mid=18.0, arc=(150.0, 0.633), ridge=0.15, taper=0.3)
+
+
+def milk_carton(width: float = 44.0, body: float = 110.0, ridge: float = 142.0, top: float = 160.0) -> Mesh:
+    """A gable-top milk carton, 44 x 44 x 160 mm: a square body to z = ``body``, a gable roof
+    (ridge along y) to z = ``ridge`` and the sealed fin, 3 mm thick, to z = ``top`` (manifold3d)."""
+    h = width / 2.0
+    box = _box([-h, -h, 0.0], [h, h, body])
+    gable = manifold3d.Manifold.extrude(manifold3d.CrossSection([[[-h, body], [h, body], [0.0, ridge]]]), width)
+    gable = gable.rotate([90.0, 0.0, 0.0]).translate([0.0, h, 0.0])
+    fin = _box([-1.5, -h, ridge - 6.0], [1.5, h, top])
+    return from_manifold(manifold3d.Manifold.batch_boolean([box, gable, fin], manifold3d.OpType.Add))
 
 
 def bracket() -> Mesh:
@@ -333,6 +363,10 @@ PARTS = {
     "banana.stl": banana,
     "bracket.stl": bracket,
     "flange.step": flange,
+    "handset_real.stl": handset_real,
+    "bottle_real.stl": bottle_real,
+    "banana_real.stl": banana_real,
+    "milk_carton.stl": milk_carton,
 }
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich import box
 from rich.table import Table
 
 from gripdesign.plugin.common import Bar, JsonOpt, err_console, out_console, print_json, user_errors
@@ -16,14 +17,20 @@ def register(app: typer.Typer) -> None:
                                       help="Folder for the demo's project/ and export/ (a previous demo there "
                                            "is replaced)."),
              contacts: int = typer.Option(400, "--contacts", "-c", help="Contacts per part (paper: 400)."),
+             scale: str = typer.Option("rho", "--scale", help="Torque scale: rho (the default scale, compact parts) "
+                                                             "or paper (the paper's own wrench, real-size parts)."),
              as_json: bool = JsonOpt):
         """Run Sintov & Shapiro's experiment: handset, bottle, banana -> one common gripper.
 
         Creates a project in OUT/project, adds the three example parts with the paper's settings
         (400 contacts, mu 0.6, 5-sided pyramids, Q > 0.1), solves, exports the best design to
-        OUT/export and prints the figures beside the paper's.
+        OUT/export and prints the figures beside the paper's. --scale paper runs it on the paper's own
+        torque scale (N and N mm) with the parts at their real size (a 213 mm handset, a 0.5 l bottle,
+        a 190 mm banana).
 
         Example:  gripdesign demo --out /tmp/demo
+
+        On the paper's scale:  gripdesign demo --scale paper --out /tmp/demo-paper
         """
         from gripdesign.store.demo import run_demo
 
@@ -31,7 +38,7 @@ def register(app: typer.Typer) -> None:
             def progress(stage, done, total):
                 if bar.progress is not None:
                     bar.progress.update(bar.task, description=stage, completed=done, total=total)
-            rep = run_demo(out, contacts=contacts, progress=progress, message=bar.note)
+            rep = run_demo(out, contacts=contacts, progress=progress, message=bar.note, scale=scale)
         if as_json:
             print_json(rep)
             return
@@ -40,7 +47,10 @@ def register(app: typer.Typer) -> None:
 
 def _report(rep: dict) -> None:
     say = lambda text: out_console.print(text, markup=False)  # noqa: E731
-    table = Table("part", "contacts", "triplets", "force closure", "kept (Q > 0.1)", "best Q", "seconds")
+    table = Table("part", "contacts", "triplets", "FC", "kept", "best Q", "s", box=box.SIMPLE_HEAD,
+                  pad_edge=False, padding=(0, 1), title=f"torque scale {rep['torque_scale']}, kept: Q > 0.1")
+    for c in table.columns[1:]:
+        c.justify = "right"
     for p in rep["parts"]:
         best = "-" if p["best_q"] is None else f"{p['best_q']:.3f}"
         fc = "-" if p["n_fc"] is None else f"{p['n_fc']:,}"
@@ -54,7 +64,8 @@ def _report(rep: dict) -> None:
     say(f"  note: {rep['q_note']}")
     if not rep["designs"]:
         say(f"  no design covers all parts: {rep['partial']} partial designs; smallest cover {rep['cover']}")
-    say(f"total {rep['seconds']:.1f} s (paper: {paper['hours']:g} hours in MATLAB)")
+    say(f"total {rep['seconds']:.1f} s: add-part {rep['add_seconds']:.1f} s, solve {rep['solve_seconds'] or 0:.1f} s "
+        f"(paper: {paper['hours']:g} hours in MATLAB)")
     say(f"project: {rep['project']}")
     if rep["export"]:
         ex = rep["export"]

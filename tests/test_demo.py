@@ -64,3 +64,45 @@ def test_demo_export_files_exist_and_reload(demo):
     assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.001)
     for part in ("phone_handset", "bottle", "banana"):
         assert (folder / f"part_{part}.png").stat().st_size > 1000
+
+
+PAPER_CONTACTS = 120  # the suite's reduced run of `demo --scale paper` (the demo uses 400)
+
+
+@pytest.fixture(scope="module")
+def paper_demo(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from gripdesign.plugin.cli import app
+
+    out = tmp_path_factory.mktemp("demo-paper")
+    res = CliRunner().invoke(app, ["demo", "--scale", "paper", "--out", str(out), "--contacts", str(PAPER_CONTACTS),
+                                   "--json"], env={"GRIPDESIGN_PROGRESS": "0"})
+    assert res.exit_code == 0, res.output
+    return out, json.loads(res.stdout)
+
+
+def test_paper_demo_runs_on_the_papers_scale_with_real_size_parts(paper_demo):
+    out, rep = paper_demo
+    assert rep["torque_scale"] == "paper"
+    assert [p["name"] for p in rep["parts"]] == ["handset_real", "bottle_real", "banana_real"]
+    assert rep["designs"] >= rep["paper"]["solutions"] == 16
+    assert 0.25 < rep["best_worst_q"] < 0.6
+    con = duckdb.connect(str(out / "project" / "gripdesign.duckdb"), read_only=True)
+    assert {r[0] for r in con.execute("SELECT torque_scale FROM parts").fetchall()} == {"paper"}
+    # every complete design is verified on every part: verified Q above the part's bound
+    bad = con.execute("SELECT count(*) FROM design_parts p JOIN designs d USING (design_id) "
+                      "WHERE d.complete AND NOT (p.covered AND p.verified_q > p.q_part)").fetchone()[0]
+    assert bad == 0
+    worst = con.execute("SELECT max(worst_q) FROM designs WHERE complete").fetchone()[0]
+    assert worst == pytest.approx(rep["best_worst_q"])
+    for p in rep["parts"]:
+        assert 0.005 < p["n_grasps"] / p["n_triplets"] < 0.06 and p["best_q"] > 0.35
+    assert rep["export"] is not None and (out / "export" / "design.json").is_file()
+
+
+def test_demo_refuses_an_unknown_scale(tmp_path, run_cli):
+    from cli_checks import error_line
+
+    error_line(run_cli("demo", "--scale", "Paper", "--out", tmp_path / "d"), "scale", "rho", "paper")
+    assert not (tmp_path / "d").exists()

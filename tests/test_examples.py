@@ -26,6 +26,10 @@ EXPECTED = {
     "banana.stl": ((162.43, 43.33, 57.69), (800, 3000)),
     "bracket.stl": ((100.0, 60.0, 80.0), (200, 3000)),
     "flange.step": ((100.0, 100.0, 50.0), (400, 3000)),
+    "handset_real.stl": ((212.76, 56.0, 66.86), (1000, 3000)),
+    "bottle_real.stl": ((65.0, 65.0, 205.0), (800, 3000)),
+    "banana_real.stl": ((183.65, 35.18, 50.94), (800, 3000)),
+    "milk_carton.stl": ((44.0, 44.0, 160.0), (20, 3000)),
 }
 EXTENT_TOL = 0.05  # mm
 STL_PARTS = [name for name in EXPECTED if name.endswith(".stl")]
@@ -224,3 +228,24 @@ def test_paper_part_keeps_grasps_at_the_papers_q_min(name):
     kept = enumerate_fcgs(cd, 0.1, rho=part.rho)
     assert len(kept.quality) >= 10
     assert kept.quality.min() > 0.1
+
+
+REAL_PARTS = ["handset_real.stl", "bottle_real.stl", "banana_real.stl"]
+
+
+@pytest.mark.parametrize("name", REAL_PARTS)
+def test_real_size_parts_keep_grasps_on_the_papers_scale(name):
+    """`demo --scale paper` runs these at the paper's q_min 0.1 on its own torque scale: each keeps
+    1 to 6 % of its triplets there (200 contacts here; the demo uses 400)."""
+    from gripdesign.engine.contacts import sample_contacts
+    from gripdesign.engine.mesh import load_part
+    from gripdesign.engine.quality import contact_data, enumerate_fcgs
+    from gripdesign.engine.scales import PAPER
+
+    part = load_part(SHIPPED / name)
+    c = sample_contacts(part, 200, 0)
+    cd = contact_data(c.points, c.normals, c.tangents, part.com, PAPER.length(part.rho), 0.6, 5)
+    kept = enumerate_fcgs(cd, PAPER.kernel_bound(0.1, 0.6), rho=1.0)
+    q = PAPER.scaled(kept.quality, 0.6)
+    assert 0.01 <= (q > 0.1).sum() / kept.n_triplets <= 0.06
+    assert 0.35 < q.max() < PAPER.factor(0.6)

@@ -234,3 +234,21 @@ def test_default_shaping_is_unchanged_for_rho():
     assert settings_digest(s.fcgs_shaping()) == settings_digest(
         {k: v for k, v in s.fcgs_shaping().items() if k != "torque_scale"})
     assert math.isfinite(s.grasp.q_min)
+
+
+def test_the_milk_carton_case(project, run_cli):
+    """The issue's case, as a user meets it: the shipped gable-top carton (44 x 44 x 160 mm) with the
+    default settings keeps no grasp and says its best Q and the way out; --q-min 0.05 keeps grasps,
+    and so does a project on the paper's torque scale."""
+    from pathlib import Path
+
+    carton = Path(__file__).resolve().parents[1] / "examples" / "milk_carton.stl"
+    r = ok(run_cli("add-part", carton, "-p", project))
+    assert "kept (Q > 0.1)    0" in r.stdout and "best Q            0.09" in r.stdout
+    assert "--q-min 0.05" in r.stdout and 'torque_scale = "paper"' in r.stdout
+    low = json.loads(ok(run_cli("add-part", carton, "-p", project, "--q-min", "0.05", "--name", "carton_low",
+                                "--json")).stdout)
+    assert low["n_grasps"] > 10_000 and not low["advice"] and 0.09 < low["best_q"] < 0.1
+    _set_scale(project, '"paper"')
+    paper = json.loads(ok(run_cli("add-part", carton, "-p", project, "--name", "carton_paper", "--json")).stdout)
+    assert paper["torque_scale"] == "paper" and paper["n_grasps"] > 100_000 and paper["best_q"] > 0.4
