@@ -1,10 +1,10 @@
 """Benchmark: the full add-part pipeline, its memory, and the naive per-triplet Qhull loop.
 
     python tests/bench/bench_addpart.py [--contacts 400,1000,2000] [--parts sphere-like,box-like,bottle-like]
-                                        [--compare-exhaustive] [--sample 2000] [--workers N] [--tmp DIR]
-                                        [--time-limit S]
+                                        [--scales rho,paper] [--compare-exhaustive] [--sample 2000]
+                                        [--workers N] [--tmp DIR] [--time-limit S]
 
-For each (part, contacts) pair it writes the STL and runs store.parts.add_part
+For each (part, contacts, torque scale) it writes the STL and runs store.parts.add_part
 (load, repair, contacts, every C(n, 3) triplet decided "Q > q_part" with the
 exact pruning scan, features, grid keys, parquet shards streamed a chunk at a
 time, catalog commit) into a fresh temporary project in a fresh subprocess
@@ -28,6 +28,13 @@ cache loaded) in this process first and once more, untimed, in every child.
 --time-limit S stops a child after S seconds of add-part and reports how far
 it got (fraction of triplets decided). Not part of the test run; speed is never
 asserted. The machine load average is printed at the start and the end.
+Torque scales (--scales, default rho,paper; docs/torque-scales.md): each row runs on a project
+with that grasp.torque_scale ("scale" column); on "paper" the naive loop builds the paper's
+wrenches literally. Two more columns: rows us/g, the main thread's CPU per kept grasp in
+store.parts.chunk_tables (features, labelings, grid keys, tables), and search s, the best-Q
+search's wall time when the part keeps no grasp (then also its ratio to the rest of add-part).
+Parts beyond the three synthetic ones: milk-carton, handset-real, bottle-real, banana-real
+(the shipped examples/*.stl).
 
 Measured 2026-12-13 on the 2-core, 24 GiB dev machine, SHARED: the lead's test
 suite and diagnostics ran alongside (load average 3.1 to 5.2 throughout, so CPU s
@@ -104,6 +111,35 @@ box-like        2,000 1,331,334,000   2,042,261    51.28    85.10     25.96     
 bottle-like     2,000 1,331,334,000      40,208    17.00    31.99     78.30      429        8.2  1.22     654.0    51210x   8.1e-17
 Sphere-like at 2,000 contacts keeps ~170 M grasps (8x the 1,000-contact row's output): ~27 minutes
 projected from that row's 199 s, far from the 60 s target; its cost is the rows of the kept grasps.
+
+Torque scales and the fast row builder (engine.features.grasp_rows), measured 2026-12-15 on the same
+SHARED machine at load 6.7 to 8.3 (other developers' benchmarks alongside: CPU / wall 0.37 to 0.5, so
+the wall times are 2 to 3 times a quiet machine's; the CPU s are the honest figure):
+    python3 tests/bench/bench_addpart.py --contacts 400 --parts sphere-like,box-like,bottle-like,milk-carton,handset-real,bottle-real,banana-real --sample 500 --tmp /tmp
+part          scale contacts      triplets        kept   wall s    CPU s    M tr/s  RSS MiB shards MiB  load rows us/g      search s  best Q  naive us     ratio   max|dQ|
+sphere-like     rho      400    10,586,800   1,378,226    44.17    16.40      0.24      591      293.6  6.73      3.58             -  0.2582    2913.1      698x   1.4e-16
+sphere-like   paper      400    10,586,800   3,664,701    88.80    35.11      0.12      605      729.4  7.98      2.99             -  0.4877    1745.6      208x   3.9e-16
+box-like        rho      400    10,586,800      16,659     2.07     0.87      5.11      347        3.4  8.05      3.20             -  0.1730    1639.7     8372x   8.3e-17
+box-like      paper      400    10,586,800     511,943    18.80     6.98      0.56      545       95.5  8.12      3.48             -  0.4690    2241.2     1262x   3.3e-16
+bottle-like     rho      400    10,586,800         330     1.80     0.69      5.87      332        0.1  8.29      6.85             -  0.1136    1727.0    10138x   1.0e-16
+bottle-like   paper      400    10,586,800     535,011    19.83     7.22      0.53      544      105.8  8.01      3.66             -  0.4658    2510.3     1340x   3.9e-16
+milk-carton     rho      400    10,586,800           0     2.28     0.92      4.64      332        0.0  8.25         -  0.97 (0.74x)  0.0959    1965.0     9114x   6.9e-17
+milk-carton   paper      400    10,586,800     353,677    14.20     5.30      0.75      523       63.8  8.29      3.73             -  0.4618    3873.3     2888x   3.6e-16
+handset-real    rho      400    10,586,800         579     1.19     0.43      8.89      332        0.1  8.14      5.18             -  0.1226    2882.1    25634x   9.7e-17
+handset-real  paper      400    10,586,800     143,699     7.02     2.75      1.51      419       25.7  8.10      2.34             -  0.4720    1852.0     2793x   3.3e-16
+bottle-real     rho      400    10,586,800         474     1.38     0.50      7.66      331        0.1  7.91      4.81             -  0.1158    2873.8    22017x   9.4e-17
+bottle-real   paper      400    10,586,800     410,944    13.45     6.51      0.79      516       79.3  7.76      3.70             -  0.4665    1977.6     1556x   4.4e-16
+banana-real     rho      400    10,586,800           0     1.51     0.74      7.00      332        0.0  7.38         -  0.54 (0.56x)  0.0973    1930.7    13515x   6.9e-17
+banana-real   paper      400    10,586,800     183,743     5.69     2.65      1.86      452       34.9  6.86      3.48             -  0.4529    2063.5     3837x   3.1e-16
+Reading. On "paper" the real-size parts keep 1.4 to 3.9 % of their triplets (143 k to 411 k grasps)
+for 2.7 to 6.5 CPU s per add-part (the kernel ~70 % of it: every kept triplet runs the whole
+candidate loop), so a quiet 2-core machine does each in about half that in wall time; rows us/g is
+the main thread's CPU per kept grasp in the row building (contended here; side by side on the same
+kept grasps, best of 3, thread CPU, load 5 to 7: bottle-real 262,144 grasps 3.26 -> 1.93 us,
+handset-real 143,699 grasps 2.54 -> 1.75 us, against canonical_features + labelings + two
+cell_indices on whole arrays). The best-Q search of the parts that keep nothing costs 0.56x to
+0.74x the rest of their add-part. max|dQ| on "paper" is against Qhull on the paper's literal
+wrenches (tests/reference.py).
 """
 from __future__ import annotations
 
@@ -125,9 +161,11 @@ import trimesh
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # tests/: reference.py (the naive twin)
 
-from reference import reference_quality  # noqa: E402
+from reference import scaled_reference  # noqa: E402
 
+import gripdesign.store.parts as parts_mod  # noqa: E402
 from gripdesign.engine.quality import contact_data, triplet_quality  # noqa: E402
+from gripdesign.engine.scales import parse_scale  # noqa: E402
 from gripdesign.store.catalog import Project  # noqa: E402
 from gripdesign.store.parts import AddRequest, add_part  # noqa: E402
 
@@ -136,8 +174,15 @@ BOTTLE_PROFILE = np.array([[0.0, 0.0], [30.0, 0.0], [30.0, 100.0], [26.0, 115.0]
 PROGRESS_EVERY_S = 15.0
 
 
+EXAMPLES = HERE.parents[1] / "examples"
+EXAMPLE_PARTS = {"milk-carton": "milk_carton.stl", "handset-real": "handset_real.stl",
+                 "bottle-real": "bottle_real.stl", "banana-real": "banana_real.stl"}
+
+
 def make_part(name: str) -> trimesh.Trimesh:
-    """One of the three benchmark parts, in mm."""
+    """One of the benchmark parts, in mm."""
+    if name in EXAMPLE_PARTS:
+        return trimesh.load(str(EXAMPLES / EXAMPLE_PARTS[name]))
     if name == "sphere-like":
         return trimesh.creation.icosphere(subdivisions=3, radius=40.0)
     if name == "box-like":
@@ -146,7 +191,7 @@ def make_part(name: str) -> trimesh.Trimesh:
         return box
     if name == "bottle-like":
         return trimesh.creation.revolve(BOTTLE_PROFILE, sections=48)
-    raise SystemExit(f"unknown part {name!r} (use sphere-like, box-like, bottle-like)")
+    raise SystemExit(f"unknown part {name!r} (use {', '.join(PART_NAMES + tuple(EXAMPLE_PARTS))})")
 
 
 PART_NAMES = ("sphere-like", "box-like", "bottle-like")
@@ -216,6 +261,24 @@ def run_one(spec: dict) -> int:
                   f"{now - state['t0']:.0f} s, RSS peak {hwm_mib():.0f} MiB",
                   flush=True)
 
+    timing = {"rows": 0.0, "search": None}
+    chunk_tables, best_grasp = parts_mod.chunk_tables, parts_mod.best_grasp
+
+    def timed_rows(*a, **k):
+        t = time.thread_time()
+        try:
+            return chunk_tables(*a, **k)
+        finally:
+            timing["rows"] += time.thread_time() - t
+
+    def timed_search(*a, **k):
+        t = time.perf_counter()
+        try:
+            return best_grasp(*a, **k)
+        finally:
+            timing["search"] = time.perf_counter() - t
+
+    parts_mod.chunk_tables, parts_mod.best_grasp = timed_rows, timed_search
     c0 = cpu_self()
     state["t0"] = state["last"] = time.perf_counter()
     res = add_part(proj, AddRequest(file=stl, name=spec["name"], contacts=spec["contacts"], workers=spec["workers"],
@@ -224,7 +287,8 @@ def run_one(spec: dict) -> int:
     cpu = cpu_self() - c0
     row = {"warm_s": warm_s, "wall_s": wall, "cpu_s": cpu, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
            "kept": res["n_grasps"], "labelings": res["n_labelings"], "best_q": res["best_q"] or 0.0,
-           "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib()}
+           "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib(),
+           "rows_us": timing["rows"] / res["n_grasps"] * 1e6 if res["n_grasps"] else None, "search_s": timing["search"]}
     out.write_text(json.dumps(row))
     return 0
 
@@ -261,34 +325,42 @@ def spawn(spec: dict, time_limit: float | None) -> dict:
 
 
 def naive_compare(proj: Path, name: str, n: int, sample: int, seed: int) -> dict:
-    """Per-triplet naive Qhull loop on a seeded sample of the stored contacts; max |dQ| vs the kernel."""
+    """Per-triplet naive Qhull loop (the part's torque scale, its wrenches built from their definition)
+    on a seeded sample of the stored contacts; max |dQ| vs the kernel (times the scale's factor)."""
     with Project.open(proj, read_only=True) as pr:
         row = pr.part(name)
         c = pr.contacts(row["part_id"])
         mu, s = pr.settings.grasp.mu, pr.settings.grasp.cone_sides
+    scale = parse_scale(row["torque_scale"])
     com = np.array([row["com_x"], row["com_y"], row["com_z"]])
     tris = sample_triplets(n, sample, seed)
     t0 = time.perf_counter()
-    q_naive = reference_quality(c.points, c.normals, c.tangents, com, row["rho"], mu, s, tris)
+    off = scaled_reference(c.points, c.normals, c.tangents, com, row["rho"], mu, s, scale.setting, tris)
+    q_naive = np.where(off > 1e-9 * scale.factor(mu), off, 0.0)
     naive_s = time.perf_counter() - t0
-    cd = contact_data(c.points, c.normals, c.tangents, com, row["rho"], mu, s)
-    dq = float(np.abs(triplet_quality(cd, tris) - q_naive).max())
+    cd = contact_data(c.points, c.normals, c.tangents, com, scale.length(row["rho"]), mu, s)
+    dq = float(np.abs(scale.scaled(triplet_quality(cd, tris), mu) - q_naive).max())
     return {"naive_us": naive_s / len(tris) * 1e6, "max_dq": dq, "sample": len(tris)}
 
 
-def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool) -> dict:
-    """A fresh project, one child add-part, the naive comparison; the project is removed after."""
+def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool, scale: str = "rho") -> dict:
+    """A fresh project on torque scale `scale`, one child add-part, the naive comparison; the
+    project is removed after."""
     with tempfile.TemporaryDirectory(prefix=f"{name}-{n}-", dir=tmp) as d:
         root = Path(d)
         proj = root / "proj"
         Project.init(proj).close()
+        toml = proj / "gripdesign.toml"
+        value = parse_scale(scale).setting
+        toml.write_text(toml.read_text().replace('torque_scale = "rho"', "torque_scale = "
+                                                 + (f'"{value}"' if isinstance(value, str) else repr(value))))
         stl = root / f"{name}.stl"
         make_part(name).export(str(stl))
         spec = {"proj": str(proj), "stl": str(stl), "name": name, "contacts": n, "workers": args.workers,
                 "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt")}
         load1 = os.getloadavg()[0]
         r = spawn(spec, args.time_limit)
-        r.update(part=name, contacts=n, load1=load1, count_fc=count_fc)
+        r.update(part=name, contacts=n, load1=load1, count_fc=count_fc, scale=scale)
         if naive and not r["stopped"]:
             r.update(naive_compare(proj, name, n, args.sample, args.seed))
     return r
@@ -296,20 +368,25 @@ def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool) -> 
 
 def fmt_row(r: dict) -> str:
     tps = r["n_triplets"] / r["wall_s"] if not r["stopped"] else r["done"] / max(r["wall_s"], 1e-9)
-    head = f"{r['part']:<12} {r['contacts']:>8,} {r['n_triplets']:>13,} "
+    head = f"{r['part']:<12} {r['scale']:>6} {r['contacts']:>8,} {r['n_triplets']:>13,} "
     if r["stopped"]:
         return (head + f"STOPPED at {100.0 * r['done'] / r['n_triplets']:.1f} % after {r['wall_s']:.0f} s "
                 f"({tps / 1e6:.2f} M triplets/s so far), peak RSS {r['rss_mib']:.0f} MiB, load {r['load1']:.2f}")
+    search = "-" if r["search_s"] is None else (f"{r['search_s']:.2f} "
+                                                f"({r['search_s'] / max(r['wall_s'] - r['search_s'], 1e-9):.2f}x)")
     s = (head + f"{r['kept']:>11,} {r['wall_s']:>8.2f} {r['cpu_s']:>8.2f} {tps / 1e6:>9.2f} "
-         f"{r['rss_mib']:>8.0f} {r['shard_bytes'] / 2**20:>10.1f} {r['load1']:>5.2f}")
+         f"{r['rss_mib']:>8.0f} {r['shard_bytes'] / 2**20:>10.1f} {r['load1']:>5.2f} "
+         f"{'-' if r['rows_us'] is None else format(r['rows_us'], '.2f'):>9} "
+         f"{search:>13} {r['best_q']:>7.4f}")
     if "naive_us" in r:
         fast_per = r["wall_s"] / r["n_triplets"]
         s += f" {r['naive_us']:>9.1f} {r['naive_us'] * 1e-6 / fast_per:>8.0f}x {r['max_dq']:>9.1e}"
     return s
 
 
-HEAD = (f"{'part':<12} {'contacts':>8} {'triplets':>13} {'kept':>11} {'wall s':>8} {'CPU s':>8} {'M tr/s':>9} "
-        f"{'RSS MiB':>8} {'shards MiB':>10} {'load':>5} {'naive us':>9} {'ratio':>9} {'max|dQ|':>9}")
+HEAD = (f"{'part':<12} {'scale':>6} {'contacts':>8} {'triplets':>13} {'kept':>11} {'wall s':>8} {'CPU s':>8} "
+        f"{'M tr/s':>9} {'RSS MiB':>8} {'shards MiB':>10} {'load':>5} {'rows us/g':>9} {'search s':>13} {'best Q':>7} "
+        f"{'naive us':>9} {'ratio':>9} {'max|dQ|':>9}")
 XHEAD = (f"{'part':<12} {'contacts':>8} {'pruned s':>9} {'exhaust s':>9} {'exh CPU s':>9} {'exh RSS':>8} "
          f"{'n_fc':>13} {'speed-up':>9} {'kept same':>9} {'best Q same':>11}")
 
@@ -329,7 +406,10 @@ def csv_list(text: str, cast=str) -> list:
 def parse(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--contacts", default="400", help="comma-separated contact counts (default 400, the paper's)")
-    ap.add_argument("--parts", default=",".join(PART_NAMES), help="comma-separated parts (default all three)")
+    ap.add_argument("--parts", default=",".join(PART_NAMES),
+                    help=f"comma-separated parts (default the three synthetic ones; also {', '.join(EXAMPLE_PARTS)})")
+    ap.add_argument("--scales", default="rho,paper", help="comma-separated torque scales: rho, paper or a length in mm "
+                                                           "(default rho,paper)")
     ap.add_argument("--compare-exhaustive", "--count-fc", action="store_true", dest="exhaustive",
                     help="also run each row with count_fc=True (the exhaustive path) and print the speed-up")
     ap.add_argument("--sample", type=int, default=2000, help="triplets in the naive loop's sample (default 2000)")
@@ -346,9 +426,11 @@ def main(argv=None) -> int:
     args = parse(argv)
     if args.one is not None:
         return run_one(json.loads(args.one))
-    counts, names = csv_list(args.contacts, int), csv_list(args.parts)
+    counts, names, scales = csv_list(args.contacts, int), csv_list(args.parts), csv_list(args.scales)
     for name in names:
         make_part(name)
+    for scale in scales:
+        parse_scale(float(scale) if scale not in ("rho", "paper") else scale)
     print(f"gripdesign add-part benchmark: contacts {counts}, parts {names}, workers {args.workers or os.cpu_count()}, "
           f"{os.cpu_count()} cores; load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}",
           flush=True)
@@ -358,11 +440,13 @@ def main(argv=None) -> int:
         print(f"warm-up (kernel compile or cache load): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
         for n in counts:
             for name in names:
-                rows.append(one_row(Path(tmp), name, n, args, False, not args.no_naive))
-                print(f"  {name} n={n}: {rows[-1]['wall_s']:.2f} s", flush=True)
-                if args.exhaustive:
-                    pairs.append((rows[-1], one_row(Path(tmp), name, n, args, True, False)))
-                    print(f"  {name} n={n} count_fc: {pairs[-1][1]['wall_s']:.2f} s", flush=True)
+                for scale in scales:
+                    scale = scale if scale in ("rho", "paper") else float(scale)
+                    rows.append(one_row(Path(tmp), name, n, args, False, not args.no_naive, scale))
+                    print(f"  {name} {scale} n={n}: {rows[-1]['wall_s']:.2f} s", flush=True)
+                    if args.exhaustive:
+                        pairs.append((rows[-1], one_row(Path(tmp), name, n, args, True, False, scale)))
+                        print(f"  {name} {scale} n={n} count_fc: {pairs[-1][1]['wall_s']:.2f} s", flush=True)
     print(HEAD)
     print("-" * len(HEAD))
     for r in rows:
