@@ -64,7 +64,7 @@ _STEP_TYPES = {".step", ".stp"}
 
 @dataclass(frozen=True, eq=False)
 class PartMesh:
-    """A repaired part mesh in the part's own frame (DESIGN.md "Units and frames").
+    """A repaired part mesh in the part's own frame (mm; docs/internals.md, "Conventions").
 
     vertices: (nv, 3) float64, mm, part frame; every vertex is used by a face.
     faces: (nf, 3) int64 vertex indices, winding consistent and outward
@@ -72,7 +72,7 @@ class PartMesh:
         (v1 - v0) x (v2 - v0) points out of the material).
     com: (3,) float64 mm, centre of mass of the uniform solid (convex hull's
         when the mesh is open and was accepted with ``allow_open``).
-    rho: float mm, max distance from com to a vertex (the wrench scale, DESIGN.md).
+    rho: float mm, max distance from com to a vertex (the default torque scale, docs/torque-scales.md).
     volume: float mm^3 > 0 (the convex hull's when open).
     repairs: human-readable notes of what was changed, in order.
     watertight: every edge shared by exactly two faces with opposite directions.

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from gripdesign.engine.bestq import best_grasp, sample_best
+from gripdesign.engine.bestq import SAMPLE, best_grasp, sample_best
 from gripdesign.engine.contacts import sample_contacts
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES, grasp_rows
@@ -40,7 +40,6 @@ MAX_NAME = 64
 MAX_WORKERS = 256
 STREAM_GRASPS = 1 << 18  # kept grasps turned into rows and written at a time (bounds memory)
 FEW_GRASPS = 10  # a part keeping fewer grasps than this gets its best Q and the ways out (add-part)
-SAMPLE_HINT = 20_000  # triplets of the other-scale estimate (engine.bestq.SAMPLE)
 _NAME_RE = re.compile(r"[\w][\w.\-+]{0,%d}" % (MAX_NAME - 1))
 
 
@@ -134,43 +133,23 @@ def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=N
     "enumeration").
     """
     g, lim = settings.grasp, settings.gripper
-    scale = g.torque_scale
     contacts = sample_contacts(mesh, n, g.seed)
-    length = scale.length(mesh.rho)
+    length = g.torque_scale.length(mesh.rho)
     cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, length, g.mu, g.cone_sides)
-    blocks = enumerate_blocks(cd, scale.kernel_bound(q_part, g.mu), lim.max_span_mm, lim.min_finger_spacing_mm,
-                              rho=length, workers=workers, executor=executor, count_fc=count_fc)
+    blocks = enumerate_blocks(cd, g.torque_scale.kernel_bound(q_part, g.mu), lim.max_span_mm,
+                              lim.min_finger_spacing_mm, rho=length, workers=workers, executor=executor,
+                              count_fc=count_fc)
     out = _Rows(root)
-    total, done, fc = math.comb(n, 3), 0, 0
+    total = math.comb(n, 3)
     try:
-        pend_t, pend_q, held = [], [], 0  # kept grasps not yet written, and how many
-        for b in blocks:
-            tris, qs = b.triplets, scale.scaled(b.quality, g.mu)
-            if qs is not b.quality:  # the paper's factor: keep exactly the Q above q_part at this scale
-                tris, qs = tris[qs > q_part], qs[qs > q_part]
-            pend_t.append(tris)
-            pend_q.append(qs)
-            held += len(qs)
-            fc += b.n_fc or 0
-            done += b.n_triplets
-            if held >= STREAM_GRASPS:
-                tris, qs = np.concatenate(pend_t), np.concatenate(pend_q)
-                cut = held - held % STREAM_GRASPS
-                for lo in range(0, cut, STREAM_GRASPS):
-                    out.add(contacts, settings, tris[lo:lo + STREAM_GRASPS], qs[lo:lo + STREAM_GRASPS])
-                pend_t, pend_q, held = [tris[cut:]], [qs[cut:]], held - cut
-            if progress is not None:
-                progress(done, total)
-        if pend_q:
-            out.add(contacts, settings, np.concatenate(pend_t), np.concatenate(pend_q))
-        out.close()
+        fc = _stream(blocks, out, contacts, settings, q_part, progress, total)
         res = dict(out.result(), contacts=contacts, n_triplets=total, n_fc=fc if count_fc else None)
         if res["n_grasps"] == 0:
             if message is not None:
                 message(f"no grasp has Q > {q_part:.4g}; searching the exact best Q over all {total:,} triplets ...")
             best, tri = best_grasp(cd, contacts.points, lim.max_span_mm, lim.min_finger_spacing_mm, rho=length,
                                    workers=workers, executor=executor, progress=progress)
-            res.update(best_q=float(scale.scaled(np.float64(best), g.mu)) if tri is not None else 0.0,
+            res.update(best_q=float(g.torque_scale.scaled(np.float64(best), g.mu)) if tri is not None else 0.0,
                        best_triplet=None if tri is None else tuple(int(x) for x in tri))
         if res["n_grasps"] < FEW_GRASPS:
             res["estimate"] = _estimate(mesh, contacts, settings)
@@ -182,6 +161,35 @@ def compute_fcgs(mesh, n: int, settings, q_part: float, workers=None, progress=N
     return res
 
 
+def _stream(blocks, out: "_Rows", contacts, settings, q_part: float, progress, total: int) -> int:
+    """Feed the kept grasps of the enumeration's blocks to out, STREAM_GRASPS at a time (the last
+    chunk shorter), at the torque scale's Q (on "paper": exactly those above q_part after the
+    factor); close out. Returns the blocks' force-closure count."""
+    g = settings.grasp
+    pend_t, pend_q, held, done, fc = [], [], 0, 0, 0  # kept grasps not yet written, and how many
+    for b in blocks:
+        tris, qs = b.triplets, g.torque_scale.scaled(b.quality, g.mu)
+        if qs is not b.quality:  # the paper's factor: keep exactly the Q above q_part at this scale
+            tris, qs = tris[qs > q_part], qs[qs > q_part]
+        pend_t.append(tris)
+        pend_q.append(qs)
+        held += len(qs)
+        fc += b.n_fc or 0
+        done += b.n_triplets
+        if held >= STREAM_GRASPS:
+            tris, qs = np.concatenate(pend_t), np.concatenate(pend_q)
+            cut = held - held % STREAM_GRASPS
+            for lo in range(0, cut, STREAM_GRASPS):
+                out.add(contacts, settings, tris[lo:lo + STREAM_GRASPS], qs[lo:lo + STREAM_GRASPS])
+            pend_t, pend_q, held = [tris[cut:]], [qs[cut:]], held - cut
+        if progress is not None:
+            progress(done, total)
+    if pend_q:
+        out.add(contacts, settings, np.concatenate(pend_t), np.concatenate(pend_q))
+    out.close()
+    return fc
+
+
 def _estimate(mesh, contacts, settings) -> dict | None:
     """The best Q of a seeded sample of triplets on the other torque scale worth trying ("paper" for
     "rho" and lengths, "rho" for "paper"): {"torque_scale", "best_q", "sample"}, a hint for the user."""
@@ -190,7 +198,7 @@ def _estimate(mesh, contacts, settings) -> dict | None:
     cd = contact_data(contacts.points, contacts.normals, contacts.tangents, mesh.com, other.length(mesh.rho), g.mu,
                       g.cone_sides)
     best, _ = sample_best(cd, contacts.points, lim.max_span_mm, lim.min_finger_spacing_mm)
-    return {"torque_scale": other.label, "best_q": float(other.scaled(np.float64(best), g.mu)), "sample": SAMPLE_HINT}
+    return {"torque_scale": other.label, "best_q": float(other.scaled(np.float64(best), g.mu)), "sample": SAMPLE}
 
 
 class _Rows:

@@ -86,7 +86,7 @@ class Settings:
 
 
 DEFAULT_TOML = """\
-# gripdesign project settings (DESIGN.md). Lengths in mm, angles in degrees,
+# gripdesign project settings (the README's Settings table). Lengths in mm, angles in degrees,
 # mass in kg, force in N. Every key is optional; these are the defaults.
 
 [grasp]
