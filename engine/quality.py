@@ -209,28 +209,33 @@ def _block_scratch(s: int) -> tuple:
     return np.zeros((16, 3)), np.zeros((20, s)), tri
 
 
+def _triplets(triplets) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
+
+
 def triplet_quality(cd: "ContactData", triplets: np.ndarray) -> np.ndarray:
     """Exact Q (0 when not FC) of triplets (m, 3) of contact ids into ContactData cd: (m,) float64."""
-    tris = np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
-    q, fc = _decide_many(tris, FC_EPS, *pack(cd), *_block_scratch(cd.tips.shape[1]))  # q_keep = 1e-9: full loop
+    q, fc = triplet_decisions(cd, triplets, FC_EPS)  # q_keep = 1e-9: the full loop
     return np.where(fc, q, 0.0)
 
 
 def triplet_decisions(cd: "ContactData", triplets: np.ndarray, q_keep: float) -> tuple[np.ndarray, np.ndarray]:
     """The enumeration's per-triplet decisions (value, is_fc) for triplets (m, 3), as with
     count_fc (every triplet decided): for tests and benchmarks."""
-    tris = np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
-    return _decide_many(tris, q_keep, *pack(cd), *_block_scratch(cd.tips.shape[1]))
+    tris = _triplets(triplets)
+    vals, fcs = np.zeros(len(tris)), np.zeros(len(tris), dtype=np.bool_)
+    _decide_many(tris, float(q_keep), *pack(cd), *_block_scratch(cd.tips.shape[1]), vals, fcs)
+    return vals, fcs
 
 
 def kept_decisions(cd: "ContactData", triplets: np.ndarray, q_keep: float) -> np.ndarray:
     """The default enumeration's per-triplet values (pruned scan, then the kept-only decision) for
     sorted triplets (m, 3) (i < j < k): (m,) float64, > max(q_keep, 1e-9) exactly for the kept
     grasps, and then the exact Q. For tests and benchmarks."""
-    tris = np.ascontiguousarray(np.asarray(triplets).reshape(-1, 3), dtype=np.int64)
-    if len(tris) and not (np.all(tris[:, 0] < tris[:, 1]) and np.all(tris[:, 1] < tris[:, 2])):
-        raise ValueError("kept_decisions needs sorted triplets (i < j < k)")
-    return _kept_many(tris, q_keep, *pack(cd), *_block_scratch(cd.tips.shape[1]))
+    tris = _triplets(triplets)
+    vals = np.zeros(len(tris))
+    _kept_many(tris, float(q_keep), *pack(cd), *_block_scratch(cd.tips.shape[1]), vals)  # ValueError unless sorted
+    return vals
 
 
 def grasp_quality(points, normals, tangents, com, rho, mu, s) -> np.ndarray:

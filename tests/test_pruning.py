@@ -222,6 +222,7 @@ def test_remembered_candidates_are_used():
     _, _, cd = _cd("box", 120)
     tris = np.array(list(itertools.combinations(range(40), 3)), dtype=np.int64)
     s3, ss, tri = quality._block_scratch(S)
-    vals = quality._kept_many(tris, 0.1, *pack(cd), s3, ss, tri)
+    vals = np.zeros(len(tris))
+    quality._kept_many(tris, 0.1, *pack(cd), s3, ss, tri, vals)
     assert np.all(tri[K.HINTS:K.HINTS + K._NHINT] >= 0) and (vals > 0.1).sum() > 0
     assert vals.tobytes() == kept_decisions(cd, tris, 0.1).tobytes()

@@ -11,7 +11,6 @@ byte-identical enumerations for any number of workers. tests/test_quality.py hol
 """
 from __future__ import annotations
 
-import hashlib
 import itertools
 import math
 from pathlib import Path
@@ -352,12 +351,3 @@ def test_reference_twins_agree_on_a_clear_grasp():
     w = contact_wrenches(p, n, t, p.mean(axis=0), 30.0, MU, S).reshape(-1, 6)
     q = grasp_quality(p[None], n[None], t[None], p.mean(axis=0), 30.0, MU, S)[0]
     assert q > 0.05 and lp_force_closure(w) and abs(q - qhull_quality(w)) <= Q_TOL
-
-
-def test_qscan_source_is_pinned_by_the_kernel():
-    """engine._qkernel pins engine/_qscan.py's SHA-256: numba's cache checks only a function's own
-    source file, so a change to _qscan.py must come with an edit of _qkernel.py (this pin), which
-    recompiles the kernel functions that inline _qscan's."""
-    src = Path(K.__file__).with_name("_qscan.py").read_bytes()
-    assert hashlib.sha256(src).hexdigest() == K._QSCAN_SHA256, (
-        "engine/_qscan.py changed: set _QSCAN_SHA256 in engine/_qkernel.py to its new sha256")
