@@ -1,16 +1,21 @@
 """The compiled quality kernel, gripdesign.engine._qkernel (C99); everything else is in pyproject.toml.
 
-`pip install .` compiles engine/_qkernel.c (which includes engine/_qscan.h and engine/_qloop.h) with
-the C compiler Python was built with. A build that fails stops the install with the compiler's
-message: there is no slower fallback. Flags (pyproject.toml explains the choice, with figures):
+`pip install .` compiles engine/_qkernel.c (the CPython module), engine/_qbase.c and engine/_qavx2.c
+(the kernel of engine/_qscan.h, _qloop.h and _qvariant.h, once for the target's baseline and once
+for AVX2, which the module picks at import where the CPU has it; engine/_qlayout.h) with the C
+compiler Python was built with, in about 5 s. A build that fails stops the install with the
+compiler's message: there is no slower fallback. Flags (pyproject.toml explains the choice, with
+figures):
 
-- -O3: the candidate loop's small fixed-size loops unroll and inline into one function.
+- -O3: GCC 12 vectorises loops (the pair scans) only at -O3; -O2 measured 1.2x (box-like) to 1.4x
+  (bottle-like) slower single-thread. -O3 only reorders instructions, never IEEE operations.
 - -ffp-contract=off: no fused multiply-add contraction, which GCC (GNU C mode) and clang would
   otherwise do where the target has FMA; every value is then the IEEE double result of the formula
   as written, the same bits on every machine. No -ffast-math or any flag that reassociates or
-  drops IEEE semantics (_qscan.h refuses to compile under __FAST_MATH__).
-- -fno-math-errno: sqrt need not set errno (it never can here: arguments are >= 0 or NaN); this
-  changes no value, only lets sqrt be one instruction, including in the vectorised pair scans.
+  drops IEEE semantics (_qlayout.h refuses to compile under __FAST_MATH__).
+- -fno-math-errno: sqrt need not set errno (only a negative argument would, which the kernel never
+  takes: its square roots are of sums of squares); this changes no value, only lets sqrt be one
+  instruction, which is what lets the pair scans vectorise.
 - -std=c99: the language the kernel is written in.
 """
 from setuptools import Extension, setup
@@ -34,8 +39,8 @@ setup(
     ext_modules=[
         Extension(
             "gripdesign.engine._qkernel",
-            sources=["engine/_qkernel.c"],
-            depends=["engine/_qscan.h", "engine/_qloop.h"],
+            sources=["engine/_qkernel.c", "engine/_qbase.c", "engine/_qavx2.c"],
+            depends=["engine/_qlayout.h", "engine/_qscan.h", "engine/_qloop.h", "engine/_qvariant.h"],
         )
     ],
     cmdclass={"build_ext": BuildExt},

@@ -1,13 +1,14 @@
 /* gripdesign.engine._qkernel: the compiled exact Ferrari-Canny kernel of engine.quality.
 
    The math (candidate facets, facet test, force-closure rules, pruning, remembered candidates and
-   their proofs, array layout) is in engine/quality.py's docstring; the pair scans and force-closure
-   tests are in _qscan.h, the candidate loop and the decisions in _qloop.h. This file is the
-   CPython module: it takes numpy arrays through the buffer protocol (checked: dtype, C order,
-   shapes, indices), releases the GIL around every loop (engine.quality.ThreadExecutor runs blocks
-   on several threads at once) and allocates nothing that outlives a call. C99; built by
-   `pip install .` (setup.py) with -O3 and -ffp-contract=off (no fused multiply-adds), so every
-   value is the IEEE double result of the formulas as written.
+   their proofs) is in engine/quality.py's docstring; the layout in _qlayout.h, the pair scans and
+   force-closure tests in _qscan.h, the candidate loop and the decisions in _qloop.h, the loops over
+   triplets in _qvariant.h (compiled twice: _qbase.c, _qavx2.c). This file is the CPython module:
+   it takes numpy arrays through the buffer protocol (checked: dtype, C order, shapes, indices),
+   runs the kernel copy for this CPU (ISA), releases the GIL around every loop
+   (engine.quality.ThreadExecutor runs blocks on several threads at once) and allocates nothing that
+   outlives a call. C99; built by `pip install .` (setup.py) with -O3 and -ffp-contract=off (no
+   fused multiply-adds), so every value is the IEEE double result of the formulas as written.
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -15,14 +16,15 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "_qloop.h"
+#include "_qlayout.h"
 
-static const Span NO_SPAN = {1.0, 0.0, 0.0}; /* gripper limits off */
+static const Kernel *K = &qk_kernel_base; /* the copy in use (PyInit__qkernel, _select_isa) */
 
 /* ------------------------------------------------------------------------------------------ buffers */
 enum { MAXHELD = 16 };
 typedef struct {
     Py_buffer b[MAXHELD];
+    int written[MAXHELD]; /* the kernel writes to b[i] */
     int n;
 } Held;
 
@@ -66,7 +68,7 @@ static void *hold(Held *h, PyObject *obj, const char *name, char kind, int writa
                      kind_name(kind));
         return NULL;
     }
-    h->n++;
+    h->written[h->n++] = writable;
     int ok = format_is(v, kind) && v->ndim == ndim;
     for (int d = 0; ok && d < ndim; d++) {
         if (shape[d] >= 0 && v->shape[d] != shape[d])
@@ -78,6 +80,14 @@ static void *hold(Held *h, PyObject *obj, const char *name, char kind, int writa
         PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous %s array of %d dimensions in the kernel's layout "
                      "(engine.quality.pack)", name, kind_name(kind), ndim);
         return NULL;
+    }
+    for (int i = 0; i < h->n - 1; i++) { /* the kernel writes through restrict pointers: no overlap with a write */
+        const Py_buffer *o = &h->b[i];
+        const char *a = v->buf, *b = o->buf;
+        if ((writable || h->written[i]) && a < b + o->len && b < a + v->len && v->len > 0 && o->len > 0) {
+            PyErr_Format(PyExc_ValueError, "%s shares memory with another argument", name);
+            return NULL;
+        }
     }
     return v->buf;
 }
@@ -167,17 +177,12 @@ static int parse_limits(PyObject *obj, Limits *lim)
 }
 
 /* rt, ut (3, n): the transposed r and u of ru; ok (n,): the pair scan's flags (zeroed). */
-typedef struct {
-    double *rt, *ut;
-    uint8_t *ok;
-} Scan;
-
 static int scan_alloc(Scan *sc, const Parts *P)
 {
     int64_t n = P->n;
     sc->rt = PyMem_RawMalloc(sizeof(double) * 3 * (size_t)(n > 0 ? n : 1));
     sc->ut = PyMem_RawMalloc(sizeof(double) * 3 * (size_t)(n > 0 ? n : 1));
-    sc->ok = PyMem_RawCalloc((size_t)(n > 0 ? n : 1), 1);
+    sc->ok = PyMem_RawCalloc((size_t)(n > 0 ? n : 1), sizeof(int64_t));
     if (!sc->rt || !sc->ut || !sc->ok) {
         PyMem_RawFree(sc->rt), PyMem_RawFree(sc->ut), PyMem_RawFree(sc->ok);
         PyErr_NoMemory();
@@ -197,54 +202,6 @@ static void scan_free(Scan *sc)
 }
 
 /* ------------------------------------------------------------------------------------------ the loops */
-typedef struct {
-    int64_t kept, n_fc, i, j;
-} BlockEnd;
-
-/* Decide every triplet i < j < k with i in [i0, i1), in lexicographic order, from pair (i0, j0);
-   see _decide_block's docstring. */
-static BlockEnd decide_block(int64_t i0, int64_t i1, int64_t j0, const Parts *P, const Scan *sc, double cos_a,
-                             double sin_a, Span span, double q_keep, int count_fc, int32_t *out_tri, double *out_q,
-                             int64_t cap, double *s3, double *ss, int64_t *tri)
-{
-    int64_t n = P->n, kept = 0, n_fc = count_fc ? 0 : -1;
-    Limits lim = scan_limits(sin_a, span);
-    double tq = fmax2(q_keep, FC_EPS) * (1.0 - SCAN_SLACK);
-    uint8_t *ok = sc->ok;
-    forget(tri);
-    for (int64_t i = i0; i < i1; i++) {
-        for (int64_t j = (i == i0 ? j0 : i + 1); j < n; j++) {
-            if (kept + n - j - 1 > cap)
-                return (BlockEnd){kept, n_fc, i, j};
-            if (count_fc)
-                pair_scan(i, j, sc->rt, sc->ut, n, lim, ok);
-            else
-                pair_scan_q(i, j, sc->rt, sc->ut, n, lim, tq, ok);
-            for (int64_t k = j + 1; k < n; k++) {
-                if (!ok[k])
-                    continue;
-                double q;
-                tri[0] = i, tri[1] = j, tri[2] = k;
-                if (count_fc) {
-                    int fc;
-                    q = decide(tri, P, cos_a, sin_a, span, q_keep, s3, ss, &fc);
-                    n_fc += fc;
-                    q = fc ? q : 0.0;
-                } else {
-                    q = decide_kept(tri, P, cos_a, span, q_keep, s3, ss);
-                }
-                if (q > q_keep && q > FC_EPS) {
-                    out_tri[3 * kept] = (int32_t)i, out_tri[3 * kept + 1] = (int32_t)j;
-                    out_tri[3 * kept + 2] = (int32_t)k;
-                    out_q[kept] = q;
-                    kept += 1;
-                }
-            }
-        }
-    }
-    return (BlockEnd){kept, n_fc, i1, 0};
-}
-
 PyDoc_STRVAR(decide_block_doc,
 "_decide_block(i0, i1, j0, ru, fv, ft, ck, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, s3, ss, tri)\n"
 "-> (n_kept, n_fc, i, j)\n\n"
@@ -290,7 +247,8 @@ static PyObject *py_decide_block(PyObject *self, PyObject *args)
         goto fail;
     BlockEnd end;
     Py_BEGIN_ALLOW_THREADS
-    end = decide_block(i0, i1, j0, &P, &sc, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, sq[0], s3, ss, tri);
+    end = K->decide_block(i0, i1, j0, &P, &sc, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, sq[0], s3, ss,
+                          tri);
     Py_END_ALLOW_THREADS
     scan_free(&sc);
     release(&h);
@@ -328,12 +286,7 @@ static PyObject *py_decide_many(PyObject *self, PyObject *args)
     if (!fcs)
         goto fail;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t r = 0; r < m; r++) {
-        int fc;
-        tri[0] = tris[3 * r], tri[1] = tris[3 * r + 1], tri[2] = tris[3 * r + 2];
-        vals[r] = decide(tri, &P, cos_a, sin_a, NO_SPAN, q_keep, s3, ss, &fc);
-        fcs[r] = (uint8_t)fc;
-    }
+    K->decide_many(tris, m, &P, cos_a, sin_a, q_keep, s3, ss, tri, vals, fcs);
     Py_END_ALLOW_THREADS
     release(&h);
     Py_RETURN_NONE;
@@ -370,14 +323,7 @@ static PyObject *py_kept_many(PyObject *self, PyObject *args)
     if (!vals || scan_alloc(&sc, &P) < 0)
         goto fail;
     Py_BEGIN_ALLOW_THREADS
-    Limits lim = scan_limits(sin_a, NO_SPAN);
-    double tq = fmax2(q_keep, FC_EPS) * (1.0 - SCAN_SLACK);
-    forget(tri);
-    for (Py_ssize_t r = 0; r < m; r++) {
-        tri[0] = tris[3 * r], tri[1] = tris[3 * r + 1], tri[2] = tris[3 * r + 2];
-        pair_scan_q(tri[0], tri[1], sc.rt, sc.ut, P.n, lim, tq, sc.ok);
-        vals[r] = sc.ok[tri[2]] ? decide_kept(tri, &P, cos_a, NO_SPAN, q_keep, s3, ss) : 0.0;
-    }
+    K->kept_many(tris, m, &P, &sc, cos_a, sin_a, q_keep, s3, ss, tri, vals);
     Py_END_ALLOW_THREADS
     scan_free(&sc);
     release(&h);
@@ -413,7 +359,7 @@ static PyObject *py_prefilter(PyObject *self, PyObject *args)
         || hold_parts(&h, &P, ru, fv, NULL, NULL) < 0 || hold_scratch(&h, &P, s3o, NULL, trio, 3, &s3, NULL, &tri) < 0
         || !tri_in_range(tri, &P))
         goto fail;
-    out = prefilter(tri, &P, sin_a, span, s3);
+    out = K->prefilter(tri, &P, sin_a, span, s3);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -431,7 +377,7 @@ static PyObject *py_scan_limits(PyObject *self, PyObject *args)
     Span span;
     if (!PyArg_ParseTuple(args, "dO:scan_limits", &sin_a, &spo) || !parse_span(spo, &span))
         return NULL;
-    Limits lim = scan_limits(sin_a, span);
+    Limits lim = K->scan_limits(sin_a, span);
     return Py_BuildValue("dddd", lim.thr, lim.coll, lim.hi, lim.lo);
 }
 
@@ -457,12 +403,20 @@ static PyObject *scan_call(PyObject *args, int with_q)
         PyErr_SetString(PyExc_ValueError, "pair scan: rt, ut (3, n), ok (n,) and 0 <= i < j < n");
         goto fail;
     }
+    int64_t n = sr[1], *flags = PyMem_RawCalloc((size_t)n, sizeof(int64_t)); /* the kernel's int64 flags */
+    if (!flags) {
+        PyErr_NoMemory();
+        goto fail;
+    }
     Py_BEGIN_ALLOW_THREADS
     if (with_q)
-        pair_scan_q(i, j, rt, ut, sr[1], lim, tq, ok);
+        K->pair_scan_q(i, j, rt, ut, n, lim, tq, flags);
     else
-        pair_scan(i, j, rt, ut, sr[1], lim, ok);
+        K->pair_scan(i, j, rt, ut, n, lim, flags);
     Py_END_ALLOW_THREADS
+    for (int64_t k = j + 1; k < n; k++)
+        ok[k] = flags[k] != 0;
+    PyMem_RawFree(flags);
     release(&h);
     Py_RETURN_NONE;
 fail:
@@ -499,7 +453,7 @@ static PyObject *py_geometry(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOO:_geometry", &trio, &ru, &s3o)
         || hold_piece(&h, &P, trio, ru, NULL, NULL, NULL, s3o, NULL, 3, &s3, NULL, &tri) < 0)
         goto fail;
-    geometry(tri, &P, s3);
+    K->geometry(tri, &P, s3);
     release(&h);
     Py_RETURN_NONE;
 fail:
@@ -525,7 +479,7 @@ static PyObject *py_pev_one(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_pev_one needs 0 <= cc < 6 and 0 <= ke, kv < s");
         goto fail;
     }
-    out = pev_one(tri, &P, cos_a, s3, (int)cc, ke, kv);
+    out = K->pev_one(tri, &P, cos_a, s3, (int)cc, ke, kv);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -551,7 +505,7 @@ static PyObject *py_e3_one(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_e3_one needs 0 <= e0, e1, e2 < s");
         goto fail;
     }
-    out = e3_one(tri, &P, s3, ss, e0, e1, e2);
+    out = K->e3_one(tri, &P, s3, ss, e0, e1, e2);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -579,7 +533,7 @@ static PyObject *py_triplet_q(PyObject *self, PyObject *args)
             PyErr_SetString(PyExc_ValueError, "tri holds a remembered candidate out of range");
             goto fail;
         }
-    out = triplet_q(tri, &P, cos_a, stop, s3, ss, use_hints);
+    out = K->triplet_q(tri, &P, cos_a, stop, s3, ss, use_hints);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -604,13 +558,50 @@ static PyObject *py_poly_poly(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_poly_poly needs 0 <= p < 3");
         goto fail;
     }
-    out = poly_poly(tri, &P, p);
+    out = K->poly_poly(tri, &P, p);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
     release(&h);
     return NULL;
 }
+
+/* ------------------------------------------------------------------------------------------ the copies */
+static const Kernel *best_kernel(void)
+{
+#if QK_HAVE_AVX2
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx2"))
+        return &qk_kernel_avx2;
+#endif
+    return &qk_kernel_base;
+}
+
+PyDoc_STRVAR(select_isa_doc,
+"_select_isa(name) -> the previous name: run the kernel copy compiled for name (\"baseline\", or \"avx2\"\n"
+"where this CPU has it; \"best\": the one chosen at import). Both give the same bits; for the tests that\n"
+"compare them. Not thread-safe against running kernels.");
+
+static PyObject *py_select_isa(PyObject *self, PyObject *args)
+{
+    const char *name, *before = K->isa;
+    if (!PyArg_ParseTuple(args, "s:_select_isa", &name))
+        return NULL;
+    const Kernel *best = best_kernel();
+    if (strcmp(name, "best") == 0)
+        K = best;
+    else if (strcmp(name, "baseline") == 0)
+        K = &qk_kernel_base;
+    else if (strcmp(name, best->isa) == 0)
+        K = best;
+    else
+        return PyErr_Format(PyExc_ValueError, "no kernel copy for %s on this CPU (baseline, %s)", name, best->isa);
+    return PyUnicode_FromString(before);
+}
+
+PyDoc_STRVAR(isa_doc, "_isa() -> the instruction set of the kernel copy in use (\"baseline\" or \"avx2\").");
+
+static PyObject *py_isa(PyObject *self, PyObject *noargs) { return PyUnicode_FromString(K->isa); }
 
 /* ------------------------------------------------------------------------------------------ the module */
 static PyMethodDef methods[] = {
@@ -626,6 +617,8 @@ static PyMethodDef methods[] = {
     {"_e3_one", py_e3_one, METH_VARARGS, e3_one_doc},
     {"triplet_q", py_triplet_q, METH_VARARGS, triplet_q_doc},
     {"_poly_poly", py_poly_poly, METH_VARARGS, poly_poly_doc},
+    {"_select_isa", py_select_isa, METH_VARARGS, select_isa_doc},
+    {"_isa", py_isa, METH_NOARGS, isa_doc},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {
@@ -636,6 +629,7 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC PyInit__qkernel(void)
 {
     PyObject *m = PyModule_Create(&module);
+    K = best_kernel();
     if (!m)
         return NULL;
     if (PyModule_AddObject(m, "FC_EPS", PyFloat_FromDouble(FC_EPS)) < 0

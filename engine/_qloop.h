@@ -1,10 +1,7 @@
 /* The candidate facets of the quality kernel: the loop over them, remembered candidates, decisions.
 
    The math (candidates, facet test, force-closure rules and their proofs, array layout) is in
-   engine/quality.py's docstring. C99, included once by engine/_qkernel.c after engine/_qscan.h.
-   Scratch tri (SCRATCH_INTS,) int64: the triplet, STOP (the index of the candidate where the loop
-   last stopped), CALLS, HINTS (remembered candidates, -1 = none), and per position of that list
-   TRIED and HITS (hinted()).
+   engine/quality.py's docstring, the layout in _qlayout.h. C99, included by _qvariant.h.
    Candidate index: (cc s + ke) s + kv for polygon + edge + vertex, 6 s^2 + (e0 s + e1) s + e2 for
    edge + edge + edge.
 */
@@ -12,16 +9,6 @@
 #define GRIPDESIGN_QLOOP_H
 
 #include "_qscan.h"
-
-#define FACET_TOL 1e-10  /* relative slack of the facet test (engine/quality.py) */
-#define ROBUST 1e-7      /* margins above this let the planar criterion decide FC without the candidate loop */
-#define NHINT 16         /* remembered candidates (engine/quality.py, "Remembered candidates") */
-#define HINT_SLACK 1e-12 /* a remembered candidate decides only below stop (1 - this) */
-#define PROBE 64         /* every PROBE-th call tries every position */
-#define HALVE 1024       /* the counts halve at HALVE */
-enum { STOP = 3, CALLS = 4, HINTS = 5, TRIED = HINTS + NHINT, HITS = HINTS + 2 * NHINT, SCRATCH_INTS = HINTS + 3 * NHINT };
-
-#define SS(row, k) ss[(row) * s + (k)]
 
 /* a[c, row, k] . d for fv */
 static inline double dv(const Parts *P, int64_t c, int row, int64_t k, double d0, double d1, double d2)
@@ -42,7 +29,7 @@ static inline double du(const Parts *P, int64_t c, int row, double d0, double d1
     double x2 = RU(P, a, R, 2) - RU(P, b, R, 2)
 
 /* Fill s3[GEO:GEO+5] for triplet tri: N = d01 x d02, M = N x d01, (1/|N|^2, 1/|M|^2, 0), d01, d02. */
-static void geometry(const int64_t *tri, const Parts *P, double *s3)
+static void geometry(const int64_t *tri, const Parts *P, double *restrict s3)
 {
     DR(P, tri[0], tri[1], d0, d1, d2);
     DR(P, tri[0], tri[2], e0, e1, e2);
@@ -58,7 +45,7 @@ static void geometry(const int64_t *tri, const Parts *P, double *s3)
 /* |a|^2 of the direction whose per-contact normals g are rows G..G+2 of s3. a_t is recovered from
    g0 - g1 = a_t x d01 and g0 - g2 = a_t x d02 in the basis (d01, d02, N) of geometry();
    a_f = g0 - a_t x r0. */
-static inline double a_norm2(const int64_t *tri, const Parts *P, const double *s3)
+static inline double a_norm2(const int64_t *tri, const Parts *P, const double *restrict s3)
 {
     double x = 0.0, y = 0.0, z = 0.0;
     for (int c = 0; c < 3; c++) {
@@ -83,9 +70,9 @@ static inline double a_norm2(const int64_t *tri, const Parts *P, const double *s
    direction (n2 not in (0, inf)) is ignored. */
 static inline double lower(double best, double num, double n2)
 {
-    if (!(n2 > 0.0) || !(n2 < INFINITY))
+    if (!((n2 > 0.0) & (n2 < INFINITY)))
         return best;
-    if (num <= 0.0 || best == INFINITY || (best > 0.0 && num * num < best * best * n2))
+    if ((num <= 0.0) | (best == INFINITY) | ((best > 0.0) & (num * num < best * best * n2)))
         return fmin2(best, num / sqrt(n2));
     return best;
 }
@@ -142,7 +129,7 @@ static inline void pev_null(double a0, double a1, double b0, double b2, double b
 
 /* Write the per-contact normals g of the polygon + edge + vertex hyperplane with null vector
    (lam, mu, nu1, nu2) to s3[G:G+3]; return |a|^2 (its offset is b = lam cos(alpha)). */
-static inline double pev_g(const int64_t *tri, const Parts *P, double *s3, double cos_a, Roles o, int64_t ke,
+static inline double pev_g(const int64_t *tri, const Parts *P, double *restrict s3, double cos_a, Roles o, int64_t ke,
                            int64_t kv, double lam, double mu, double nu1, double nu2)
 {
     double lc = lam * cos_a;
@@ -173,9 +160,9 @@ static inline double pev_h(const Parts *P, Roles o, int64_t ke, int64_t kv, doub
 /* +1 / -1 when the three facet-test values are all strictly below / above -tol / tol, else 0. */
 static inline double side(double d0, double d1, double d2, double tol)
 {
-    if (d0 < -tol && d1 < -tol && d2 < -tol)
+    if ((d0 < -tol) & (d1 < -tol) & (d2 < -tol))
         return 1.0;
-    if (d0 > tol && d1 > tol && d2 > tol)
+    if ((d0 > tol) & (d1 > tol) & (d2 > tol))
         return -1.0;
     return 0.0;
 }
@@ -183,12 +170,12 @@ static inline double side(double d0, double d1, double d2, double tol)
 /* Test values strictly on both sides: no facet (engine/quality.py, "Facet test"). */
 static inline int no_facet(double d0, double d1, double d2, double tol)
 {
-    return fmax2(d0, fmax2(d1, d2)) > tol && fmin2(d0, fmin2(d1, d2)) < -tol;
+    return (fmax2(d0, fmax2(d1, d2)) > tol) & (fmin2(d0, fmin2(d1, d2)) < -tol);
 }
 
 /* v of the one polygon + edge + vertex candidate (cc, ke, kv), inf when no facet: pev_loop's
    arithmetic for it, operation for operation, so the same bits (tests/test_pruning.py). */
-static double pev_one(const int64_t *tri, const Parts *P, double cos_a, double *s3, int cc, int64_t ke, int64_t kv)
+static double pev_one(const int64_t *tri, const Parts *P, double cos_a, double *restrict s3, int cc, int64_t ke, int64_t kv)
 {
     Roles o = pev_roles(tri, cc);
     int64_t ce = o.ce, cv = o.cv;
@@ -221,7 +208,7 @@ static double pev_one(const int64_t *tri, const Parts *P, double cos_a, double *
    (g_E - g_V).d_EV = 0 with g_P = lambda u_P, b = lambda cos(alpha), g_E = b q_E + mu_E e_E,
    g_V = b f_V + nu1 w1_V + nu2 w2_V. Returns the running minimum (once it is <= stop: at once,
    with that candidate's index in tri[STOP]). */
-static double pev_loop(int64_t *tri, const Parts *P, double cos_a, double *s3, double *ss, double stop, double best,
+static double pev_loop(int64_t *tri, const Parts *P, double cos_a, double *restrict s3, double *restrict ss, double stop, double best,
                        const int order[3])
 {
     int64_t s = P->s;
@@ -283,7 +270,7 @@ static const int E3_I[3] = {0, 0, 1}, E3_J[3] = {1, 2, 2}; /* the rows (i, j) of
 
 /* ss[ED + 3 plane + row, e]: per row (i, j) in ((0, 1), (0, 2), (1, 2)) with d = r_i - r_j, e . d and
    q . d of the first contact's edges (planes 0, 1), then of the second's (2, 3). */
-static inline void e3_setup(const int64_t *tri, const Parts *P, double *ss)
+static inline void e3_setup(const int64_t *tri, const Parts *P, double *restrict ss)
 {
     int64_t s = P->s;
     for (int row = 0; row < 3; row++) {
@@ -299,7 +286,7 @@ static inline void e3_setup(const int64_t *tri, const Parts *P, double *ss)
 }
 
 /* e3_setup's entries of row (i, j) for edge ea of contact i and edge eb of contact j. */
-static inline void e3_row(const int64_t *tri, const Parts *P, double *ss, int row, int64_t ea, int64_t eb)
+static inline void e3_row(const int64_t *tri, const Parts *P, double *restrict ss, int row, int64_t ea, int64_t eb)
 {
     int64_t s = P->s, ci = tri[E3_I[row]], cj = tri[E3_J[row]];
     DR(P, ci, cj, d0, d1, d2);
@@ -311,7 +298,7 @@ static inline void e3_row(const int64_t *tri, const Parts *P, double *ss, int ro
 
 /* Null vector (mu0, mu1, mu2, b) of rows [a0, a1, 0, a3], [b0, 0, b2, b3], [0, c1, c2, c3]
    (row (i, j): (g_i - g_j) . (r_i - r_j) = 0 with g_c = b q_c + mu_c e_c), structural zeros dropped. */
-static inline void e3_null(const double *ss, int64_t s, int64_t e0, int64_t e1, int64_t e2, double *n0, double *n1,
+static inline void e3_null(const double *restrict ss, int64_t s, int64_t e0, int64_t e1, int64_t e2, double *n0, double *n1,
                            double *n2, double *b)
 {
     double a0 = SS(ED, e0), a1 = -SS(ED + 6, e1), a3 = SS(ED + 3, e0) - SS(ED + 9, e1);
@@ -330,7 +317,7 @@ static inline void e3_null(const double *ss, int64_t s, int64_t e0, int64_t e1, 
 
 /* Write the per-contact normals g of the edge + edge + edge hyperplane with null vector
    (mu0, mu1, mu2, b) to s3[G:G+3]; return |a|^2. */
-static inline double e3_g(const int64_t *tri, const Parts *P, double *s3, const int64_t e[3], const double m[3],
+static inline double e3_g(const int64_t *tri, const Parts *P, double *restrict s3, const int64_t e[3], const double m[3],
                           double b)
 {
     for (int c = 0; c < 3; c++) {
@@ -357,7 +344,7 @@ static inline double e3_h(const int64_t *tri, const Parts *P, const int64_t e[3]
 }
 
 /* The candidate (e0, e1, e2) from its null vector: inf when no facet, else its v (best so far: inf). */
-static inline double e3_value(const int64_t *tri, const Parts *P, double *s3, const int64_t e[3], const double m[3],
+static inline double e3_value(const int64_t *tri, const Parts *P, double *restrict s3, const int64_t e[3], const double m[3],
                               double b, double best)
 {
     double tol = FACET_TOL * (fabs(m[0]) + fabs(m[1]) + fabs(m[2]) + fabs(b));
@@ -378,7 +365,7 @@ static inline double e3_value(const int64_t *tri, const Parts *P, double *s3, co
 
 /* v of the one edge + edge + edge candidate (e0, e1, e2), inf when no facet: e3_loop's arithmetic
    for it (only the rows it reads are filled), so the same bits (tests/test_pruning.py). */
-static double e3_one(const int64_t *tri, const Parts *P, double *s3, double *ss, int64_t e0, int64_t e1, int64_t e2)
+static double e3_one(const int64_t *tri, const Parts *P, double *restrict s3, double *restrict ss, int64_t e0, int64_t e1, int64_t e2)
 {
     int64_t e[3] = {e0, e1, e2};
     double m[3], b;
@@ -390,7 +377,7 @@ static double e3_one(const int64_t *tri, const Parts *P, double *s3, double *ss,
 }
 
 /* Every edge + edge + edge candidate, skipping non-facets: the running minimum, as pev_loop. */
-static double e3_loop(int64_t *tri, const Parts *P, double *s3, double *ss, double stop, double best)
+static double e3_loop(int64_t *tri, const Parts *P, double *restrict s3, double *restrict ss, double stop, double best)
 {
     int64_t s = P->s;
     e3_setup(tri, P, ss);
@@ -433,7 +420,7 @@ static inline void forget(int64_t *tri)
 /* The first remembered candidate's v below lim (moved to the front of the list), else inf.
    Position r is tried only while it pays: while at least 1 in 8 of its tries (tri[TRIED + r]) hit
    (tri[HITS + r]), and on every PROBE-th call; both counts halve at HALVE. */
-static inline double hinted(int64_t *tri, const Parts *P, double cos_a, double *s3, double *ss, double lim)
+static inline double hinted(int64_t *tri, const Parts *P, double cos_a, double *restrict s3, double *restrict ss, double lim)
 {
     int64_t s = P->s;
     tri[CALLS] += 1;
@@ -490,7 +477,7 @@ static inline void polygon_order(double v0, double v1, double v2, int order[3])
    use_hints: first try the remembered candidates in tri (engine/quality.py, "Remembered candidates"):
    one below stop (1 - HINT_SLACK) decides "Q <= stop" at once; else the loop runs as without them,
    and where it stops is remembered. */
-static double triplet_q(int64_t *tri, const Parts *P, double cos_a, double stop, double *s3, double *ss,
+static double triplet_q(int64_t *tri, const Parts *P, double cos_a, double stop, double *restrict s3, double *restrict ss,
                         int use_hints)
 {
     double v0 = poly_poly(tri, P, 0), v1 = poly_poly(tri, P, 1), v2 = poly_poly(tri, P, 2);
@@ -520,7 +507,7 @@ static double triplet_q(int64_t *tri, const Parts *P, double cos_a, double stop,
    FC: no candidate loop at all), else by the candidate loop when it runs to its end or drops to
    1e-9, else by finishing it down to 1e-9. */
 static inline double decide(int64_t *tri, const Parts *P, double cos_a, double sin_a, Span span, double q_keep,
-                            double *s3, double *ss, int *fc)
+                            double *restrict s3, double *restrict ss, int *fc)
 {
     double margin = prefilter(tri, P, sin_a, span, s3);
     *fc = 0;
@@ -550,8 +537,8 @@ static inline double decide(int64_t *tri, const Parts *P, double cos_a, double s
    iff Q is, and then it is the exact Q. The gripper limits exactly, then the candidate loop stopping
    at the bound (a grasp not in force closure has a candidate with v <= 0; prefilter's other tests
    are implied by pair_scan_q and the first candidates). */
-static inline double decide_kept(int64_t *tri, const Parts *P, double cos_a, Span span, double q_keep, double *s3,
-                                 double *ss)
+static inline double decide_kept(int64_t *tri, const Parts *P, double cos_a, Span span, double q_keep, double *restrict s3,
+                                 double *restrict ss)
 {
     if (!in_limits(tri, P, span))
         return 0.0;

@@ -1,56 +1,14 @@
-/* Pair scans and force-closure tests of the quality kernel (engine/_qkernel.c), and the row layout.
+/* Pair scans and force-closure tests of the quality kernel (C99; engine/_qkernel.c).
 
-   The math is in engine/quality.py's docstring ("Force closure", "Pruning by the bound"); this
-   file is C99, included once by engine/_qkernel.c (one translation unit, so everything inlines).
-   Every function evaluates its expressions in the order written, operation for operation, and
-   the build forbids contraction into fused multiply-adds (setup.py): the results are the IEEE
-   double results of exactly these formulas, the same bits on every machine.
-
-   Arrays (all C-contiguous, float64 unless said):
-     ru (n, 2, 3)  rows R, U: r = (p - c) / rho and the inward axis u of each contact
-     fv (n, 5, s, 3) rows TIP, EQ, EE, W1, W2 (engine.quality.pack)
-     ft (n, 5, s, s) rows QF, EF, FF, W1F, W2F
-     ck (n, s, 8)  the facet test's tables
-   scratch s3 (16, 3): GEO (5 rows), G (3), NF, W (6); ss (20, s): VT (7 rows), ED (12);
-   tri (SCRATCH_INTS,) int64 (engine/_qkernel.c).
+   The math is in engine/quality.py's docstring ("Force closure", "Pruning by the bound"); the
+   layout in _qlayout.h. Every function evaluates its expressions in the order written, operation
+   for operation, and the build forbids contraction into fused multiply-adds (setup.py): the results
+   are the IEEE double results of exactly these formulas, the same bits on every machine.
 */
 #ifndef GRIPDESIGN_QSCAN_H
 #define GRIPDESIGN_QSCAN_H
 
-#include <math.h>
-#include <stdint.h>
-
-#ifdef __FAST_MATH__
-#error "the gripdesign quality kernel must not be built with -ffast-math: it changes the exact results"
-#endif
-
-#define FC_EPS 1e-9            /* FC iff Q > 1e-9 */
-#define PREFILTER_SLACK 1e-12  /* necessary conditions reject only when violated by more than this */
-#define SCAN_SLACK 1e-9        /* the vectorised pair scan is looser still: it never rejects what prefilter passes */
-
-enum { R = 0, U = 1 };                                  /* rows of ru */
-enum { TIP = 0, EQ = 1, EE = 2, W1 = 3, W2 = 4 };       /* rows of fv */
-enum { QF = 0, EF = 1, FF = 2, W1F = 3, W2F = 4 };      /* rows of ft */
-enum { GEO = 0, G = 5, NF = 8, W = 9 };                 /* first rows in s3 */
-enum { VT = 0, ED = 8 };                                /* first rows in ss */
-
-/* The contact arrays of one part, read-only; s = pyramid sides. */
-typedef struct {
-    const double *ru, *fv, *ft, *ck;
-    int64_t n, s;
-} Parts;
-
-/* (rho mm, max_span_mm, min_spacing_mm): the gripper limits, 0 = off */
-typedef struct { double rho, max_span, min_spacing; } Span;
-
-/* scan_limits(): (normal, collinear, longest edge^2, shortest edge^2) in r units */
-typedef struct { double thr, coll, hi, lo; } Limits;
-
-#define RU(P, c, row, x) ((P)->ru[((c) * 2 + (row)) * 3 + (x)])
-#define FV(P, c, row, k, x) ((P)->fv[(((c) * 5 + (row)) * (P)->s + (k)) * 3 + (x)])
-#define FT(P, c, row, e, k) ((P)->ft[(((c) * 5 + (row)) * (P)->s + (e)) * (P)->s + (k)])
-#define CK(P, c, k, x) ((P)->ck[((c) * (P)->s + (k)) * 8 + (x)])
-#define S3(row, x) s3[(row) * 3 + (x)]
+#include "_qlayout.h"
 
 /* Python's max(a, b) and min(a, b) for floats (the kernel's definition): b if b > a (b < a), else a. */
 static inline double fmax2(double a, double b) { return b > a ? b : a; }
@@ -82,8 +40,8 @@ static inline Limits scan_limits(double sin_a, Span span)
    collinearity and gripper-limit tests. rt, ut: (3, n) r and u. The normal test
    |u . N| <= sin(alpha) |N| (N = d x e) gets the slack 1e-13 |d| |e|, far above the rounding of
    these products (~1e-15 |d| |e|): near-collinear triplets stay prefilter's call. */
-static void pair_scan(int64_t i, int64_t j, const double *rt, const double *ut, int64_t n, Limits lim,
-                      uint8_t *ok)
+static void pair_scan(int64_t i, int64_t j, const double *restrict rt, const double *restrict ut, int64_t n,
+                      Limits lim, int64_t *restrict ok)
 {
     const double *rx = rt, *ry = rt + n, *rz = rt + 2 * n, *ux = ut, *uy = ut + n, *uz = ut + 2 * n;
     double thr = lim.thr, coll = lim.coll, hi = lim.hi, lo = lim.lo;
@@ -106,7 +64,7 @@ static void pair_scan(int64_t i, int64_t j, const double *rt, const double *ut, 
         double worst = fmax2(fabs(si), fmax2(fabs(sj), fabs(sk)));
         double nl = sqrt(nn);
         double de = sqrt(l1 * l2);
-        ok[k] = (uint8_t)((worst <= thr * nl + 1e-13 * de) & (nl > coll * de) & (fmax2(l1, fmax2(l2, l3)) <= hi)
+        ok[k] = (int64_t)((worst <= thr * nl + 1e-13 * de) & (nl > coll * de) & (fmax2(l1, fmax2(l2, l3)) <= hi)
                           & (fmin2(l1, fmin2(l2, l3)) >= lo));
     }
 }
@@ -134,7 +92,7 @@ static inline int in_limits(const int64_t *tri, const Parts *P, Span span)
 /* The necessary conditions for force closure as a margin: the smallest of sin(alpha) - |u_i . n_f|
    and the straddle margins max_k f_ik . n_f, -min_k f_ik . n_f (< 0: not FC; -inf: collinear, or
    outside the gripper limits). Writes n_f = unit((r_1 - r_0) x (r_2 - r_0)) to s3[NF]. */
-static inline double prefilter(const int64_t *tri, const Parts *P, double sin_a, Span span, double *s3)
+static inline double prefilter(const int64_t *tri, const Parts *P, double sin_a, Span span, double *restrict s3)
 {
     int64_t a = tri[0], b = tri[1], c = tri[2];
     double d10 = RU(P, b, R, 0) - RU(P, a, R, 0), d11 = RU(P, b, R, 1) - RU(P, a, R, 1);
@@ -178,7 +136,7 @@ static inline double prefilter(const int64_t *tri, const Parts *P, double sin_a,
 /* The planar wrenches (f_x, f_y, p x f) about the centroid of the in-plane pyramid sections, in the
    frame ex = unit(r1 - r0), ey = n_f x ex, into s3[W:W+6]: how many (6 when each pyramid crosses
    the plane in two edges), -1 on more. */
-static inline int sections(const int64_t *tri, const Parts *P, double *s3)
+static inline int sections(const int64_t *tri, const Parts *P, double *restrict s3)
 {
     int64_t s = P->s, t0 = tri[0], t1 = tri[1], t2 = tri[2];
     double nf0 = S3(NF, 0), nf1 = S3(NF, 1), nf2 = S3(NF, 2);
@@ -230,7 +188,7 @@ static const int PLANES[20][6] = {
    The margin is min over the planes through 3 of the 6 planar wrenches of min(h(n), h(-n)) / |n|
    (> 0 iff the origin is strictly inside their hull; |n| < 1e-14 skipped). Returns +1 / -1 when it
    is above robust / below -robust (or the sections are not 6), else 0; no square roots. */
-static inline int planar_fc(const int64_t *tri, const Parts *P, double *s3, double robust)
+static inline int planar_fc(const int64_t *tri, const Parts *P, double *restrict s3, double robust)
 {
     if (sections(tri, P, s3) < 6)
         return -1;
@@ -275,8 +233,8 @@ static inline double cone_slack(double n0, double n1, double n2, double u0, doub
    opposite c), looser by 1e-13 |d| |e| than exact arithmetic (the terms are well conditioned:
    |N x u| is not formed as a difference); plus pair_scan's collinearity and gripper limits.
    tq = q (1 - 1e-9). Vectorised, branch-free. */
-static void pair_scan_q(int64_t i, int64_t j, const double *rt, const double *ut, int64_t n, Limits lim, double tq,
-                        uint8_t *ok)
+static void pair_scan_q(int64_t i, int64_t j, const double *restrict rt, const double *restrict ut, int64_t n,
+                        Limits lim, double tq, int64_t *restrict ok)
 {
     const double *rx = rt, *ry = rt + n, *rz = rt + 2 * n, *ux = ut, *uy = ut + n, *uz = ut + 2 * n;
     double sin_a = lim.thr, coll = lim.coll, hi = lim.hi, lo = lim.lo; /* sin(alpha) + 1e-9: looser */
@@ -297,7 +255,7 @@ static void pair_scan_q(int64_t i, int64_t j, const double *rt, const double *ut
         double mi = cone_slack(n0, n1, n2, ui0, ui1, ui2, sin_a, cos_a) - tq * sqrt(l3);
         double mj = cone_slack(n0, n1, n2, uj0, uj1, uj2, sin_a, cos_a) - tq * sqrt(l2);
         double mk = cone_slack(n0, n1, n2, ux[k], uy[k], uz[k], sin_a, cos_a) - tk;
-        ok[k] = (uint8_t)((fmin2(mi, fmin2(mj, mk)) >= -slack) & (nl > coll * de) & (fmax2(l1, fmax2(l2, l3)) <= hi)
+        ok[k] = (int64_t)((fmin2(mi, fmin2(mj, mk)) >= -slack) & (nl > coll * de) & (fmax2(l1, fmax2(l2, l3)) <= hi)
                           & (fmin2(l1, fmin2(l2, l3)) >= lo));
     }
 }

@@ -99,11 +99,14 @@ little (single-thread kernel time against none: box- and bottle-like at 2,000 co
 0.69x, sphere-like at 1,000 1.05x). Where a rejected triplet is rejected never changes the kept
 set or Q, and the list lives in each block's scratch.
 
-Cost and layout (engine._qkernel). Every compiled call or inlined body pays an
-atomic reference-count pair per array it receives, shared by the worker threads, so
-the data travels in four arrays (pack) and the loops work on raw views without a
-count. Kept triplets need the whole loop: sphere-like parts (~13 % kept at q = 0.1)
-stay the slow case.
+Cost and layout (engine._qkernel: C99, engine/_qkernel.c and its headers, compiled by
+`pip install .`). The data travels in four C-contiguous float64 arrays (pack) read through the
+buffer protocol; every loop runs with the GIL released, so ThreadExecutor's threads use all
+cores. The kernel is compiled twice from the same source, for the target's baseline and for AVX2
+(chosen at import when the CPU has it; the AVX2 copy vectorises the pair scans 4 doubles wide);
+contraction into fused multiply-adds is off, so both compute exactly the formulas as written and
+give the same bits (tests/test_quality_kernel.py). Kept triplets need the whole loop: sphere-like
+parts (~13 % kept at q = 0.1) stay the slow case.
 """
 from __future__ import annotations
 
@@ -201,9 +204,8 @@ def pack(cd: ContactData) -> tuple:
 
 
 def _block_scratch(s: int) -> tuple:
-    """Scratch for the compiled loops (engine._qkernel's layout): s3 (16,3), ss (20,s) float64,
-    tri (SCRATCH_INTS,) int64 (the triplet, then the remembered candidates: none yet). Allocated
-    here, in Python, so that they outlive the kernel's raw views."""
+    """Scratch for the compiled loops (engine/_qlayout.h): s3 (16,3), ss (20,s) float64, tri
+    (SCRATCH_INTS,) int64 (the triplet, then the remembered candidates: none yet)."""
     tri = np.zeros(SCRATCH_INTS, dtype=np.int64)
     tri[HINTS:HINTS + _NHINT] = -1
     return np.zeros((16, 3)), np.zeros((20, s)), tri

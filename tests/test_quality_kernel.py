@@ -11,8 +11,11 @@ byte-identical enumerations for any number of workers. tests/test_quality.py hol
 """
 from __future__ import annotations
 
+import importlib.machinery
 import itertools
 import math
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +35,7 @@ from gripdesign.engine.quality import (
     contact_data,
     enumerate_fcgs,
     grasp_quality,
+    kept_decisions,
     pack,
     triplet_blocks,
     triplet_decisions,
@@ -351,3 +355,107 @@ def test_reference_twins_agree_on_a_clear_grasp():
     w = contact_wrenches(p, n, t, p.mean(axis=0), 30.0, MU, S).reshape(-1, 6)
     q = grasp_quality(p[None], n[None], t[None], p.mean(axis=0), 30.0, MU, S)[0]
     assert q > 0.05 and lp_force_closure(w) and abs(q - qhull_quality(w)) <= Q_TOL
+
+
+# ----------------------------------------------------------------------------- the compiled module
+def test_the_kernel_is_the_compiled_extension():
+    """engine._qkernel is the C extension `pip install .` builds (no Python fallback exists)."""
+    assert K.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)), K.__file__
+    assert K._isa() in ("baseline", "avx2")
+
+
+@pytest.fixture
+def isa():
+    """Select a compiled copy of the kernel for one test (_select_isa), restoring the choice after."""
+    before = K._isa()
+    yield K._select_isa
+    K._select_isa(before)
+
+
+@pytest.mark.parametrize("name,count_fc", [("sphere", True), ("sphere", False), ("bottle", True), ("box", False)])
+def test_baseline_and_avx2_copies_give_the_same_bits(parts, isa, name, count_fc):
+    """The kernel compiled for the baseline and for AVX2 (engine/_qlayout.h): byte-identical
+    enumerations, decisions and Q, since neither contracts into fused multiply-adds."""
+    try:
+        isa("avx2")
+    except ValueError:
+        pytest.skip("this CPU has no AVX2: only the baseline copy runs here")
+    part = Part(parts[name].mesh, 90 if name == "sphere" else 120, seed=1)
+    tris = _random_triplets(len(part.contacts), 3000, seed=2)
+    runs = []
+    for which in ("baseline", "avx2"):
+        isa(which)
+        assert K._isa() == which
+        en = enumerate_fcgs(part.cd, 0.05, workers=2, count_fc=count_fc)
+        val, fc = triplet_decisions(part.cd, tris, 0.1)
+        runs.append((en.triplets.tobytes(), en.quality.tobytes(), en.n_fc, val.tobytes(), fc.tobytes(),
+                     quality.kept_decisions(part.cd, tris, 0.1).tobytes()))
+    assert runs[0] == runs[1]
+    assert len(runs[0][1]) > 0
+
+
+def test_the_kernel_releases_the_gil(parts):
+    """While one thread runs a long _decide_block, another runs Python: the main thread gets on
+    well before the kernel call ends (a kernel holding the GIL would block it to the end)."""
+    part = Part(parts["sphere"].mesh, 160)
+    packed, s = pack(part.cd), part.cd.tips.shape[1]
+    n = len(part.contacts)
+    out_tri, out_q = np.empty((n * n * n // 6, 3), dtype=np.int32), np.empty(n * n * n // 6)
+    started, times = threading.Event(), {}
+
+    def kernel():
+        started.set()
+        times["start"] = time.perf_counter()
+        K._decide_block(0, n, 1, *packed, (1.0, 0.0, 0.0), 0.0, True, out_tri, out_q, *quality._block_scratch(s))
+        times["end"] = time.perf_counter()
+
+    worker = threading.Thread(target=kernel)
+    worker.start()
+    started.wait()
+    time.sleep(0.001)  # lets the worker enter the kernel (it releases the GIL there)
+    times["main"] = time.perf_counter()
+    worker.join()
+    assert times["end"] - times["start"] > 0.2, "the call is too short to tell"
+    assert times["main"] - times["start"] < 0.5 * (times["end"] - times["start"])
+
+
+def test_bad_arguments_raise_instead_of_reading_out_of_bounds(parts):
+    """The module checks dtype, layout, shapes and indices: a clear exception, never a crash."""
+    cd = parts["box"].cd
+    ru, fv, ft, ck, cos_a, sin_a = pack(cd)
+    s3, ss, tri = quality._block_scratch(cd.tips.shape[1])
+    n = ru.shape[0]
+    with pytest.raises(ValueError, match="sorted"):
+        kept_decisions(cd, np.array([[0, 1, n]]), 0.1)
+    with pytest.raises(ValueError):
+        triplet_quality(cd, np.array([[0, 1, -1]]))
+    with pytest.raises(ValueError):
+        K._decide_many(np.zeros((2, 3), dtype=np.int64), 0.1, ru, fv, ft, ck, cos_a, sin_a, s3, ss, tri,
+                       np.zeros(3), np.zeros(2, dtype=np.bool_))  # out_vals of the wrong length
+    with pytest.raises((TypeError, ValueError)):
+        K._decide_many(np.zeros((2, 3), dtype=np.int32), 0.1, ru, fv, ft, ck, cos_a, sin_a, s3, ss, tri,
+                       np.zeros(2), np.zeros(2, dtype=np.bool_))  # int32 triplets
+    with pytest.raises((TypeError, ValueError)):
+        K._poly_poly(np.array([0, 1, 2]), np.asfortranarray(np.repeat(ru, 2, axis=2))[:, :, ::2], fv, 0)
+    with pytest.raises(ValueError):
+        K._decide_block(0, n, 1, ru, fv, ft, ck, cos_a, sin_a, (1.0, 0.0, 0.0), 0.1, False,
+                        np.empty((n - 1, 3), dtype=np.int32), np.empty(n - 1), s3, ss, tri)  # cap < n
+    with pytest.raises(ValueError):
+        K._decide_block(0, n + 1, 1, ru, fv, ft, ck, cos_a, sin_a, (1.0, 0.0, 0.0), 0.1, False,
+                        np.empty((n, 3), dtype=np.int32), np.empty(n), s3, ss, tri)  # block past n
+    with pytest.raises(ValueError):
+        K._pev_one(np.array([0, 1, 2]), ru, fv, ft, ck, cos_a, s3, 6, 0, 0)  # no role assignment 6
+    with pytest.raises((TypeError, ValueError)):
+        K.triplet_q(np.array([0, 1, 2]), ru, fv, ft, ck, cos_a, 0.1, s3, ss, True)  # tri without its scratch
+    bad = tri.copy()
+    bad[K.HINTS] = 10 ** 6
+    with pytest.raises(ValueError):
+        K.triplet_q(bad, ru, fv, ft, ck, cos_a, 0.1, s3, ss, True)  # a remembered candidate out of range
+    ro = s3.copy()
+    ro.flags.writeable = False
+    with pytest.raises((TypeError, ValueError)):
+        K._geometry(np.array([0, 1, 2]), ru, ro)  # read-only scratch
+    big = np.zeros(48 + 20 * cd.tips.shape[1])  # scratch s3 and ss overlapping in memory
+    with pytest.raises(ValueError, match="shares memory"):
+        K._e3_one(np.array([0, 1, 2]), ru, fv, ft, ck, big[:48].reshape(16, 3), big[40:40 + ss.size].reshape(ss.shape),
+                  0, 0, 0)

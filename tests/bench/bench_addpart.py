@@ -108,6 +108,7 @@ projected from that row's 199 s, far from the 60 s target; its cost is the rows 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -127,7 +128,7 @@ sys.path.insert(0, str(HERE.parent))  # tests/: reference.py (the naive twin)
 
 from reference import reference_quality  # noqa: E402
 
-from gripdesign.engine.quality import contact_data, triplet_quality  # noqa: E402
+from gripdesign.engine.quality import contact_data, enumerate_fcgs, triplet_quality  # noqa: E402
 from gripdesign.store.catalog import Project  # noqa: E402
 from gripdesign.store.parts import AddRequest, add_part  # noqa: E402
 
@@ -163,7 +164,8 @@ def sample_triplets(n: int, m: int, seed: int) -> np.ndarray:
 
 
 def warm_up(proj: Path) -> float:
-    """Compile (or load the cached) numba kernel on a 20-contact part; returns seconds."""
+    """One add-part of a 20-contact part (imports, first calls; a numba build compiles or loads its
+    cache here); returns seconds."""
     t0 = time.perf_counter()
     stl = proj.parent / "warmup.stl"
     trimesh.creation.icosphere(subdivisions=1, radius=10.0).export(str(stl))
@@ -179,6 +181,41 @@ def shard_bytes(proj: Path, part_id: int) -> int:
         if folder.is_dir():
             total += sum(f.stat().st_size for f in folder.iterdir() if f.is_file())
     return total
+
+
+def shard_hashes(proj: Path, part_id: int) -> dict[str, str]:
+    """sha256 of each committed parquet shard of the part (fcgs + labels), by relative path."""
+    out = {}
+    for kind in ("fcgs", "labels"):
+        folder = proj / kind / f"part_id={part_id}"
+        if folder.is_dir():
+            for f in sorted(folder.iterdir()):
+                if f.is_file():
+                    out[f"{kind}/{f.name}"] = hashlib.sha256(f.read_bytes()).hexdigest()
+    return out
+
+
+def kernel_only(proj: Path, name: str, workers: int | None, count_fc: bool) -> dict:
+    """The enumeration alone (engine.quality.enumerate_fcgs on the stored contacts, no rows or shards):
+    wall and process CPU seconds (all threads), and a sha256 of the kept triplets and their Q."""
+    with Project.open(proj, read_only=True) as pr:
+        row = pr.part(name)
+        c = pr.contacts(row["part_id"])
+        g = pr.settings.grasp
+    cd = contact_data(c.points, c.normals, c.tangents, [row["com_x"], row["com_y"], row["com_z"]], row["rho"],
+                      g.mu, g.cone_sides)
+    c0, t0 = cpu_self(), time.perf_counter()
+    en = enumerate_fcgs(cd, row["q_part"], workers=workers, count_fc=count_fc)
+    wall, cpu = time.perf_counter() - t0, cpu_self() - c0
+    digest = hashlib.sha256(en.triplets.tobytes() + en.quality.tobytes()).hexdigest()
+    return {"kernel_wall_s": wall, "kernel_cpu_s": cpu, "kernel_sha": digest}
+
+
+def kernel_build() -> str:
+    """Which kernel this interpreter imports: "C" (the extension) or "numba" (a .py module)."""
+    import gripdesign.engine._qkernel as k
+
+    return "numba" if k.__file__.endswith(".py") else "C"
 
 
 def hwm_mib(pid: int | str = "self") -> float:
@@ -224,7 +261,9 @@ def run_one(spec: dict) -> int:
     cpu = cpu_self() - c0
     row = {"warm_s": warm_s, "wall_s": wall, "cpu_s": cpu, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
            "kept": res["n_grasps"], "labelings": res["n_labelings"], "best_q": res["best_q"] or 0.0,
-           "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib()}
+           "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib(),
+           "shards": shard_hashes(proj, res["part_id"]), "build": kernel_build()}
+    row.update(kernel_only(proj, spec["name"], spec["workers"], spec["count_fc"]))
     out.write_text(json.dumps(row))
     return 0
 
@@ -236,7 +275,8 @@ def spawn(spec: dict, time_limit: float | None) -> dict:
 
     Peak RSS is the child's VmHWM (its own report at the end, else the last poll of /proc/PID)."""
     t0 = time.perf_counter()
-    child = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(spec)])
+    child = subprocess.Popen([spec.get("python") or sys.executable, str(Path(__file__).resolve()), "--one",
+                              json.dumps(spec)])
     stopped, rss = False, float("nan")
     while True:
         h = hwm_mib(child.pid)  # VmHWM is already a running peak; nan once the child has exited
@@ -276,8 +316,9 @@ def naive_compare(proj: Path, name: str, n: int, sample: int, seed: int) -> dict
     return {"naive_us": naive_s / len(tris) * 1e6, "max_dq": dq, "sample": len(tris)}
 
 
-def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool) -> dict:
-    """A fresh project, one child add-part, the naive comparison; the project is removed after."""
+def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool, python: str | None = None) -> dict:
+    """A fresh project, one child add-part (with interpreter python, default this one), the naive
+    comparison; the project is removed after."""
     with tempfile.TemporaryDirectory(prefix=f"{name}-{n}-", dir=tmp) as d:
         root = Path(d)
         proj = root / "proj"
@@ -285,7 +326,8 @@ def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool) -> 
         stl = root / f"{name}.stl"
         make_part(name).export(str(stl))
         spec = {"proj": str(proj), "stl": str(stl), "name": name, "contacts": n, "workers": args.workers,
-                "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt")}
+                "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt"),
+                "python": python}
         load1 = os.getloadavg()[0]
         r = spawn(spec, args.time_limit)
         r.update(part=name, contacts=n, load1=load1, count_fc=count_fc)
@@ -322,6 +364,43 @@ def fmt_x(p: dict, x: dict) -> str:
             f"{str(p['kept'] == x['kept']):>9} {str(p['best_q'] == x['best_q']):>11}")
 
 
+def side_by_side(tmp: Path, name: str, n: int, args, index: int) -> list[dict]:
+    """One row per interpreter (this one first on even rows, last on odd ones: drift cancels)."""
+    pythons = [sys.executable] + csv_list(args.python)
+    order = pythons if index % 2 == 0 else pythons[::-1]
+    got = {}
+    for py in order:
+        r = one_row(tmp, name, n, args, args.exhaustive, False, python=py)
+        r["python"] = py
+        got[py] = r
+        print(f"  {name} n={n} [{r.get('build', '?')}, {py}]: kernel {r.get('kernel_wall_s', 0):.2f} s, "
+              f"add-part {r['wall_s']:.2f} s", flush=True)
+    return [got[py] for py in pythons]
+
+
+SBS_HEAD = (f"{'part':<12} {'contacts':>8} {'build':<6} {'kept':>11} {'kernel s':>9} {'kern CPU':>9} "
+            f"{'add-part s':>10} {'CPU s':>8} {'load':>5} {'kernel x':>9} {'CPU x':>7} {'shards same':>11}")
+
+
+def print_side_by_side(builds: list[list[dict]]) -> None:
+    """The --python table: per row and build, kernel wall / CPU s (enumeration only, all threads),
+    add-part wall / CPU s; x: this build's time / the other's (< 1: this one is faster); shards
+    same: the part's parquet shards have the same sha256, file by file, as this interpreter's."""
+    print(SBS_HEAD)
+    print("-" * len(SBS_HEAD))
+    for group in builds:
+        base = group[0]
+        for r in group:
+            if r["stopped"]:
+                print(f"{r['part']:<12} {r['contacts']:>8,} (stopped by --time-limit)")
+                continue
+            x = "" if r is base else (f"{base['kernel_wall_s'] / r['kernel_wall_s']:>8.2f}x "
+                                      f"{base['kernel_cpu_s'] / r['kernel_cpu_s']:>6.2f}x "
+                                      f"{str(r['shards'] == base['shards'] and r['kernel_sha'] == base['kernel_sha']):>11}")
+            print(f"{r['part']:<12} {r['contacts']:>8,} {r['build']:<6} {r['kept']:>11,} {r['kernel_wall_s']:>9.2f} "
+                  f"{r['kernel_cpu_s']:>9.2f} {r['wall_s']:>10.2f} {r['cpu_s']:>8.2f} {r['load1']:>5.2f} {x}")
+
+
 def csv_list(text: str, cast=str) -> list:
     return [cast(t.strip()) for t in text.split(",") if t.strip()]
 
@@ -338,6 +417,10 @@ def parse(argv):
     ap.add_argument("--seed", type=int, default=0, help="seed of the triplet sample")
     ap.add_argument("--tmp", default=None, help="folder for the temporary projects (default $TMPDIR)")
     ap.add_argument("--time-limit", type=float, default=None, help="stop a child after this many seconds")
+    ap.add_argument("--python", default=None,
+                    help="comma-separated other interpreters (e.g. another venv's python with another kernel "
+                         "build): every row runs with this one and each of them, alternating, and the table "
+                         "compares kernel and add-part times and the shards' sha256")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     return ap.parse_args(argv)
 
@@ -352,17 +435,24 @@ def main(argv=None) -> int:
     print(f"gripdesign add-part benchmark: contacts {counts}, parts {names}, workers {args.workers or os.cpu_count()}, "
           f"{os.cpu_count()} cores; load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}",
           flush=True)
-    rows, pairs = [], []
+    rows, pairs, builds = [], [], []
     with tempfile.TemporaryDirectory(prefix="gripdesign-bench-", dir=args.tmp) as tmp:
         Project.init(Path(tmp) / "warm" / "proj").close()
         print(f"warm-up (kernel compile or cache load): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
         for n in counts:
             for name in names:
+                if args.python:
+                    builds.append(side_by_side(Path(tmp), name, n, args, len(builds)))
+                    continue
                 rows.append(one_row(Path(tmp), name, n, args, False, not args.no_naive))
                 print(f"  {name} n={n}: {rows[-1]['wall_s']:.2f} s", flush=True)
                 if args.exhaustive:
                     pairs.append((rows[-1], one_row(Path(tmp), name, n, args, True, False)))
                     print(f"  {name} n={n} count_fc: {pairs[-1][1]['wall_s']:.2f} s", flush=True)
+    if builds:
+        print_side_by_side(builds)
+        print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return 0
     print(HEAD)
     print("-" * len(HEAD))
     for r in rows:
