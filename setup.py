@@ -39,7 +39,7 @@ setup(
     ext_modules=[
         Extension(
             "gripdesign.engine._qkernel",
-            sources=["engine/_qkernel.c", "engine/_qbase.c", "engine/_qavx2.c"],
+            sources=["engine/_qkernel.c", "engine/_qbase.c", "engine/_qbase5.c", "engine/_qavx2.c", "engine/_qavx2_5.c"],
             depends=["engine/_qlayout.h", "engine/_qscan.h", "engine/_qloop.h", "engine/_qvariant.h"],
         )
     ],

@@ -1,4 +1,4 @@
-/* The quality kernel compiled for the target's baseline instruction set (_qlayout.h). */
+/* The quality kernel for the target's baseline instruction set, any pyramid (_qlayout.h). */
 #define QK_TABLE qk_kernel_base
-#define QK_ISA "baseline"
+#define QK_NAME "baseline"
 #include "_qvariant.h"

@@ -3,12 +3,13 @@
    The math (candidate facets, facet test, force-closure rules, pruning, remembered candidates and
    their proofs) is in engine/quality.py's docstring; the layout in _qlayout.h, the pair scans and
    force-closure tests in _qscan.h, the candidate loop and the decisions in _qloop.h, the loops over
-   triplets in _qvariant.h (compiled twice: _qbase.c, _qavx2.c). This file is the CPython module:
-   it takes numpy arrays through the buffer protocol (checked: dtype, C order, shapes, indices),
-   runs the kernel copy for this CPU (ISA), releases the GIL around every loop
-   (engine.quality.ThreadExecutor runs blocks on several threads at once) and allocates nothing that
-   outlives a call. C99; built by `pip install .` (setup.py) with -O3 and -ffp-contract=off (no
-   fused multiply-adds), so every value is the IEEE double result of the formulas as written.
+   triplets in _qvariant.h (compiled four times: _qbase.c, _qbase5.c, _qavx2.c, _qavx2_5.c). This
+   file is the CPython module: it takes numpy arrays through the buffer protocol (checked: dtype, C
+   order, shapes, indices, no overlap with what it writes), runs the compiled copy for this CPU and
+   pyramid, releases the GIL around every loop (engine.quality.ThreadExecutor runs blocks on several
+   threads at once) and allocates nothing that outlives a call. C99; built by `pip install .`
+   (setup.py) with -O3 and -ffp-contract=off (no fused multiply-adds), so every value is the IEEE
+   double result of the formulas as written.
 */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -18,7 +19,31 @@
 
 #include "_qlayout.h"
 
-static const Kernel *K = &qk_kernel_base; /* the copy in use (PyInit__qkernel, _select_isa) */
+/* The compiled copies (_qlayout.h) the module can run: for any pyramid, and (where not NULL) the one
+   for 5-sided pyramids, which it runs when s = 5. */
+typedef struct {
+    const char *name;
+    const Kernel *any, *fixed;
+    int avx2;
+} Choice;
+
+static const Choice CHOICES[] = {
+    {"baseline", &qk_kernel_base, NULL, 0},
+    {"baseline/s5", &qk_kernel_base, &qk_kernel_base5, 0},
+#if QK_HAVE_AVX2
+    {"avx2", &qk_kernel_avx2, NULL, 1},
+    {"avx2/s5", &qk_kernel_avx2, &qk_kernel_avx2_5, 1},
+#endif
+};
+enum { NCHOICES = sizeof(CHOICES) / sizeof(CHOICES[0]) };
+
+static const Choice *CHOSEN = &CHOICES[1]; /* set at import (PyInit__qkernel), or by _select */
+
+/* The copy for contact arrays P (its pyramid's sides). */
+static const Kernel *kernel_for(const Parts *P)
+{
+    return CHOSEN->fixed && P->s == CHOSEN->fixed->sides ? CHOSEN->fixed : CHOSEN->any;
+}
 
 /* ------------------------------------------------------------------------------------------ buffers */
 enum { MAXHELD = 16 };
@@ -247,7 +272,7 @@ static PyObject *py_decide_block(PyObject *self, PyObject *args)
         goto fail;
     BlockEnd end;
     Py_BEGIN_ALLOW_THREADS
-    end = K->decide_block(i0, i1, j0, &P, &sc, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, sq[0], s3, ss,
+    end = kernel_for(&P)->decide_block(i0, i1, j0, &P, &sc, cos_a, sin_a, span, q_keep, count_fc, out_tri, out_q, sq[0], s3, ss,
                           tri);
     Py_END_ALLOW_THREADS
     scan_free(&sc);
@@ -286,7 +311,7 @@ static PyObject *py_decide_many(PyObject *self, PyObject *args)
     if (!fcs)
         goto fail;
     Py_BEGIN_ALLOW_THREADS
-    K->decide_many(tris, m, &P, cos_a, sin_a, q_keep, s3, ss, tri, vals, fcs);
+    kernel_for(&P)->decide_many(tris, m, &P, cos_a, sin_a, q_keep, s3, ss, tri, vals, fcs);
     Py_END_ALLOW_THREADS
     release(&h);
     Py_RETURN_NONE;
@@ -323,7 +348,7 @@ static PyObject *py_kept_many(PyObject *self, PyObject *args)
     if (!vals || scan_alloc(&sc, &P) < 0)
         goto fail;
     Py_BEGIN_ALLOW_THREADS
-    K->kept_many(tris, m, &P, &sc, cos_a, sin_a, q_keep, s3, ss, tri, vals);
+    kernel_for(&P)->kept_many(tris, m, &P, &sc, cos_a, sin_a, q_keep, s3, ss, tri, vals);
     Py_END_ALLOW_THREADS
     scan_free(&sc);
     release(&h);
@@ -359,7 +384,7 @@ static PyObject *py_prefilter(PyObject *self, PyObject *args)
         || hold_parts(&h, &P, ru, fv, NULL, NULL) < 0 || hold_scratch(&h, &P, s3o, NULL, trio, 3, &s3, NULL, &tri) < 0
         || !tri_in_range(tri, &P))
         goto fail;
-    out = K->prefilter(tri, &P, sin_a, span, s3);
+    out = kernel_for(&P)->prefilter(tri, &P, sin_a, span, s3);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -377,7 +402,7 @@ static PyObject *py_scan_limits(PyObject *self, PyObject *args)
     Span span;
     if (!PyArg_ParseTuple(args, "dO:scan_limits", &sin_a, &spo) || !parse_span(spo, &span))
         return NULL;
-    Limits lim = K->scan_limits(sin_a, span);
+    Limits lim = CHOSEN->any->scan_limits(sin_a, span);
     return Py_BuildValue("dddd", lim.thr, lim.coll, lim.hi, lim.lo);
 }
 
@@ -410,9 +435,9 @@ static PyObject *scan_call(PyObject *args, int with_q)
     }
     Py_BEGIN_ALLOW_THREADS
     if (with_q)
-        K->pair_scan_q(i, j, rt, ut, n, lim, tq, flags);
+        CHOSEN->any->pair_scan_q(i, j, rt, ut, n, lim, tq, flags);
     else
-        K->pair_scan(i, j, rt, ut, n, lim, flags);
+        CHOSEN->any->pair_scan(i, j, rt, ut, n, lim, flags);
     Py_END_ALLOW_THREADS
     for (int64_t k = j + 1; k < n; k++)
         ok[k] = flags[k] != 0;
@@ -453,7 +478,7 @@ static PyObject *py_geometry(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOO:_geometry", &trio, &ru, &s3o)
         || hold_piece(&h, &P, trio, ru, NULL, NULL, NULL, s3o, NULL, 3, &s3, NULL, &tri) < 0)
         goto fail;
-    K->geometry(tri, &P, s3);
+    kernel_for(&P)->geometry(tri, &P, s3);
     release(&h);
     Py_RETURN_NONE;
 fail:
@@ -479,7 +504,7 @@ static PyObject *py_pev_one(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_pev_one needs 0 <= cc < 6 and 0 <= ke, kv < s");
         goto fail;
     }
-    out = K->pev_one(tri, &P, cos_a, s3, (int)cc, ke, kv);
+    out = kernel_for(&P)->pev_one(tri, &P, cos_a, s3, (int)cc, ke, kv);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -505,7 +530,7 @@ static PyObject *py_e3_one(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_e3_one needs 0 <= e0, e1, e2 < s");
         goto fail;
     }
-    out = K->e3_one(tri, &P, s3, ss, e0, e1, e2);
+    out = kernel_for(&P)->e3_one(tri, &P, s3, ss, e0, e1, e2);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -533,7 +558,7 @@ static PyObject *py_triplet_q(PyObject *self, PyObject *args)
             PyErr_SetString(PyExc_ValueError, "tri holds a remembered candidate out of range");
             goto fail;
         }
-    out = K->triplet_q(tri, &P, cos_a, stop, s3, ss, use_hints);
+    out = kernel_for(&P)->triplet_q(tri, &P, cos_a, stop, s3, ss, use_hints);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -558,7 +583,7 @@ static PyObject *py_poly_poly(PyObject *self, PyObject *args)
         PyErr_SetString(PyExc_ValueError, "_poly_poly needs 0 <= p < 3");
         goto fail;
     }
-    out = K->poly_poly(tri, &P, p);
+    out = kernel_for(&P)->poly_poly(tri, &P, p);
     release(&h);
     return PyFloat_FromDouble(out);
 fail:
@@ -567,41 +592,64 @@ fail:
 }
 
 /* ------------------------------------------------------------------------------------------ the copies */
-static const Kernel *best_kernel(void)
+static int cpu_has_avx2(void)
 {
 #if QK_HAVE_AVX2
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx2"))
-        return &qk_kernel_avx2;
+    return __builtin_cpu_supports("avx2");
+#else
+    return 0;
 #endif
-    return &qk_kernel_base;
 }
 
-PyDoc_STRVAR(select_isa_doc,
-"_select_isa(name) -> the previous name: run the kernel copy compiled for name (\"baseline\", or \"avx2\"\n"
-"where this CPU has it; \"best\": the one chosen at import). Both give the same bits; for the tests that\n"
-"compare them. Not thread-safe against running kernels.");
-
-static PyObject *py_select_isa(PyObject *self, PyObject *args)
+/* The fastest copies this CPU runs: AVX2 where it has it, the 5-sided copy for s = 5. */
+static const Choice *best_choice(void)
 {
-    const char *name, *before = K->isa;
-    if (!PyArg_ParseTuple(args, "s:_select_isa", &name))
+    const Choice *best = &CHOICES[1];
+    for (int i = 0; i < NCHOICES; i++)
+        if (CHOICES[i].fixed && (!CHOICES[i].avx2 || cpu_has_avx2()))
+            best = &CHOICES[i];
+    return best;
+}
+
+PyDoc_STRVAR(kernels_doc, "_kernels() -> the names of the compiled copies this CPU can run (_qlayout.h).");
+
+static PyObject *py_kernels(PyObject *self, PyObject *noargs)
+{
+    PyObject *out = PyList_New(0);
+    for (int i = 0; out && i < NCHOICES; i++) {
+        PyObject *name = (!CHOICES[i].avx2 || cpu_has_avx2()) ? PyUnicode_FromString(CHOICES[i].name) : NULL;
+        if (name && PyList_Append(out, name) < 0)
+            Py_CLEAR(out);
+        Py_XDECREF(name);
+    }
+    return out;
+}
+
+PyDoc_STRVAR(kernel_doc, "_kernel() -> the name of the compiled copy in use (\"avx2/s5\": AVX2, with the 5-sided "
+                         "copy for s = 5).");
+
+static PyObject *py_kernel(PyObject *self, PyObject *noargs) { return PyUnicode_FromString(CHOSEN->name); }
+
+PyDoc_STRVAR(select_doc,
+"_select(name) -> the previous name: run the compiled copy name (one of _kernels(); \"best\": the one chosen\n"
+"at import). All copies give the same bits; for the tests that compare them. Not thread-safe against\n"
+"running kernels.");
+
+static PyObject *py_select(PyObject *self, PyObject *args)
+{
+    const char *name, *before = CHOSEN->name;
+    if (!PyArg_ParseTuple(args, "s:_select", &name))
         return NULL;
-    const Kernel *best = best_kernel();
-    if (strcmp(name, "best") == 0)
-        K = best;
-    else if (strcmp(name, "baseline") == 0)
-        K = &qk_kernel_base;
-    else if (strcmp(name, best->isa) == 0)
-        K = best;
-    else
-        return PyErr_Format(PyExc_ValueError, "no kernel copy for %s on this CPU (baseline, %s)", name, best->isa);
+    const Choice *pick = strcmp(name, "best") == 0 ? best_choice() : NULL;
+    for (int i = 0; !pick && i < NCHOICES; i++)
+        if (strcmp(name, CHOICES[i].name) == 0 && (!CHOICES[i].avx2 || cpu_has_avx2()))
+            pick = &CHOICES[i];
+    if (!pick)
+        return PyErr_Format(PyExc_ValueError, "no compiled kernel copy %s for this CPU (see _kernels())", name);
+    CHOSEN = pick;
     return PyUnicode_FromString(before);
 }
-
-PyDoc_STRVAR(isa_doc, "_isa() -> the instruction set of the kernel copy in use (\"baseline\" or \"avx2\").");
-
-static PyObject *py_isa(PyObject *self, PyObject *noargs) { return PyUnicode_FromString(K->isa); }
 
 /* ------------------------------------------------------------------------------------------ the module */
 static PyMethodDef methods[] = {
@@ -617,8 +665,9 @@ static PyMethodDef methods[] = {
     {"_e3_one", py_e3_one, METH_VARARGS, e3_one_doc},
     {"triplet_q", py_triplet_q, METH_VARARGS, triplet_q_doc},
     {"_poly_poly", py_poly_poly, METH_VARARGS, poly_poly_doc},
-    {"_select_isa", py_select_isa, METH_VARARGS, select_isa_doc},
-    {"_isa", py_isa, METH_NOARGS, isa_doc},
+    {"_select", py_select, METH_VARARGS, select_doc},
+    {"_kernel", py_kernel, METH_NOARGS, kernel_doc},
+    {"_kernels", py_kernels, METH_NOARGS, kernels_doc},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {
@@ -629,7 +678,7 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC PyInit__qkernel(void)
 {
     PyObject *m = PyModule_Create(&module);
-    K = best_kernel();
+    CHOSEN = best_choice();
     if (!m)
         return NULL;
     if (PyModule_AddObject(m, "FC_EPS", PyFloat_FromDouble(FC_EPS)) < 0

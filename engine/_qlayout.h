@@ -10,11 +10,12 @@
    candidate where the loop last stopped), CALLS, HINTS (remembered candidates, -1 = none), and per
    position of that list TRIED and HITS.
 
-   The kernel (_qscan.h, _qloop.h, _qvariant.h) is compiled twice from the same source: for the
-   baseline of the target (_qbase.c) and, on x86-64 with GCC or clang, for AVX2 (_qavx2.c); the
-   module picks the AVX2 table when the CPU has it. Without contraction into fused multiply-adds
-   (setup.py) both compute the same IEEE double operations, so they give the same bits
-   (tests/test_quality_kernel.py compares them).
+   The kernel (_qscan.h, _qloop.h, _qvariant.h) is compiled four times from the same source: for
+   the baseline of the target and, on x86-64 with GCC or clang, for AVX2 (the module picks AVX2
+   when the CPU has it), each for any pyramid (s read at run time: _qbase.c, _qavx2.c) and for the
+   default 5-sided one (QK_SIDES = 5: every index and loop bound a constant; _qbase5.c,
+   _qavx2_5.c). Without contraction into fused multiply-adds (setup.py) all four compute the same
+   IEEE double operations, so they give the same bits (tests/test_quality_kernel.py compares them).
 */
 #ifndef GRIPDESIGN_QLAYOUT_H
 #define GRIPDESIGN_QLAYOUT_H
@@ -67,16 +68,22 @@ typedef struct {
     int64_t kept, n_fc, i, j;
 } BlockEnd;
 
+#if defined(QK_SIDES) && QK_SIDES > 0
+#define SIDES(P) ((int64_t)QK_SIDES) /* a copy for one pyramid: the module calls it only with s = QK_SIDES */
+#else
+#define SIDES(P) ((P)->s)
+#endif
 #define RU(P, c, row, x) ((P)->ru[((c) * 2 + (row)) * 3 + (x)])
-#define FV(P, c, row, k, x) ((P)->fv[(((c) * 5 + (row)) * (P)->s + (k)) * 3 + (x)])
-#define FT(P, c, row, e, k) ((P)->ft[(((c) * 5 + (row)) * (P)->s + (e)) * (P)->s + (k)])
-#define CK(P, c, k, x) ((P)->ck[((c) * (P)->s + (k)) * 8 + (x)])
+#define FV(P, c, row, k, x) ((P)->fv[(((c) * 5 + (row)) * SIDES(P) + (k)) * 3 + (x)])
+#define FT(P, c, row, e, k) ((P)->ft[(((c) * 5 + (row)) * SIDES(P) + (e)) * SIDES(P) + (k)])
+#define CK(P, c, k, x) ((P)->ck[((c) * SIDES(P) + (k)) * 8 + (x)])
 #define S3(row, x) s3[(row) * 3 + (x)]
 #define SS(row, k) ss[(row) * s + (k)]
 
 /* One compiled copy of the kernel: the loops the module runs and the pieces the tests call. */
 typedef struct {
-    const char *isa;
+    const char *name; /* "baseline", "avx2", "baseline/s5", "avx2/s5" */
+    int64_t sides;    /* the pyramid it is compiled for, 0 = any */
     BlockEnd (*decide_block)(int64_t i0, int64_t i1, int64_t j0, const Parts *P, const Scan *sc, double cos_a,
                              double sin_a, Span span, double q_keep, int count_fc, int32_t *out_tri, double *out_q,
                              int64_t cap, double *s3, double *ss, int64_t *tri);
@@ -97,15 +104,16 @@ typedef struct {
     double (*poly_poly)(const int64_t *tri, const Parts *P, int p);
 } Kernel;
 
-#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__))
+/* The AVX2 copies: x86 with GCC or clang (CFLAGS=-DQK_NO_AVX2 builds the baseline copies only). */
+#if (defined(__x86_64__) || defined(__i386__)) && (defined(__GNUC__) || defined(__clang__)) && !defined(QK_NO_AVX2)
 #define QK_HAVE_AVX2 1
 #else
 #define QK_HAVE_AVX2 0
 #endif
 
-extern const Kernel qk_kernel_base;
+extern const Kernel qk_kernel_base, qk_kernel_base5;
 #if QK_HAVE_AVX2
-extern const Kernel qk_kernel_avx2;
+extern const Kernel qk_kernel_avx2, qk_kernel_avx2_5;
 #endif
 
 #endif

@@ -89,7 +89,7 @@ static inline double poly_poly(const int64_t *tri, const Parts *P, int p)
     double f2 = RU(P, a, R, 0) * d1 - RU(P, a, R, 1) * d0;
     double norm = sqrt(f0 * f0 + f1 * f1 + f2 * f2 + d0 * d0 + d1 * d1 + d2 * d2);
     double hmax = 0.0, hmin = 0.0;
-    for (int64_t k = 0; k < P->s; k++) {
+    for (int64_t k = 0; k < SIDES(P); k++) {
         double v = dv(P, kk, TIP, k, gk0, gk1, gk2);
         hmax = fmax2(hmax, v);
         hmin = fmin2(hmin, v);
@@ -146,7 +146,7 @@ static inline double pev_h(const Parts *P, Roles o, int64_t ke, int64_t kv, doub
                            double nu2)
 {
     double hmax = lc, hmin = lc;
-    for (int64_t k = 0; k < P->s; k++) {
+    for (int64_t k = 0; k < SIDES(P); k++) {
         double v = lc * FT(P, o.ce, QF, ke, k) + mu * FT(P, o.ce, EF, ke, k);
         hmax = fmax2(hmax, v);
         hmin = fmin2(hmin, v);
@@ -211,7 +211,7 @@ static double pev_one(const int64_t *tri, const Parts *P, double cos_a, double *
 static double pev_loop(int64_t *tri, const Parts *P, double cos_a, double *restrict s3, double *restrict ss, double stop, double best,
                        const int order[3])
 {
-    int64_t s = P->s;
+    int64_t s = SIDES(P);
     for (int r = 0; r < 6; r++) {
         int cc = 2 * order[r / 2] + r % 2;
         Roles o = pev_roles(tri, cc);
@@ -272,7 +272,7 @@ static const int E3_I[3] = {0, 0, 1}, E3_J[3] = {1, 2, 2}; /* the rows (i, j) of
    q . d of the first contact's edges (planes 0, 1), then of the second's (2, 3). */
 static inline void e3_setup(const int64_t *tri, const Parts *P, double *restrict ss)
 {
-    int64_t s = P->s;
+    int64_t s = SIDES(P);
     for (int row = 0; row < 3; row++) {
         int64_t ci = tri[E3_I[row]], cj = tri[E3_J[row]];
         DR(P, ci, cj, d0, d1, d2);
@@ -288,7 +288,7 @@ static inline void e3_setup(const int64_t *tri, const Parts *P, double *restrict
 /* e3_setup's entries of row (i, j) for edge ea of contact i and edge eb of contact j. */
 static inline void e3_row(const int64_t *tri, const Parts *P, double *restrict ss, int row, int64_t ea, int64_t eb)
 {
-    int64_t s = P->s, ci = tri[E3_I[row]], cj = tri[E3_J[row]];
+    int64_t s = SIDES(P), ci = tri[E3_I[row]], cj = tri[E3_J[row]];
     DR(P, ci, cj, d0, d1, d2);
     SS(ED + row, ea) = dv(P, ci, EE, ea, d0, d1, d2);
     SS(ED + 3 + row, ea) = dv(P, ci, EQ, ea, d0, d1, d2);
@@ -334,7 +334,7 @@ static inline double e3_h(const int64_t *tri, const Parts *P, const int64_t e[3]
     double hmax = -INFINITY, hmin = INFINITY;
     for (int c = 0; c < 3; c++) {
         int64_t cc = tri[c];
-        for (int64_t k = 0; k < P->s; k++) {
+        for (int64_t k = 0; k < SIDES(P); k++) {
             double v = b * FT(P, cc, QF, e[c], k) + m[c] * FT(P, cc, EF, e[c], k);
             hmax = fmax2(hmax, v);
             hmin = fmin2(hmin, v);
@@ -372,14 +372,14 @@ static double e3_one(const int64_t *tri, const Parts *P, double *restrict s3, do
     e3_row(tri, P, ss, 0, e0, e1);
     e3_row(tri, P, ss, 1, e0, e2);
     e3_row(tri, P, ss, 2, e1, e2);
-    e3_null(ss, P->s, e0, e1, e2, &m[0], &m[1], &m[2], &b);
+    e3_null(ss, SIDES(P), e0, e1, e2, &m[0], &m[1], &m[2], &b);
     return e3_value(tri, P, s3, e, m, b, INFINITY);
 }
 
 /* Every edge + edge + edge candidate, skipping non-facets: the running minimum, as pev_loop. */
 static double e3_loop(int64_t *tri, const Parts *P, double *restrict s3, double *restrict ss, double stop, double best)
 {
-    int64_t s = P->s;
+    int64_t s = SIDES(P);
     e3_setup(tri, P, ss);
     for (int64_t e0 = 0; e0 < s; e0++) {
         for (int64_t e1 = 0; e1 < s; e1++) {
@@ -422,7 +422,7 @@ static inline void forget(int64_t *tri)
    (tri[HITS + r]), and on every PROBE-th call; both counts halve at HALVE. */
 static inline double hinted(int64_t *tri, const Parts *P, double cos_a, double *restrict s3, double *restrict ss, double lim)
 {
-    int64_t s = P->s;
+    int64_t s = SIDES(P);
     tri[CALLS] += 1;
     int probe = tri[CALLS] % PROBE == 0;
     for (int r = 0; r < NHINT; r++) {

@@ -121,7 +121,7 @@ static inline double prefilter(const int64_t *tri, const Parts *P, double sin_a,
         if (margin < -PREFILTER_SLACK)
             return margin;
         double hi = -INFINITY, lo = INFINITY;
-        for (int64_t k = 0; k < P->s; k++) {
+        for (int64_t k = 0; k < SIDES(P); k++) {
             double v = FV(P, cq, TIP, k, 0) * n0 + FV(P, cq, TIP, k, 1) * n1 + FV(P, cq, TIP, k, 2) * n2;
             hi = fmax2(hi, v);
             lo = fmin2(lo, v);
@@ -138,7 +138,7 @@ static inline double prefilter(const int64_t *tri, const Parts *P, double sin_a,
    the plane in two edges), -1 on more. */
 static inline int sections(const int64_t *tri, const Parts *P, double *restrict s3)
 {
-    int64_t s = P->s, t0 = tri[0], t1 = tri[1], t2 = tri[2];
+    int64_t s = SIDES(P), t0 = tri[0], t1 = tri[1], t2 = tri[2];
     double nf0 = S3(NF, 0), nf1 = S3(NF, 1), nf2 = S3(NF, 2);
     double ex0 = RU(P, t1, R, 0) - RU(P, t0, R, 0), ex1 = RU(P, t1, R, 1) - RU(P, t0, R, 1);
     double ex2 = RU(P, t1, R, 2) - RU(P, t0, R, 2);

@@ -1,9 +1,24 @@
 /* One compiled copy of the quality kernel: its loops over triplets and its function table.
 
-   Included once by _qbase.c (table qk_kernel_base) and once by _qavx2.c (qk_kernel_avx2, compiled
-   for AVX2), each defining QK_TABLE and QK_ISA first: the same source, two instruction sets
-   (_qlayout.h). C99.
+   Included once by each of _qbase.c, _qbase5.c, _qavx2.c and _qavx2_5.c, which define QK_TABLE (the
+   table's name) and QK_NAME first, QK_AVX2 for the AVX2 copies and QK_SIDES for the 5-sided ones:
+   the same source, four builds (_qlayout.h). C99.
 */
+#include <math.h>
+#include <stdint.h>
+
+#include "_qlayout.h"
+
+#if !defined(QK_AVX2) || QK_HAVE_AVX2
+#if defined(QK_AVX2) && defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2"))), apply_to = function)
+#elif defined(QK_AVX2)
+#pragma GCC target("avx2")
+#endif
+#ifndef QK_SIDES
+#define QK_SIDES 0
+#endif
+
 #include "_qloop.h"
 
 /* Decide every triplet i < j < k with i in [i0, i1), in lexicographic order, from pair (i0, j0):
@@ -82,6 +97,13 @@ static void kept_many(const int64_t *tris, int64_t m, const Parts *P, const Scan
 }
 
 const Kernel QK_TABLE = {
-    QK_ISA, decide_block, decide_many, kept_many, scan_limits, prefilter, pair_scan, pair_scan_q, geometry, pev_one,
-    e3_one, triplet_q, poly_poly,
+    QK_NAME, QK_SIDES, decide_block, decide_many, kept_many, scan_limits, prefilter, pair_scan, pair_scan_q, geometry,
+    pev_one, e3_one, triplet_q, poly_poly,
 };
+
+#if defined(QK_AVX2) && defined(__clang__)
+#pragma clang attribute pop
+#endif
+#else
+typedef int qk_no_avx2_copy; /* not x86 with GCC or clang: the baseline copies only */
+#endif

@@ -41,7 +41,7 @@ def files(tmp_path_factory) -> dict:
 
 @pytest.fixture
 def stocked(tmp_path, files):
-    """A project holding 'cube' (added in-process: this also compiles the kernel for the children)."""
+    """A project holding 'cube' (added in-process)."""
     pr = Project.init(tmp_path / "proj")
     pr.close()
     add_part(pr.path, AddRequest(file=files["cube"], contacts=N))

@@ -40,7 +40,7 @@ def files(tmp_path_factory) -> dict:
 
 @pytest.fixture
 def stocked(tmp_path, files) -> object:
-    """A project holding 'cube' (added in-process: this also compiles the kernel for the children)."""
+    """A project holding 'cube' (added in-process)."""
     pr = Project.init(tmp_path / "proj")
     pr.close()
     add_part(pr.path, AddRequest(file=files["cube"], contacts=N))

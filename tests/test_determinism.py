@@ -27,15 +27,7 @@ def part_file(tmp_path_factory, lumpy_mesh, write_part):
     return write_part(lumpy_mesh, tmp_path_factory.mktemp("det") / "lumpy.stl")
 
 
-@pytest.fixture(scope="module")
-def warm(tmp_path_factory, part_file):
-    """One small in-process add-part: compiles the kernel (numba cache) before the children start."""
-    pr = Project.init(tmp_path_factory.mktemp("warm") / "proj")
-    pr.close()
-    add_part(pr.path, AddRequest(file=part_file, contacts=10))
-
-
-def test_same_input_same_bytes_across_workers_and_hash_seeds(tmp_path, part_file, warm):
+def test_same_input_same_bytes_across_workers_and_hash_seeds(tmp_path, part_file):
     assert len(triplet_blocks(N)) >= 2  # more than one block: two workers run in a different order
     runs = {"w1-seed0": ("1", "0"), "w2-seed4242": ("2", "4242"), "w2-seed7": ("2", "7")}
     started = {}

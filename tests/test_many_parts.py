@@ -281,7 +281,7 @@ def test_add_part_commits_while_a_solve_searches(tmp_path):
         files[name].write_bytes(stl_binary(tris))
     pr = Project.init(tmp_path / "proj")
     pr.close()
-    for name in ("cube", "brick"):  # in-process: also compiles the kernel for the children
+    for name in ("cube", "brick"):  # in-process
         add_part(pr.path, AddRequest(file=files[name], contacts=40))
     paused, resume = tmp_path / "paused", tmp_path / "resume"
     solver = procs.start("solve", "-p", pr.path, "--json", GRIPDESIGN_TEST_PAUSE="search",

@@ -359,39 +359,42 @@ def test_reference_twins_agree_on_a_clear_grasp():
 
 # ----------------------------------------------------------------------------- the compiled module
 def test_the_kernel_is_the_compiled_extension():
-    """engine._qkernel is the C extension `pip install .` builds (no Python fallback exists)."""
+    """engine._qkernel is the C extension `pip install .` builds (no Python fallback exists), running
+    its fastest copy for this CPU with the 5-sided copy for s = 5 (engine/_qlayout.h)."""
     assert K.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)), K.__file__
-    assert K._isa() in ("baseline", "avx2")
+    assert K._kernel() == K._kernels()[-1] and K._kernel().endswith("/s5")
+    assert set(K._kernels()) <= {"baseline", "baseline/s5", "avx2", "avx2/s5"}
 
 
 @pytest.fixture
-def isa():
-    """Select a compiled copy of the kernel for one test (_select_isa), restoring the choice after."""
-    before = K._isa()
-    yield K._select_isa
-    K._select_isa(before)
+def select():
+    """Run one test on a chosen compiled copy (K._select), restoring the choice after."""
+    before = K._kernel()
+    yield K._select
+    K._select(before)
 
 
-@pytest.mark.parametrize("name,count_fc", [("sphere", True), ("sphere", False), ("bottle", True), ("box", False)])
-def test_baseline_and_avx2_copies_give_the_same_bits(parts, isa, name, count_fc):
-    """The kernel compiled for the baseline and for AVX2 (engine/_qlayout.h): byte-identical
-    enumerations, decisions and Q, since neither contracts into fused multiply-adds."""
-    try:
-        isa("avx2")
-    except ValueError:
-        pytest.skip("this CPU has no AVX2: only the baseline copy runs here")
-    part = Part(parts[name].mesh, 90 if name == "sphere" else 120, seed=1)
-    tris = _random_triplets(len(part.contacts), 3000, seed=2)
-    runs = []
-    for which in ("baseline", "avx2"):
-        isa(which)
-        assert K._isa() == which
-        en = enumerate_fcgs(part.cd, 0.05, workers=2, count_fc=count_fc)
-        val, fc = triplet_decisions(part.cd, tris, 0.1)
-        runs.append((en.triplets.tobytes(), en.quality.tobytes(), en.n_fc, val.tobytes(), fc.tobytes(),
-                     quality.kept_decisions(part.cd, tris, 0.1).tobytes()))
-    assert runs[0] == runs[1]
-    assert len(runs[0][1]) > 0
+@pytest.mark.parametrize("name,sides,count_fc", [("sphere", 5, True), ("sphere", 5, False), ("bottle", 5, True),
+                                                 ("box", 5, False), ("phone_handset", 4, False),
+                                                 ("banana", 6, True)])
+def test_every_compiled_copy_gives_the_same_bits(parts, select, name, sides, count_fc):
+    """The kernel compiled for the baseline and for AVX2, for any pyramid and for 5 sides
+    (engine/_qlayout.h): byte-identical enumerations, decisions and Q, since none contracts into
+    fused multiply-adds. Without AVX2 on this CPU the baseline copies alone are compared."""
+    mesh = parts[name].mesh
+    c = sample_contacts(mesh, 90 if name == "sphere" else 120, 1)
+    cd = contact_data(c.points, c.normals, c.tangents, mesh.com, mesh.rho, MU, sides)
+    tris = _random_triplets(len(c), 3000, seed=2)
+    runs = {}
+    for which in K._kernels():
+        select(which)
+        en = enumerate_fcgs(cd, 0.05, workers=2, count_fc=count_fc)
+        val, fc = triplet_decisions(cd, tris, 0.1)
+        runs[which] = (en.triplets.tobytes(), en.quality.tobytes(), en.n_fc, val.tobytes(), fc.tobytes(),
+                       kept_decisions(cd, tris, 0.1).tobytes())
+    first = runs[K._kernels()[0]]
+    assert len(runs) >= 2 and all(r == first for r in runs.values()), {k: r == first for k, r in runs.items()}
+    assert len(first[1]) > 0
 
 
 def test_the_kernel_releases_the_gil(parts):

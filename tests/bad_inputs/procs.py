@@ -4,8 +4,7 @@
 next to the interpreter); ``env(**extra)`` the environment every child gets
 (progress bars off, wide lines, and the test-only pause hook when asked).
 ``wait_for(path, proc)`` waits until a paused child has written its marker.
-The time limits are generous: a child compiles the numba kernel when its cache is
-cold (the tests warm it in-process first), which takes tens of seconds.
+The time limits are generous: the machine may be shared with other work.
 """
 from __future__ import annotations
 
