@@ -23,6 +23,10 @@
 #include <math.h>
 #include <stdint.h>
 
+#if defined(_MSC_VER) && !defined(__clang__) && !defined(restrict)
+#define restrict __restrict /* MSVC's C spelling (untested here: the kernel is built with GCC 12 and tested on Linux) */
+#endif
+
 #ifdef __FAST_MATH__
 #error "the gripdesign quality kernel must not be built with -ffast-math: it changes the exact results"
 #endif
