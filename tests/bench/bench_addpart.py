@@ -2,7 +2,7 @@
 
     python tests/bench/bench_addpart.py [--contacts 400,1000,2000] [--parts sphere-like,box-like,bottle-like]
                                         [--compare-exhaustive] [--sample 2000] [--workers N] [--tmp DIR]
-                                        [--time-limit S]
+                                        [--time-limit S] [--python OTHER_PYTHON[,...]]
 
 For each (part, contacts) pair it writes the STL and runs store.parts.add_part
 (load, repair, contacts, every C(n, 3) triplet decided "Q > q_part" with the
@@ -23,11 +23,22 @@ triplet, max|dQ| on the sample. --compare-exhaustive (alias --count-fc) runs
 the same part again with AddRequest(count_fc=True) (the exhaustive path that
 also counts force closure, n_fc) in its own subprocess and project and prints
 its wall, CPU and RSS and the speed-up exhaustive wall / pruned wall; the kept
-count and best Q must agree (printed). The numba kernel is compiled (or the
-cache loaded) in this process first and once more, untimed, in every child.
+count and best Q must agree (printed). A 20-contact add-part warms up this
+process first and, untimed, every child (imports and first calls; a numba build
+run with --python compiles or loads its cache there).
 --time-limit S stops a child after S seconds of add-part and reports how far
 it got (fraction of triplets decided). Not part of the test run; speed is never
 asserted. The machine load average is printed at the start and the end.
+
+--python OTHER[,...] compares builds side by side: every row runs once with this
+interpreter and once with each other one (e.g. a venv holding another kernel build,
+such as the numba kernel of an older commit), alternating which goes first, each in
+its own child and fresh project. Per row and build: the kernel alone (the enumeration,
+engine.quality.enumerate_fcgs on the stored contacts with the same workers, no rows or
+shards: wall s and the process's CPU s over all threads), the whole add-part (wall,
+CPU), and whether the part's parquet shards and the kernel's kept triplets and Q have
+the same sha256 as this interpreter's (file by file). "x" columns: this interpreter's
+time / the other build's (below 1: this one is faster).
 
 Measured 2026-12-13 on the 2-core, 24 GiB dev machine, SHARED: the lead's test
 suite and diagnostics ran alongside (load average 3.1 to 5.2 throughout, so CPU s
@@ -384,8 +395,9 @@ SBS_HEAD = (f"{'part':<12} {'contacts':>8} {'build':<6} {'kept':>11} {'kernel s'
 
 def print_side_by_side(builds: list[list[dict]]) -> None:
     """The --python table: per row and build, kernel wall / CPU s (enumeration only, all threads),
-    add-part wall / CPU s; x: this build's time / the other's (< 1: this one is faster); shards
-    same: the part's parquet shards have the same sha256, file by file, as this interpreter's."""
+    add-part wall / CPU s; x: this interpreter's time / that build's (< 1: this one is faster);
+    shards same: the part's parquet shards and the kernel's output have the same sha256 as this
+    interpreter's."""
     print(SBS_HEAD)
     print("-" * len(SBS_HEAD))
     for group in builds:
@@ -438,7 +450,7 @@ def main(argv=None) -> int:
     rows, pairs, builds = [], [], []
     with tempfile.TemporaryDirectory(prefix="gripdesign-bench-", dir=args.tmp) as tmp:
         Project.init(Path(tmp) / "warm" / "proj").close()
-        print(f"warm-up (kernel compile or cache load): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
+        print(f"warm-up (a 20-contact add-part): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
         for n in counts:
             for name in names:
                 if args.python:
