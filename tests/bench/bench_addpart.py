@@ -115,6 +115,39 @@ box-like        2,000 1,331,334,000   2,042,261    51.28    85.10     25.96     
 bottle-like     2,000 1,331,334,000      40,208    17.00    31.99     78.30      429        8.2  1.22     654.0    51210x   8.1e-17
 Sphere-like at 2,000 contacts keeps ~170 M grasps (8x the 1,000-contact row's output): ~27 minutes
 projected from that row's 199 s, far from the 60 s target; its cost is the rows of the kept grasps.
+
+The C kernel against the numba kernel it replaced (commit b8a83c8 installed in another venv),
+measured 2026-12-15 on the same SHARED machine (other developers' test suites and benchmarks
+alongside: load average 6.7 to 8.1 on 2 cores, so CPU / wall is 0.4-0.7 and the walls mostly say
+how much of the machine each run got):
+    python3 tests/bench/bench_addpart.py --contacts 400,1000 --parts box-like,bottle-like \
+        --python /tmp/venv-numba/bin/python --no-naive --tmp /tmp
+    python3 tests/bench/bench_addpart.py --contacts 400 --parts sphere-like --python /tmp/venv-numba/bin/python \
+        --no-naive --tmp /tmp
+part         contacts build         kept  kernel s  kern CPU add-part s    CPU s  load  kernel x   CPU x shards same
+box-like          400 C           16,659      1.25      0.54       2.21     1.06  7.40
+box-like          400 numba       16,659      1.19      0.76       1.43     0.90  7.34     1.06x   0.71x        True
+bottle-like       400 C              330      0.49      0.34       1.20     0.74  7.68
+bottle-like       400 numba          330      0.58      0.39       1.04     0.59  7.31     0.85x   0.87x        True
+box-like        1,000 C          248,565     12.97      9.09      21.85    11.71  7.63
+box-like        1,000 numba      248,565     15.77      8.99      16.62    11.12  7.52     0.82x   1.01x        True
+bottle-like     1,000 C            4,226      7.87      3.86       9.75     4.74  7.90
+bottle-like     1,000 numba        4,226      9.17      4.69       9.81     5.72  7.83     0.86x   0.82x        True
+sphere-like       400 C        1,378,226     19.78      9.47      43.90    20.94  7.63
+sphere-like       400 numba    1,378,226     13.38      7.15      42.42    20.06  6.77     1.48x   1.32x        True
+(an earlier run of the sphere-like row at load 7.4-8.1: C 16.38 s / 6.79 CPU s, numba 19.31 / 7.29.)
+At this load single runs scatter by +-40 %; interleaved repeats of the kernel alone (same contacts,
+engine.quality.enumerate_fcgs, one process per build answering run after run, builds alternating;
+CPU s of one worker thread, min / median of 5 runs, 3 at 1,000 contacts) are steadier:
+part         contacts   C min / median   numba min / median   C / numba (min, median)
+box-like          400    0.494 / 0.568    0.529 / 0.578        0.93, 0.98
+bottle-like       400    0.234 / 0.247    0.253 / 0.304        0.93, 0.81
+sphere-like       400    6.588 / 6.887    7.126 / 8.938        0.92, 0.77
+box-like        1,000    8.754 / 9.081    9.858 / 9.987        0.89, 0.91
+bottle-like     1,000    3.548 / 4.310    5.055 / 5.129        0.70, 0.84
+and with 2 worker threads (wall s, 3 runs): sphere-like 400 C 7.79 / 11.79, numba 8.28 / 13.86 (0.94,
+0.85); box-like 400 C 0.745 / 0.937, numba 0.837 / 1.189 (0.89, 0.79). Every row's shards, kept
+triplets and Q are byte-identical between the builds (sha256), as are the demo's shards and exports.
 """
 from __future__ import annotations
 
