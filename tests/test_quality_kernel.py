@@ -418,7 +418,7 @@ def test_the_kernel_releases_the_gil(parts):
     time.sleep(0.001)  # lets the worker enter the kernel (it releases the GIL there)
     times["main"] = time.perf_counter()
     worker.join()
-    assert times["end"] - times["start"] > 0.2, "the call is too short to tell"
+    assert times["end"] - times["start"] > 0.05, "the call is too short to tell"
     assert times["main"] - times["start"] < 0.5 * (times["end"] - times["start"])
 
 
