@@ -2,7 +2,7 @@
 
     python tests/bench/bench_addpart.py [--contacts 400,1000,2000] [--parts sphere-like,box-like,bottle-like]
                                         [--scales rho,paper] [--compare-exhaustive] [--sample 2000]
-                                        [--workers N] [--tmp DIR] [--time-limit S]
+                                        [--workers N] [--tmp DIR] [--time-limit S] [--python OTHER_PYTHON[,...]]
 
 For each (part, contacts, torque scale) it writes the STL and runs store.parts.add_part
 (load, repair, contacts, every C(n, 3) triplet decided "Q > q_part" with the
@@ -23,8 +23,9 @@ triplet, max|dQ| on the sample. --compare-exhaustive (alias --count-fc) runs
 the same part again with AddRequest(count_fc=True) (the exhaustive path that
 also counts force closure, n_fc) in its own subprocess and project and prints
 its wall, CPU and RSS and the speed-up exhaustive wall / pruned wall; the kept
-count and best Q must agree (printed). The numba kernel is compiled (or the
-cache loaded) in this process first and once more, untimed, in every child.
+count and best Q must agree (printed). A 20-contact add-part warms up this
+process first and, untimed, every child (imports and first calls; a numba build
+run with --python compiles or loads its cache there).
 --time-limit S stops a child after S seconds of add-part and reports how far
 it got (fraction of triplets decided). Not part of the test run; speed is never
 asserted. The machine load average is printed at the start and the end.
@@ -35,6 +36,16 @@ store.parts.chunk_tables (features, labelings, grid keys, tables), and search s,
 search's wall time when the part keeps no grasp (then also its ratio to the rest of add-part).
 Parts beyond the three synthetic ones: milk-carton, handset-real, bottle-real, banana-real
 (the shipped examples/*.stl).
+
+--python OTHER[,...] compares builds side by side: every row runs once with this
+interpreter and once with each other one (e.g. a venv holding another kernel build,
+such as the numba kernel of an older commit), alternating which goes first, each in
+its own child and fresh project. Per row and build: the kernel alone (the enumeration,
+engine.quality.enumerate_fcgs on the stored contacts with the same workers, no rows or
+shards: wall s and the process's CPU s over all threads), the whole add-part (wall,
+CPU), and whether the part's parquet shards and the kernel's kept triplets and Q have
+the same sha256 as this interpreter's (file by file). "x" columns: this interpreter's
+time / the other build's (below 1: this one is faster).
 
 Measured 2026-12-13 on the 2-core, 24 GiB dev machine, SHARED: the lead's test
 suite and diagnostics ran alongside (load average 3.1 to 5.2 throughout, so CPU s
@@ -140,10 +151,44 @@ handset-real 143,699 grasps 2.54 -> 1.75 us, against canonical_features + labeli
 cell_indices on whole arrays). The best-Q search of the parts that keep nothing costs 0.56x to
 0.74x the rest of their add-part. max|dQ| on "paper" is against Qhull on the paper's literal
 wrenches (tests/reference.py).
+
+The C kernel against the numba kernel it replaced (commit b8a83c8 installed in another venv),
+measured 2026-12-15 on the same SHARED machine (other developers' test suites and benchmarks
+alongside: load average 6.7 to 8.1 on 2 cores, so CPU / wall is 0.4-0.7 and the walls mostly say
+how much of the machine each run got):
+    python3 tests/bench/bench_addpart.py --contacts 400,1000 --parts box-like,bottle-like \
+        --python /tmp/venv-numba/bin/python --no-naive --tmp /tmp
+    python3 tests/bench/bench_addpart.py --contacts 400 --parts sphere-like --python /tmp/venv-numba/bin/python \
+        --no-naive --tmp /tmp
+part         contacts build         kept  kernel s  kern CPU add-part s    CPU s  load  kernel x   CPU x shards same
+box-like          400 C           16,659      1.25      0.54       2.21     1.06  7.40
+box-like          400 numba       16,659      1.19      0.76       1.43     0.90  7.34     1.06x   0.71x        True
+bottle-like       400 C              330      0.49      0.34       1.20     0.74  7.68
+bottle-like       400 numba          330      0.58      0.39       1.04     0.59  7.31     0.85x   0.87x        True
+box-like        1,000 C          248,565     12.97      9.09      21.85    11.71  7.63
+box-like        1,000 numba      248,565     15.77      8.99      16.62    11.12  7.52     0.82x   1.01x        True
+bottle-like     1,000 C            4,226      7.87      3.86       9.75     4.74  7.90
+bottle-like     1,000 numba        4,226      9.17      4.69       9.81     5.72  7.83     0.86x   0.82x        True
+sphere-like       400 C        1,378,226     19.78      9.47      43.90    20.94  7.63
+sphere-like       400 numba    1,378,226     13.38      7.15      42.42    20.06  6.77     1.48x   1.32x        True
+(an earlier run of the sphere-like row at load 7.4-8.1: C 16.38 s / 6.79 CPU s, numba 19.31 / 7.29.)
+At this load single runs scatter by +-40 %; interleaved repeats of the kernel alone (same contacts,
+engine.quality.enumerate_fcgs, one process per build answering run after run, builds alternating;
+CPU s of one worker thread, min / median of 5 runs, 3 at 1,000 contacts) are steadier:
+part         contacts   C min / median   numba min / median   C / numba (min, median)
+box-like          400    0.494 / 0.568    0.529 / 0.578        0.93, 0.98
+bottle-like       400    0.234 / 0.247    0.253 / 0.304        0.93, 0.81
+sphere-like       400    6.588 / 6.887    7.126 / 8.938        0.92, 0.77
+box-like        1,000    8.754 / 9.081    9.858 / 9.987        0.89, 0.91
+bottle-like     1,000    3.548 / 4.310    5.055 / 5.129        0.70, 0.84
+and with 2 worker threads (wall s, 3 runs): sphere-like 400 C 7.79 / 11.79, numba 8.28 / 13.86 (0.94,
+0.85); box-like 400 C 0.745 / 0.937, numba 0.837 / 1.189 (0.89, 0.79). Every row's shards, kept
+triplets and Q are byte-identical between the builds (sha256), as are the demo's shards and exports.
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -164,7 +209,7 @@ sys.path.insert(0, str(HERE.parent))  # tests/: reference.py (the naive twin)
 from reference import scaled_reference  # noqa: E402
 
 import gripdesign.store.parts as parts_mod  # noqa: E402
-from gripdesign.engine.quality import contact_data, triplet_quality  # noqa: E402
+from gripdesign.engine.quality import contact_data, enumerate_fcgs, triplet_quality  # noqa: E402
 from gripdesign.engine.scales import parse_scale  # noqa: E402
 from gripdesign.store.catalog import Project  # noqa: E402
 from gripdesign.store.parts import AddRequest, add_part  # noqa: E402
@@ -208,7 +253,8 @@ def sample_triplets(n: int, m: int, seed: int) -> np.ndarray:
 
 
 def warm_up(proj: Path) -> float:
-    """Compile (or load the cached) numba kernel on a 20-contact part; returns seconds."""
+    """One add-part of a 20-contact part (imports, first calls; a numba build compiles or loads its
+    cache here); returns seconds."""
     t0 = time.perf_counter()
     stl = proj.parent / "warmup.stl"
     trimesh.creation.icosphere(subdivisions=1, radius=10.0).export(str(stl))
@@ -224,6 +270,41 @@ def shard_bytes(proj: Path, part_id: int) -> int:
         if folder.is_dir():
             total += sum(f.stat().st_size for f in folder.iterdir() if f.is_file())
     return total
+
+
+def shard_hashes(proj: Path, part_id: int) -> dict[str, str]:
+    """sha256 of each committed parquet shard of the part (fcgs + labels), by relative path."""
+    out = {}
+    for kind in ("fcgs", "labels"):
+        folder = proj / kind / f"part_id={part_id}"
+        if folder.is_dir():
+            for f in sorted(folder.iterdir()):
+                if f.is_file():
+                    out[f"{kind}/{f.name}"] = hashlib.sha256(f.read_bytes()).hexdigest()
+    return out
+
+
+def kernel_only(proj: Path, name: str, workers: int | None, count_fc: bool) -> dict:
+    """The enumeration alone (engine.quality.enumerate_fcgs on the stored contacts, no rows or shards):
+    wall and process CPU seconds (all threads), and a sha256 of the kept triplets and their Q."""
+    with Project.open(proj, read_only=True) as pr:
+        row = pr.part(name)
+        c = pr.contacts(row["part_id"])
+        g = pr.settings.grasp
+    cd = contact_data(c.points, c.normals, c.tangents, [row["com_x"], row["com_y"], row["com_z"]], row["rho"],
+                      g.mu, g.cone_sides)
+    c0, t0 = cpu_self(), time.perf_counter()
+    en = enumerate_fcgs(cd, row["q_part"], workers=workers, count_fc=count_fc)
+    wall, cpu = time.perf_counter() - t0, cpu_self() - c0
+    digest = hashlib.sha256(en.triplets.tobytes() + en.quality.tobytes()).hexdigest()
+    return {"kernel_wall_s": wall, "kernel_cpu_s": cpu, "kernel_sha": digest}
+
+
+def kernel_build() -> str:
+    """Which kernel this interpreter imports: "C" (the extension) or "numba" (a .py module)."""
+    import gripdesign.engine._qkernel as k
+
+    return "numba" if k.__file__.endswith(".py") else "C"
 
 
 def hwm_mib(pid: int | str = "self") -> float:
@@ -288,7 +369,9 @@ def run_one(spec: dict) -> int:
     row = {"warm_s": warm_s, "wall_s": wall, "cpu_s": cpu, "n_triplets": res["n_triplets"], "n_fc": res["n_fc"],
            "kept": res["n_grasps"], "labelings": res["n_labelings"], "best_q": res["best_q"] or 0.0,
            "part_id": res["part_id"], "shard_bytes": shard_bytes(proj, res["part_id"]), "rss_mib": hwm_mib(),
-           "rows_us": timing["rows"] / res["n_grasps"] * 1e6 if res["n_grasps"] else None, "search_s": timing["search"]}
+           "rows_us": timing["rows"] / res["n_grasps"] * 1e6 if res["n_grasps"] else None, "search_s": timing["search"],
+           "shards": shard_hashes(proj, res["part_id"]), "build": kernel_build()}
+    row.update(kernel_only(proj, spec["name"], spec["workers"], spec["count_fc"]))
     out.write_text(json.dumps(row))
     return 0
 
@@ -300,7 +383,8 @@ def spawn(spec: dict, time_limit: float | None) -> dict:
 
     Peak RSS is the child's VmHWM (its own report at the end, else the last poll of /proc/PID)."""
     t0 = time.perf_counter()
-    child = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--one", json.dumps(spec)])
+    child = subprocess.Popen([spec.get("python") or sys.executable, str(Path(__file__).resolve()), "--one",
+                              json.dumps(spec)])
     stopped, rss = False, float("nan")
     while True:
         h = hwm_mib(child.pid)  # VmHWM is already a running peak; nan once the child has exited
@@ -343,9 +427,10 @@ def naive_compare(proj: Path, name: str, n: int, sample: int, seed: int) -> dict
     return {"naive_us": naive_s / len(tris) * 1e6, "max_dq": dq, "sample": len(tris)}
 
 
-def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool, scale: str = "rho") -> dict:
-    """A fresh project on torque scale `scale`, one child add-part, the naive comparison; the
-    project is removed after."""
+def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool, scale: str = "rho",
+            python: str | None = None) -> dict:
+    """A fresh project on torque scale `scale`, one child add-part (with interpreter python, default
+    this one), the naive comparison; the project is removed after."""
     with tempfile.TemporaryDirectory(prefix=f"{name}-{n}-", dir=tmp) as d:
         root = Path(d)
         proj = root / "proj"
@@ -357,7 +442,8 @@ def one_row(tmp: Path, name: str, n: int, args, count_fc: bool, naive: bool, sca
         stl = root / f"{name}.stl"
         make_part(name).export(str(stl))
         spec = {"proj": str(proj), "stl": str(stl), "name": name, "contacts": n, "workers": args.workers,
-                "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt")}
+                "count_fc": count_fc, "out": str(root / "result.json"), "progress": str(root / "progress.txt"),
+                "python": python}
         load1 = os.getloadavg()[0]
         r = spawn(spec, args.time_limit)
         r.update(part=name, contacts=n, load1=load1, count_fc=count_fc, scale=scale)
@@ -399,6 +485,44 @@ def fmt_x(p: dict, x: dict) -> str:
             f"{str(p['kept'] == x['kept']):>9} {str(p['best_q'] == x['best_q']):>11}")
 
 
+def side_by_side(tmp: Path, name: str, n: int, args, index: int) -> list[dict]:
+    """One row per interpreter (this one first on even rows, last on odd ones: drift cancels)."""
+    pythons = [sys.executable] + csv_list(args.python)
+    order = pythons if index % 2 == 0 else pythons[::-1]
+    got = {}
+    for py in order:
+        r = one_row(tmp, name, n, args, args.exhaustive, False, python=py)
+        r["python"] = py
+        got[py] = r
+        print(f"  {name} n={n} [{r.get('build', '?')}, {py}]: kernel {r.get('kernel_wall_s', 0):.2f} s, "
+              f"add-part {r['wall_s']:.2f} s", flush=True)
+    return [got[py] for py in pythons]
+
+
+SBS_HEAD = (f"{'part':<12} {'contacts':>8} {'build':<6} {'kept':>11} {'kernel s':>9} {'kern CPU':>9} "
+            f"{'add-part s':>10} {'CPU s':>8} {'load':>5} {'kernel x':>9} {'CPU x':>7} {'shards same':>11}")
+
+
+def print_side_by_side(builds: list[list[dict]]) -> None:
+    """The --python table: per row and build, kernel wall / CPU s (enumeration only, all threads),
+    add-part wall / CPU s; x: this interpreter's time / that build's (< 1: this one is faster);
+    shards same: the part's parquet shards and the kernel's output have the same sha256 as this
+    interpreter's."""
+    print(SBS_HEAD)
+    print("-" * len(SBS_HEAD))
+    for group in builds:
+        base = group[0]
+        for r in group:
+            if r["stopped"]:
+                print(f"{r['part']:<12} {r['contacts']:>8,} (stopped by --time-limit)")
+                continue
+            x = "" if r is base else (f"{base['kernel_wall_s'] / r['kernel_wall_s']:>8.2f}x "
+                                      f"{base['kernel_cpu_s'] / r['kernel_cpu_s']:>6.2f}x "
+                                      f"{str(r['shards'] == base['shards'] and r['kernel_sha'] == base['kernel_sha']):>11}")
+            print(f"{r['part']:<12} {r['contacts']:>8,} {r['build']:<6} {r['kept']:>11,} {r['kernel_wall_s']:>9.2f} "
+                  f"{r['kernel_cpu_s']:>9.2f} {r['wall_s']:>10.2f} {r['cpu_s']:>8.2f} {r['load1']:>5.2f} {x}")
+
+
 def csv_list(text: str, cast=str) -> list:
     return [cast(t.strip()) for t in text.split(",") if t.strip()]
 
@@ -418,6 +542,10 @@ def parse(argv):
     ap.add_argument("--seed", type=int, default=0, help="seed of the triplet sample")
     ap.add_argument("--tmp", default=None, help="folder for the temporary projects (default $TMPDIR)")
     ap.add_argument("--time-limit", type=float, default=None, help="stop a child after this many seconds")
+    ap.add_argument("--python", default=None,
+                    help="comma-separated other interpreters (e.g. another venv's python with another kernel "
+                         "build): every row runs with this one and each of them, alternating, and the table "
+                         "compares kernel and add-part times and the shards' sha256")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     return ap.parse_args(argv)
 
@@ -434,12 +562,15 @@ def main(argv=None) -> int:
     print(f"gripdesign add-part benchmark: contacts {counts}, parts {names}, workers {args.workers or os.cpu_count()}, "
           f"{os.cpu_count()} cores; load average at start {' '.join(f'{x:.2f}' for x in os.getloadavg())}",
           flush=True)
-    rows, pairs = [], []
+    rows, pairs, builds = [], [], []
     with tempfile.TemporaryDirectory(prefix="gripdesign-bench-", dir=args.tmp) as tmp:
         Project.init(Path(tmp) / "warm" / "proj").close()
-        print(f"warm-up (kernel compile or cache load): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
+        print(f"warm-up (a 20-contact add-part): {warm_up(Path(tmp) / 'warm' / 'proj'):.2f} s", flush=True)
         for n in counts:
             for name in names:
+                if args.python:
+                    builds.append(side_by_side(Path(tmp), name, n, args, len(builds)))
+                    continue
                 for scale in scales:
                     scale = scale if scale in ("rho", "paper") else float(scale)
                     rows.append(one_row(Path(tmp), name, n, args, False, not args.no_naive, scale))
@@ -447,6 +578,10 @@ def main(argv=None) -> int:
                     if args.exhaustive:
                         pairs.append((rows[-1], one_row(Path(tmp), name, n, args, True, False, scale)))
                         print(f"  {name} {scale} n={n} count_fc: {pairs[-1][1]['wall_s']:.2f} s", flush=True)
+    if builds:
+        print_side_by_side(builds)
+        print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        return 0
     print(HEAD)
     print("-" * len(HEAD))
     for r in rows:
