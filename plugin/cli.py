@@ -181,8 +181,8 @@ def remove_part(name: str = typer.Argument(..., help="Name of the part to remove
 
 
 # Faces written in their own modules register their commands here.
-for _mod in ("gripdesign.plugin.cli_solve", "gripdesign.plugin.cli_export", "gripdesign.plugin.cli_demo",
-             "gripdesign.plugin.cli_check", "gripdesign.plugin.freecad_install"):
+for _mod in ("gripdesign.plugin.cli_solve", "gripdesign.plugin.cli_export", "gripdesign.plugin.cli_simulate",
+             "gripdesign.plugin.cli_demo", "gripdesign.plugin.cli_check", "gripdesign.plugin.freecad_install"):
     if importlib.util.find_spec(_mod) is not None:
         _m = importlib.import_module(_mod)
         if hasattr(_m, "register"):

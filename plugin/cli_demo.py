@@ -62,3 +62,10 @@ def _report(rep: dict) -> None:
         say("  " + " ".join(ex["files"]))
         if ex["failed_checks"]:
             err_console.print("  export checks that failed: " + "; ".join(ex["failed_checks"]), markup=False)
+    sim = rep.get("simulation")
+    if sim and "skipped" in sim:
+        say(f"physics check skipped: {sim['skipped']}")
+    elif sim:
+        from gripdesign.plugin.cli_simulate import print_simulation
+
+        print_simulation(sim)

@@ -14,8 +14,9 @@ EXPORT_HELP = (
     "Writes finger_1..3.stl, gripper.stl, gripper.usda, design.json and part_<name>.png into --out "
     "(default: <project>/exports/design_<ID>) through a temporary folder renamed into place. "
     "The checks (jaws inside the friction cones, fingers touch the parts only at the pads, open fingers "
-    "clear the approach, fingers apart) must pass, else nothing is written unless --force.\n\n"
-    "Example:  gripdesign export 1 --template centric3 --out jaws/"
+    "clear the approach, fingers apart) must pass, else nothing is written unless --force. "
+    "--simulate then checks the written fingers in MuJoCo (see `gripdesign simulate --help`).\n\n"
+    "Example:  gripdesign export 1 --template centric3 --out jaws/ --simulate"
 )
 
 
@@ -57,16 +58,28 @@ def export(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (created; must be new, empty or "
                                                                  "a previous export)."),
     force: bool = typer.Option(False, "--force", help="Write even when a check fails (design.json says which)."),
+    simulate: bool = typer.Option(False, "--simulate", help="Then check the export in MuJoCo (the sim extra)."),
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
     from gripdesign.store.demo import export_stored_design
 
+    if simulate:
+        from gripdesign.store.simulate import require_engine
+
+        require_engine()
     doc, target = export_stored_design(project, design_id, template=template, out=out, force=force)
+    if simulate:
+        from gripdesign.plugin.cli_simulate import print_phases, print_simulation, run_folder
+
+        doc["simulation"] = block = run_folder(project, target, as_json)
     if as_json:
         print_json(doc)
         return
     _summary(doc, target)
+    if simulate:
+        print_simulation(block)
+        print_phases(block)
 
 
 def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):

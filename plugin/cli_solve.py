@@ -30,16 +30,28 @@ def solve(
     eps_phi: Optional[float] = typer.Option(None, "--eps-phi", help="Normal-to-plane angle tolerance in degrees."),
     eps_theta: Optional[float] = typer.Option(None, "--eps-theta", help="In-plane normal angle tolerance in "
                                                                         "degrees (circular)."),
+    simulate: int = typer.Option(0, "--simulate", help="Then export and check the best K buildable designs in "
+                                                       "MuJoCo and rank them by it (the sim extra).", metavar="K"),
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
     """Find the gripper designs common to the parts, verify them on every part, rank and store them.
 
     Example:  gripdesign solve --parts bracket,housing --top 5 --eps-d 5
+
+    Ranked by physics:  gripdesign solve --simulate 3
     """
+    from gripdesign.engine.errors import GripError
+    from gripdesign.store.catalog import Project
     from gripdesign.store.solve import SolveRequest
     from gripdesign.store.solve import solve as run
 
+    if simulate:
+        from gripdesign.store.simulate import require_engine
+
+        if simulate < 0:
+            raise GripError(f"--simulate must be at least 1, got {simulate}")
+        require_engine()
     names = None if parts is None else tuple(n for n in parts.split(",") if n.strip())
     req = SolveRequest(parts=names, top=top, eps_d_pct=eps_d, eps_gamma_deg=eps_gamma, eps_phi_deg=eps_phi,
                        eps_theta_deg=eps_theta)
@@ -49,10 +61,21 @@ def solve(
                 bar.progress.update(bar.task, description=step, completed=done, total=total)
 
         res = run(project, req, progress=progress, message=bar.note)
+    if simulate:
+        from gripdesign.plugin.cli_simulate import print_ranking, stage
+        from gripdesign.store.designs import summary
+        from gripdesign.store.simulate import simulate_top
+
+        with Bar("simulating", quiet=as_json) as bar:
+            ranked = simulate_top(project, simulate, progress=stage(bar), message=bar.note)
+        with Project.open(project, read_only=True) as pr:
+            res = dict(summary(pr.con, req.top), simulated=ranked)
     if as_json:
         print_json(res)
         return
     print_summary(res)
+    if simulate:
+        print_ranking(res["simulated"])
 
 
 @user_errors
@@ -91,13 +114,22 @@ def _config(f: dict) -> str:
             f"theta {_deg(f['theta1'])}/{_deg(f['theta2'])}/{_deg(f['theta3'])}")
 
 
+def _physics(d: dict) -> str:
+    """The design's physics checks (one line per template simulated): holds, or the parts that fail."""
+    lines = []
+    for s in d.get("simulations", []):
+        bad = [p["part"] for p in s["parts"] if not p["holds"]]
+        lines.append(f"{s['template']}: " + ("holds" if not bad else "fails " + ", ".join(bad)))
+    return "\n".join(lines) or "-"
+
+
 def _table(rows: list[dict], title: str) -> Table:
     t = Table("id", "worst Q", "configuration (deg, mm)", escape("parts: grasp [contacts] stored Q -> verified Q"),
-              title=title, title_justify="left")
+              "physics (MuJoCo)", title=title, title_justify="left")
     for d in rows:
         per = "\n".join(f"{p['part']}: {p['grasp_id']} {p['contacts']} {p['q']:.3f} -> {p['verified_q']:.3f}"
                         for p in d["parts"])
-        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", _config(d["features"]), escape(per))
+        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", _config(d["features"]), escape(per), escape(_physics(d)))
     return t
 
 

@@ -4,7 +4,8 @@ Sintov & Shapiro's run: a phone handset, a bottle and a banana, 400 contacts
 each, mu = 0.6, 5-sided pyramids, Q > 0.1 -> 16 common solutions, best
 quality 0.55, 8 hours in MATLAB. The demo does the same with the example
 parts shipped in gripdesign.examples: init, add-part x 3, solve, export the
-best design, and reports the figures next to the paper's.
+best design, checks it in MuJoCo when the sim extra is installed (store/simulate.py), and
+reports the figures next to the paper's.
 """
 from __future__ import annotations
 
@@ -121,6 +122,9 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dic
     say("solving ...")
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
     export = _export_best(proj, [d["id"] for d in sol["designs"]], Path(out).expanduser().absolute() / "export", say)
+    from gripdesign.store.simulate import demo_simulation  # the physics check of the export (the sim extra)
+
+    simulation = demo_simulation(proj, export["folder"], say) if export else None
     return {
         "project": str(proj),
         "parts": [{k: p[k] for k in ("name", "n_contacts", "n_triplets", "n_fc", "n_grasps", "best_q", "seconds")}
@@ -131,6 +135,7 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dic
         "cover": sol.get("cover"),
         "solve_seconds": sol.get("seconds"),
         "export": export,
+        "simulation": simulation,
         "paper": PAPER,
         "q_note": Q_NOTE,
         "seconds": round(time.perf_counter() - t0, 2),

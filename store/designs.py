@@ -13,6 +13,12 @@ Columns (public; users query them with DuckDB):
 - ``design_parts``: one row per (design, part searched): matched grasp, its
   contacts in finger order, stored and verified Q, the verified fingertip
   points and outward normals (part frame, mm), and whether it covers the part.
+- ``simulations``: one row per (design, template, part) simulated (store/simulate.py,
+  docs/simulate.md): whether the part holds, its worst slip (mm, deg) and least contact
+  force ratio over the phases, the phase where it failed and why, its mass and shake.
+- ``simulation_phases``: one row per (design, template, part, phase) of those.
+The simulation rows belong to the solve whose designs they simulated (``solve_id``); a new
+solve clears them, and simulating a design again with a template replaces its rows.
 """
 from __future__ import annotations
 
@@ -45,6 +51,20 @@ PART_COLUMNS = (
     ("verified_q", "DOUBLE"), ("q_part", "DOUBLE"), ("covered", "BOOLEAN"), ("fit_rms", "DOUBLE"),
 ) + tuple((c, "DOUBLE") for c in _XYZ + _NXYZ)
 TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS}
+SIM_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("actuator", "VARCHAR"),
+    ("part_id", "BIGINT"), ("part", "VARCHAR"), ("holds", "BOOLEAN"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("failed_phase", "VARCHAR"), ("reason", "VARCHAR"),
+    ("mass_kg", "DOUBLE"), ("mass_from", "VARCHAR"), ("shake_accel", "DOUBLE"), ("set_forces_n", "DOUBLE[]"),
+    ("force_imbalance_n", "DOUBLE"), ("steps", "BIGINT"), ("seconds", "DOUBLE"), ("image", "VARCHAR"),
+    ("folder", "VARCHAR"), ("created_at", "VARCHAR"),
+)
+SIM_PHASE_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("part_id", "BIGINT"),
+    ("part", "VARCHAR"), ("phase_index", "INTEGER"), ("phase", "VARCHAR"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("simulated", "BOOLEAN"),
+)
+SIM_TABLES = {"simulations": SIM_COLUMNS, "simulation_phases": SIM_PHASE_COLUMNS}
 
 
 @dataclass(frozen=True)
@@ -73,8 +93,8 @@ class DesignRecord:
 
 
 def ensure_tables(con) -> None:
-    """Create the three tables when missing (idempotent)."""
-    for name, cols in TABLES.items():
+    """Create the design and simulation tables when missing (idempotent)."""
+    for name, cols in {**TABLES, **SIM_TABLES}.items():
         con.execute(f"CREATE TABLE IF NOT EXISTS {name} ({', '.join(f'{c} {t}' for c, t in cols)})")
 
 
@@ -94,7 +114,7 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
         ensure_tables(con)
         prev = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
         solve_id = 1 if prev is None else int(prev) + 1
-        for name in TABLES:
+        for name in (*TABLES, *SIM_TABLES):
             con.execute(f"DELETE FROM {name}")
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
@@ -104,6 +124,48 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
         raise
     con.execute("COMMIT")
     return solve_id
+
+
+def write_simulation(con, solve_id: int, design_id: int, template: str, parts: list[dict],
+                     phases: list[dict]) -> None:
+    """Replace the simulation rows of (design_id, template) by these, in ONE transaction.
+
+    GripError when the stored solve is no longer ``solve_id`` (solved again meanwhile)."""
+    con.execute("BEGIN TRANSACTION")
+    try:
+        ensure_tables(con)
+        now = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
+        if now is None or int(now) != int(solve_id):
+            raise GripError("the project was solved again while simulating: its design ids changed; "
+                            "simulate again")
+        for name in SIM_TABLES:
+            con.execute(f"DELETE FROM {name} WHERE design_id = ? AND template = ?", [int(design_id), template])
+        _insert(con, "simulations", SIM_COLUMNS, parts)
+        _insert(con, "simulation_phases", SIM_PHASE_COLUMNS, phases)
+    except BaseException:
+        con.execute("ROLLBACK")
+        raise
+    con.execute("COMMIT")
+
+
+def simulations(con) -> dict[int, list[dict]]:
+    """{design_id: [simulation summaries, one per template simulated, oldest first]} of the
+    stored solve: each {template, actuator, holds, parts: [per-part rows]}."""
+    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
+    if not set(SIM_TABLES) <= got:
+        return {}
+    out: dict[int, dict] = {}
+    for r in _rows(con, "SELECT * FROM simulations ORDER BY design_id, created_at, template, part_id"):
+        key = (int(r["design_id"]), r["template"])
+        entry = out.setdefault(key, {"template": r["template"], "actuator": r["actuator"], "holds": True,
+                                     "created_at": r["created_at"], "parts": []})
+        entry["holds"] = entry["holds"] and bool(r["holds"])
+        entry["parts"].append({k: r[k] for k in ("part", "holds", "held", "slip_mm", "slip_deg", "min_force_ratio",
+                                                  "failed_phase", "reason", "mass_kg", "image")})
+    by_design: dict[int, list[dict]] = {}
+    for (design_id, _), entry in out.items():
+        by_design.setdefault(design_id, []).append(entry)
+    return by_design
 
 
 def _insert(con, table: str, cols, rows: list[dict]) -> None:
@@ -181,6 +243,8 @@ def summary(con, top: int | None = None) -> dict | None:
     for r in _rows(con, "SELECT * FROM design_parts ORDER BY design_id, part_id"):
         by_id.setdefault(int(r["design_id"]), []).append(r)
     cover = [int(i) for i in (solve["cover"] or [])]
+    sims = simulations(con)
+    designs = [dict(d, simulations=sims.get(int(d["design_id"]), [])) for d in designs]
     full = [d for d in designs if d["complete"]]
     part = [d for d in designs if not d["complete"]]
     if top is not None:
@@ -216,4 +280,5 @@ def _design_json(d: dict, rows: list[dict]) -> dict:
         "failed": [{"part": r["part"], "verified_q": r["verified_q"], "q_part": r["q_part"]}
                    for r in rows if not r["covered"]],
         "stored_q": d["stored_q"],
+        "simulations": d.get("simulations", []),
     }

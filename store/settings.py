@@ -60,6 +60,24 @@ class GripperLimits:
 
 
 @dataclass(frozen=True)
+class SimulateSettings:
+    """[simulate]: the physics check (docs/simulate.md). A part holds when it stays within slip_mm
+    and slip_deg of the fingers through every phase."""
+
+    slip_mm: float = 2.0
+    slip_deg: float = 5.0
+    density_kg_m3: float = 1000.0  # parts added without --mass
+    shake_accel: float = 9.81  # m/s^2, the shake of a part added without --accel
+    shake_hz: float = 4.0
+    concavity_mm: float = 0.25  # convex pieces reach at most this far beyond a part's or finger's surface
+    max_pieces: int = 64  # per mesh
+    decomposer: str = "cuts"  # "cuts" (exact plane cuts) or "coacd"
+
+
+DECOMPOSERS = ("cuts", "coacd")
+
+
+@dataclass(frozen=True)
 class Settings:
     grasp: GraspSettings = field(default_factory=GraspSettings)
     tolerances: Tolerances = field(
@@ -68,6 +86,7 @@ class Settings:
     label_margin: float = 0.10  # labelings admissible within this relative edge tolerance are stored
     gripper: GripperLimits = field(default_factory=GripperLimits)
     template_overrides: dict = field(default_factory=dict)  # {template name: {param: value}}
+    simulate: SimulateSettings = field(default_factory=SimulateSettings)
 
     def fcgs_shaping(self) -> dict:
         """The settings that shape a part's FCGS (its stored grasps and keys)."""
@@ -107,6 +126,18 @@ template = "centric3"     # see `gripdesign templates`
 max_span_mm = 0.0         # longest contact-triangle edge the gripper reaches; 0 = off
 min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
 
+[simulate]
+# The physics check (`gripdesign simulate`, docs/simulate.md): a part holds when it stays within
+# slip_mm and slip_deg of the fingers through every phase.
+slip_mm = 2.0             # largest slip of a contact point relative to its finger
+slip_deg = 5.0            # largest rotation of the part
+density_kg_m3 = 1000.0    # mass of parts added without --mass (water; PLA 1240, aluminium 2700)
+shake_accel = 9.81        # m/s^2, the shake of parts added without --accel (1 g)
+shake_hz = 4.0            # shake frequency, two cycles per axis
+concavity_mm = 0.25       # convex pieces reach at most this far beyond a surface
+max_pieces = 64           # convex pieces per mesh at most
+decomposer = "cuts"       # "cuts" (exact plane cuts) or "coacd"
+
 # Template parameters can be overridden per template, e.g.
 # [template.centric3]
 # pad_radius_mm = 6.0
@@ -126,6 +157,11 @@ _SCHEMA = {
     "gripper": {
         "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
         "min_finger_spacing_mm": (float, 0.0, 1e7),
+    },
+    "simulate": {
+        "slip_mm": (float, 1e-6, 1e4), "slip_deg": (float, 1e-6, 180.0), "density_kg_m3": (float, 1e-3, 1e5),
+        "shake_accel": (float, 0.0, 1e4), "shake_hz": (float, 0.1, 100.0), "concavity_mm": (float, 1e-3, 1e3),
+        "max_pieces": (int, 1, 1024), "decomposer": (str, None, None),
     },
 }
 
@@ -171,8 +207,9 @@ def parse_settings(path: Path, text: str) -> Settings:
         if key not in _SCHEMA and key != "template":
             if not isinstance(value, dict):
                 raise GripError(f"unknown top-level setting {key!r} (settings belong in [grasp], [tolerances], "
-                                "[gripper] or [template.NAME])", path)
-            raise GripError(f"unknown section [{key}] (known: grasp, tolerances, gripper, template.NAME)", path)
+                                "[gripper], [simulate] or [template.NAME])", path)
+            raise GripError(f"unknown section [{key}] (known: grasp, tolerances, gripper, simulate, template.NAME)",
+                            path)
     grasp = GraspSettings(**_section(path, data, "grasp"))
     tol = _section(path, data, "tolerances")
     auto = default_eps_angle(grasp.mu)
@@ -196,8 +233,12 @@ def parse_settings(path: Path, text: str) -> Settings:
     overrides = data.get("template", {})
     if not isinstance(overrides, dict) or not all(isinstance(v, dict) for v in overrides.values()):
         raise GripError("[template.NAME] sections must be tables of parameters", path)
+    sim = SimulateSettings(**_section(path, data, "simulate"))
+    if sim.decomposer not in DECOMPOSERS:
+        raise GripError(f"setting simulate.decomposer must be one of {', '.join(DECOMPOSERS)}, got {sim.decomposer!r}",
+                        path)
     return Settings(grasp=grasp, tolerances=tolerances, label_margin=margin, gripper=gripper,
-                    template_overrides=overrides)
+                    template_overrides=overrides, simulate=sim)
 
 
 def load_settings(project_dir: Path) -> Settings:
