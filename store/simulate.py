@@ -436,8 +436,8 @@ def simulate_design(project_dir, req: SimulateRequest, progress=None, message=No
 
     with Project.open(project_dir, read_only=True, message=message) as pr:
         require_engine(pr.settings)  # before the export: a missing extra costs nothing
-    if message:
-        message(f"exporting design {req.design_id} ...")
+    if progress:
+        progress(f"exporting design {req.design_id}", 0, 1)
     _, folder = export_stored_design(project_dir, req.design_id, template=req.template, out=req.out)
     return simulate_folder(project_dir, folder, progress, message)
 

@@ -59,3 +59,38 @@ def no_finger_scene() -> tuple[SimScene, SimPart]:
     scene, part = cylinder_scene()
     far = tuple(box_finger(f.axis * -1, -f.axis * 120.0 + [0, 0, 60.0], q_open=0.0, q_far=1.0) for f in scene.fingers)
     return SimScene(far, (), (), scene.actuation, scene.mu, scene.params), part
+
+
+def planted_project(root, cases, extra: dict | None = None):
+    """A project holding the parts of export_cases `cases` [(name, PartMesh, points, normals)] (added with
+    12 contacts; extra: {name: {"mass": kg, "accel": m/s^2}}) and a stored solve whose design 1 grasps each
+    part at its case's contacts, finger k on contact k. Returns the project path."""
+    from gripdesign.store.catalog import Project
+    from gripdesign.store.designs import DESIGN_COLUMNS, FEATURES, PART_COLUMNS, SOLVE_COLUMNS, write_solve
+    from gripdesign.store.parts import AddRequest, add_part
+
+    proj = root / "proj"
+    Project.init(proj).close()
+    for name, mesh, _, _ in cases:
+        path = root / f"{name.replace(' ', '_')}.stl"
+        trimesh.Trimesh(np.asarray(mesh.vertices), np.asarray(mesh.faces), process=False).export(str(path))
+        opts = (extra or {}).get(name, {})
+        add_part(proj, AddRequest(file=path, name=name, contacts=12, workers=1, mass=opts.get("mass"),
+                                  accel=opts.get("accel", 0.0)))
+    with Project.open(proj) as pr:
+        ids = [pr.part(name)["part_id"] for name, *_ in cases]
+        solve = {c: None for c, _ in SOLVE_COLUMNS}
+        solve.update(parts=[c[0] for c in cases], part_ids=ids, cover=[1], n_designs=1, n_complete=1, n_taking=1,
+                     seconds=0.0)
+        design = {c: 0.0 for c, _ in DESIGN_COLUMNS}
+        design.update(design_id=1, complete=True, n_covered=len(cases), worst_q=0.2, searched=ids,
+                      **{f: 0.1 for f in FEATURES})
+        rows = []
+        for (name, _, pts, nrm), pid in zip(cases, ids):
+            row = {c: 0 for c, _ in PART_COLUMNS}
+            row.update(design_id=1, part_id=pid, part=name, grasp_id=10 * pid, q=0.3, verified_q=0.2, covered=True,
+                       **{f"{a}{k + 1}": float(pts[k, i]) for k in range(3) for i, a in enumerate("xyz")},
+                       **{f"n{a}{k + 1}": float(nrm[k, i]) for k in range(3) for i, a in enumerate("xyz")})
+            rows.append(row)
+        write_solve(pr.con, solve, [design], rows)
+    return proj
