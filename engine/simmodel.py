@@ -45,7 +45,7 @@ class SimParams:
     condim: int = 4
     patch_radius_mm: float = 1.0  # contact patch radius a of a printed pad: torsional coefficient 2/3 mu a
     impratio: float = 10.0
-    noslip_iterations: int = 0
+    noslip_iterations: int = 3  # friction-only post-pass: removes the soft-friction creep of a static grasp
     finger_density: float = 1240.0  # kg/m^3, PLA
     carriage_kg: float = 0.1  # the slide's carriage or the base jaw moving with each finger (joint armature)
     close_speed: float = 0.1  # m/s, an electric drive's closing speed (the servo target's ramp)

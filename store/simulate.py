@@ -338,17 +338,48 @@ def _phase_rows(key: dict, entry: dict, run) -> list[dict]:
             for i, p in enumerate(run.phases)]
 
 
-def _run_parts(root, exp, scene, rows, settings, tick):
-    """Per part: (result dict, its phase rows); the pictures and models written into the folder."""
+@dataclass
+class Prepared:
+    """An export read back and turned into a scene: what simulate_folder runs (and the benchmark)."""
+
+    root: Path
+    settings: object
+    solve: dict
+    doc: dict
+    folder: Path
+    scene: object
+    force_source: str
+    pieces: dict  # mesh name -> its convex pieces report
+    parts: list  # [(design.json part entry, engine.simmodel.SimPart, mass source)]
+
+
+def prepare(project_dir, folder, progress=None, message=None) -> Prepared:
+    """Read an export folder of the stored solve back and build its SimScene and SimParts."""
+    tick = progress or (lambda *a: None)
+    folder = Path(folder).expanduser().absolute()
+    root, settings, solve, exp, template, rows = _load(project_dir, folder, message)
+    doc, sim = exp["doc"], settings.simulate
+    act, force_source = actuator_of(template, doc, settings.grasp.finger_force_n)
+    scene, pieces = _scene(root, exp, act, settings.grasp.mu, sim, tick)
+    parts, gripper = [], len(exp["fingers"]) + (exp["palm"] is not None)
+    for i, (entry, mesh, transform) in enumerate(exp["parts"]):
+        tick("convex pieces", gripper + i, gripper + len(exp["parts"]))
+        part, mass_from, report = _sim_part(root, entry, mesh, transform, rows[int(entry["part_id"])], sim)
+        pieces[entry["part"]] = report
+        parts.append((entry, part, mass_from))
+    return Prepared(root, settings, solve, doc, folder, scene, force_source, pieces, parts)
+
+
+def _run_parts(prep: Prepared, tick) -> list:
+    """Per part: (result dict, its PartRun); the pictures and models written into the folder."""
     from gripdesign.engine.simmodel import build_mjcf, compile_model
     from gripdesign.engine.simrun import run_part
 
-    sim, doc, folder = settings.simulate, exp["doc"], exp["folder"]
+    sim, doc, scene = prep.settings.simulate, prep.doc, prep.scene
     net, direction = imbalance(scene)
     out = []
-    for i, (entry, mesh, transform) in enumerate(exp["parts"]):
-        tick("simulate", i, len(exp["parts"]))
-        part, mass_from, pieces = _sim_part(root, entry, mesh, transform, rows[int(entry["part_id"])], sim)
+    for i, (entry, part, mass_from) in enumerate(prep.parts):
+        tick("simulate", i, len(prep.parts))
         xml = build_mjcf(scene, part)
         model = compile_model(xml)
         t0 = time.perf_counter()
@@ -360,14 +391,14 @@ def _run_parts(root, exp, scene, rows, settings, tick):
                    f"{state}, slip {v['slip_mm']:.2f} mm {v['slip_deg']:.2f} deg")
         png, how = picture(model, scene, part, run, caption)
         image, model_file = _sim_name(entry["image"], "png"), _sim_name(entry["image"], "xml")
-        _atomic_write(folder / image, png)
-        _atomic_write(folder / model_file, xml.encode())
+        _atomic_write(prep.folder / image, png)
+        _atomic_write(prep.folder / model_file, xml.encode())
         out.append(({"part": entry["part"], "part_id": int(entry["part_id"]), **v, "mass_kg": part.mass_kg,
                      "mass_from": mass_from, "shake_accel": part.accel_ms2, "steps": run.steps,
                      "seconds": round(seconds, 3), "image": image, "model": model_file, "renderer": how,
-                     "pieces": pieces, "phases": [p.as_dict() for p in run.phases]}, run))
-    tick("simulate", len(exp["parts"]), len(exp["parts"]))
-    return out, net
+                     "phases": [p.as_dict() for p in run.phases]}, run))
+    tick("simulate", len(prep.parts), len(prep.parts))
+    return out
 
 
 def simulate_folder(project_dir, folder, progress=None, message=None) -> dict:
@@ -375,36 +406,27 @@ def simulate_folder(project_dir, folder, progress=None, message=None) -> dict:
     "simulation" object it adds to design.json (plus design_id, template and folder)."""
     import mujoco
 
-    from gripdesign.engine.simmodel import SimParams
     from gripdesign.engine.simrun import sequence
 
-    tick = progress or (lambda *a: None)
-    folder = Path(folder).expanduser().absolute()
     t0 = time.perf_counter()
-    root, settings, solve, exp, template, rows = _load(project_dir, folder, message)
-    exp["folder"] = folder
-    doc, sim = exp["doc"], settings.simulate
-    act, force_source = actuator_of(template, doc, settings.grasp.finger_force_n)
-    scene, pieces = _scene(root, exp, act, settings.grasp.mu, sim, tick)
-    results, net = _run_parts(root, exp, scene, rows, settings, tick)
-    parts = [r for r, _ in results]
+    prep = prepare(project_dir, folder, progress, message)
+    results = _run_parts(prep, progress or (lambda *a: None))
+    parts, sim, act, doc = [r for r, _ in results], prep.settings.simulate, prep.scene.actuation, prep.doc
     block = {
         "generator": GENERATOR, "engine": f"MuJoCo {mujoco.__version__}", "design_id": int(doc["design_id"]),
-        "template": doc["template"]["name"], "folder": str(folder), "holds": all(p["holds"] for p in parts),
+        "template": doc["template"]["name"], "folder": str(prep.folder), "holds": all(p["holds"] for p in parts),
         "thresholds": {"slip_mm": sim.slip_mm, "slip_deg": sim.slip_deg},
         "actuator": {"kind": act.kind, "synchronized": act.synchronized, "set_forces_n": list(act.forces_n),
-                     "set_forces_from": force_source, "force_imbalance_n": round(net, 6)},
-        "parameters": {**SimParams().as_dict(), "shake_hz": sim.shake_hz, "mu": settings.grasp.mu,
+                     "set_forces_from": prep.force_source, "force_imbalance_n": round(imbalance(prep.scene)[0], 6)},
+        "parameters": {**prep.scene.params.as_dict(), "shake_hz": sim.shake_hz, "mu": prep.scene.mu,
                        "sequence": [{"phase": p.name, "seconds": p.duration} for p in sequence(sim.shake_hz)]},
         "decomposition": {"method": sim.decomposer, "concavity_mm": sim.concavity_mm, "max_pieces": sim.max_pieces,
-                          "fixed_concavity_mm": FIXED_CONCAVITY_MM, "meshes": pieces},
+                          "fixed_concavity_mm": FIXED_CONCAVITY_MM, "meshes": prep.pieces},
         "parts": parts, "seconds": round(time.perf_counter() - t0, 3),
     }
-    for p in parts:
-        pieces[p["part"]] = p.pop("pieces")
     doc["simulation"] = block
-    _atomic_write(folder / "design.json", (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode())
-    _store(root, solve, block, [run for _, run in results], message)
+    _atomic_write(prep.folder / "design.json", (json.dumps(doc, indent=2, allow_nan=False) + "\n").encode())
+    _store(prep.root, prep.solve, block, [run for _, run in results], message)
     return block
 
 
