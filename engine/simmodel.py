@@ -30,6 +30,7 @@ from gripdesign.engine.convex import INSTALL_HINT, mass_properties
 from gripdesign.engine.errors import GripError
 
 MM = 1e-3  # m per mm
+ARENA = "128M"  # MuJoCo's per-MjData arena (contacts and constraints): a fingers' pad on a curved part makes hundreds
 FINGER_RGB = ((0.90, 0.55, 0.16), (0.35, 0.70, 0.35), (0.67, 0.39, 0.78))
 PART_RGB, PALM_RGB = (0.47, 0.63, 0.82), (0.55, 0.55, 0.57)
 
@@ -230,6 +231,7 @@ def build_mjcf(scene: SimScene, part: SimPart) -> str:
     return "\n".join([
         '<mujoco model="gripdesign">',
         '<compiler angle="radian" autolimits="true" boundmass="1e-6" boundinertia="1e-12"/>',
+        f'<size memory="{ARENA}"/>',
         f'<option timestep="{p.timestep:.9g}" integrator="{p.integrator}" cone="elliptic" '
         f'impratio="{p.impratio:.9g}" noslip_iterations="{int(p.noslip_iterations)}" gravity="0 0 0">'
         f'<flag multiccd="{"enable" if p.multiccd else "disable"}"/></option>',

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine.errors import GripError
 from gripdesign.engine.simmodel import MM, SimPart, SimScene, mujoco_module
 
 G = 9.81  # m/s^2
@@ -51,6 +52,7 @@ MIN_FORCE_N = 1e-3  # a finger touches the part when its contact normal force ex
 
 DOWN, UP = np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0])
 X, Y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+WARNINGS = ("INERTIA", "CONTACTFULL", "CNSTRFULL", "BADQPOS", "BADQVEL", "BADQACC", "BADCTRL")
 TURNS = (("side +x", X), ("side +y", Y), ("up", UP), ("side -x", -X), ("side -y", -Y))
 
 
@@ -90,6 +92,7 @@ class PartRun:
     dropped_in: str | None
     qpos: np.ndarray  # the model's final state (for offscreen pictures)
     grasping: tuple = (True, True, True)  # which fingers touched the part at its release
+    warnings: tuple = ()  # (MuJoCo warning, times) raised during the run, e.g. ("BADQACC", 3): it diverged
 
 
 def sequence(shake_hz: float) -> list[Phase]:
@@ -232,6 +235,13 @@ def _servo_targets(scene: SimScene, t_total: float) -> np.ndarray:
 def run_part(model, scene: SimScene, part: SimPart, shake_hz: float) -> PartRun:
     """The test sequence for one part (module docstring); deterministic for a given model."""
     mujoco = mujoco_module()
+    try:
+        return _run(mujoco, model, scene, part, shake_hz)
+    except mujoco.FatalError as exc:
+        raise GripError(f"part {part.name}: MuJoCo stopped ({str(exc).splitlines()[0]})") from None
+
+
+def _run(mujoco, model, scene: SimScene, part: SimPart, shake_hz: float) -> PartRun:
     data = mujoco.MjData(model)
     probe = _Probe(model, mujoco)
     p, act = scene.params, scene.actuation
@@ -276,5 +286,8 @@ def run_part(model, scene: SimScene, part: SimPart, shake_hz: float) -> PartRun:
     rot, pos = _pose(data, probe)
     final = np.eye(4)
     final[:3, :3], final[:3, 3] = rot, pos / MM
+    warned = tuple((name, int(data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_{name}"))].number))
+                   for name in WARNINGS)
+    warned = tuple(w for w in warned if w[1] > 0)
     return PartRun(tuple(results), final, data.qpos[probe.qadr].copy() / MM, steps, dropped_in, data.qpos.copy(),
-                   tuple(bool(x) for x in grasp))
+                   tuple(bool(x) for x in grasp), warned)

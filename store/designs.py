@@ -22,6 +22,7 @@ solve clears them, and simulating a design again with a template replaces its ro
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,8 +110,7 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
     ``solve``, ``designs``, ``parts``: rows keyed by the column names above
     (``solve_id`` is assigned here).
     """
-    con.execute("BEGIN TRANSACTION")
-    try:
+    with _transaction(con):
         ensure_tables(con)
         prev = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
         solve_id = 1 if prev is None else int(prev) + 1
@@ -119,11 +119,19 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
+    return solve_id
+
+
+@contextlib.contextmanager
+def _transaction(con):
+    """One DuckDB transaction: committed when the block ends, rolled back when it raises."""
+    con.execute("BEGIN TRANSACTION")
+    try:
+        yield
     except BaseException:
         con.execute("ROLLBACK")
         raise
     con.execute("COMMIT")
-    return solve_id
 
 
 def write_simulation(con, solve_id: int, design_id: int, template: str, parts: list[dict],
@@ -131,8 +139,7 @@ def write_simulation(con, solve_id: int, design_id: int, template: str, parts: l
     """Replace the simulation rows of (design_id, template) by these, in ONE transaction.
 
     GripError when the stored solve is no longer ``solve_id`` (solved again meanwhile)."""
-    con.execute("BEGIN TRANSACTION")
-    try:
+    with _transaction(con):
         ensure_tables(con)
         now = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
         if now is None or int(now) != int(solve_id):
@@ -142,10 +149,6 @@ def write_simulation(con, solve_id: int, design_id: int, template: str, parts: l
             con.execute(f"DELETE FROM {name} WHERE design_id = ? AND template = ?", [int(design_id), template])
         _insert(con, "simulations", SIM_COLUMNS, parts)
         _insert(con, "simulation_phases", SIM_PHASE_COLUMNS, phases)
-    except BaseException:
-        con.execute("ROLLBACK")
-        raise
-    con.execute("COMMIT")
 
 
 def simulations(con) -> dict[int, list[dict]]:

@@ -253,7 +253,10 @@ def verdict(run, sim, imbalance_n: float, direction: np.ndarray, total_force: fl
     slip_deg = max((p.slip_deg for p in done), default=0.0)
     ratio = min((p.min_force_ratio for p in done), default=0.0)
     failed, reason = None, ""
-    for p in run.phases:
+    diverged = [f"{name} x{n}" for name, n in run.warnings if name in ("BADQACC", "BADQPOS", "BADQVEL")]
+    if diverged:
+        failed, reason = run.phases[0].name, f"the simulation diverged (MuJoCo warnings {', '.join(diverged)})"
+    for p in run.phases if failed is None else ():
         if not p.held:
             failed = p.name
             reason = (f"dropped in {p.name}" if run.dropped_in == p.name or not p.simulated
@@ -272,7 +275,8 @@ def verdict(run, sim, imbalance_n: float, direction: np.ndarray, total_force: fl
         elif ratio <= 1.02:
             reason += "; a contact is at its friction limit (force ratio 1)"
     return {"holds": failed is None, "held": all(p.held for p in run.phases), "slip_mm": slip_mm,
-            "slip_deg": slip_deg, "min_force_ratio": ratio, "failed_phase": failed, "reason": reason}
+            "slip_deg": slip_deg, "min_force_ratio": ratio, "failed_phase": failed, "reason": reason,
+            "mujoco_warnings": dict(run.warnings)}
 
 
 # ----------------------------------------------------------------------------- pictures

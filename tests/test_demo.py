@@ -64,3 +64,23 @@ def test_demo_export_files_exist_and_reload(demo):
     assert UsdGeom.GetStageMetersPerUnit(stage) == pytest.approx(0.001)
     for part in ("phone_handset", "bottle", "banana"):
         assert (folder / f"part_{part}.png").stat().st_size > 1000
+
+
+def test_demo_checks_its_export_in_mujoco_and_prints_which_part_slips(demo, capsys):
+    pytest.importorskip("mujoco", reason="the sim extra (pip install 'gripdesign[sim]') is not installed")
+    from gripdesign.plugin.cli_demo import _report
+
+    out, rep = demo
+    sim = rep["simulation"]
+    doc = json.loads((out / "export" / "design.json").read_text())
+    assert doc["simulation"] == sim and sim["design_id"] == rep["export"]["design_id"]
+    assert [p["part"] for p in sim["parts"]] == [p["part"] for p in doc["parts"]]
+    for p in sim["parts"]:
+        assert p["holds"] or (p["failed_phase"] and p["reason"])
+        assert (out / "export" / p["image"]).stat().st_size > 5000
+    assert sim["holds"] == all(p["holds"] for p in sim["parts"])
+    _report(rep)
+    text = capsys.readouterr().out
+    assert ("HOLDS every part" if sim["holds"] else "does NOT hold every part") in text
+    for p in sim["parts"]:
+        assert p["part"] in text and (p["holds"] or p["reason"].split(";")[0] in text.replace("\n", " "))

@@ -230,3 +230,23 @@ def test_the_test_families_simulate(tmp_path, cases, template, run_cli):
     assert block["holds"] == all(p["holds"] for p in block["parts"])
     text = ok(run_cli("designs", "-p", proj)).stdout
     assert f"{template}: " in text
+
+
+def test_solve_simulate_ranks_its_buildable_designs(tmp_path, run_cli):
+    proj = planted_project(tmp_path, TWINS)  # the planted solve is replaced by a real one
+    res = json.loads(ok(run_cli("solve", "-p", proj, "--simulate", "2", "--json")).stdout)
+    sim = res["simulated"]
+    assert res["designs"], "the twins share designs at 12 contacts"
+    ids = [d["id"] for d in res["designs"]]
+    tried = [r["design_id"] for r in sim["simulated"]] + sim["not_buildable"]
+    assert tried == ids[:len(tried)] and len(sim["simulated"]) == min(2, len(ids) - len(sim["not_buildable"]))
+    assert sorted(sim["ranking"]) == sorted(r["design_id"] for r in sim["simulated"])
+    by_id = {d["id"]: d for d in res["designs"]}
+    for r in sim["simulated"]:
+        assert [s["template"] for s in by_id[r["design_id"]]["simulations"]] == [r["template"]]
+        assert r["holds"] == all(p["holds"] for p in r["parts"])
+    keys = [(not r["holds"], np.inf if r["score"] is None else r["score"], r["solve_rank"]) for r in
+            (next(x for x in sim["simulated"] if x["design_id"] == i) for i in sim["ranking"])]
+    assert keys == sorted(keys)
+    text = ok(run_cli("designs", "-p", proj)).stdout
+    assert "physics (MuJoCo)" in text
