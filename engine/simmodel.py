@@ -241,7 +241,8 @@ def build_mjcf(scene: SimScene, part: SimPart) -> str:
         f'solref="{_num(p.solref)}" solimp="{_num(p.solimp)}"/></default>',
         "<asset>", '<texture name="sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.86 0.89 0.93" '
         'width="32" height="32"/>', *assets, "</asset>",
-        '<worldbody>', '<light name="head" directional="true" pos="0 0 1" dir="0 0 -1"/>', *bodies, "</worldbody>",
+        '<worldbody>', '<light name="top" directional="true" pos="0 0 1" dir="0 0 -1" castshadow="false"/>', *bodies,
+        "</worldbody>",
         "<equality>", *equality, "</equality>",
         "<actuator>", *_actuators(scene), "</actuator>",
         "</mujoco>",

@@ -144,8 +144,8 @@ def test_mass_properties_of_a_box_match_the_closed_form():
     mass, com, inertia = mass_properties(b.vertices, b.faces, 2.0)
     assert mass == pytest.approx(2.0 * 6000.0)
     assert np.allclose(com, [1.0, 2.0, 3.0])
-    ixx, iyy, izz = (mass / 12.0 * (20 ** 2 + 30 ** 2), mass / 12.0 * (10 ** 2 + 30 ** 2), mass / 12.0 * (10 ** 2 + 20 ** 2))
-    assert np.allclose(inertia, np.diag([ixx, iyy, izz]))
+    a, b, c = 10.0, 20.0, 30.0
+    assert np.allclose(inertia, mass / 12.0 * np.diag([b * b + c * c, a * a + c * c, a * a + b * b]))
 
 
 def test_coacd_is_the_alternative_decomposer():
