@@ -80,7 +80,7 @@ def test_demo_checks_its_export_in_mujoco_and_prints_which_part_slips(demo, caps
         assert (out / "export" / p["image"]).stat().st_size > 5000
     assert sim["holds"] == all(p["holds"] for p in sim["parts"])
     _report(rep)
-    text = capsys.readouterr().out
+    text = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
     assert ("HOLDS every part" if sim["holds"] else "does NOT hold every part") in text
     for p in sim["parts"]:
-        assert p["part"] in text and (p["holds"] or p["reason"].split(";")[0] in text.replace("\n", " "))
+        assert p["part"] in text and (p["holds"] or f"{p['part']}: {' '.join(p['reason'].split())}" in text)
