@@ -190,12 +190,13 @@ def _pose(data, probe: _Probe) -> tuple[np.ndarray, np.ndarray]:
     return data.xmat[probe.part].reshape(3, 3).copy(), data.xpos[probe.part].copy()
 
 
-def _slip(rot, pos, rot0, q, q0, points0, contacts_m, axes) -> tuple[float, float]:
-    """(translational slip mm, rotation deg) since the release (module docstring)."""
-    now = contacts_m @ rot.T + pos
-    fingers = points0 + ((q - q0)[:, None] * axes)
+def _slip(rot, pos, ref, q) -> tuple[float, float]:
+    """(translational slip mm, rotation deg) since the release (module docstring): the part at
+    (rot, pos), the fingers at travel q (3,) m, against the _Release ref."""
+    now = ref.contacts @ rot.T + pos
+    fingers = ref.points0 + ((q - ref.q0)[:, None] * ref.axes)
     mm = float(np.linalg.norm(now - fingers, axis=1).max()) / MM
-    rel = rot @ rot0.T
+    rel = rot @ ref.rot0.T
     deg = math.degrees(math.acos(max(-1.0, min(1.0, (np.trace(rel) - 1.0) / 2.0))))
     return mm, deg
 
@@ -241,53 +242,71 @@ def run_part(model, scene: SimScene, part: SimPart, shake_hz: float) -> PartRun:
         raise GripError(f"part {part.name}: MuJoCo stopped ({str(exc).splitlines()[0]})") from None
 
 
+@dataclass(frozen=True)
+class _Release:
+    """What slip is measured against: the part's pose (rot0 (3,3), pos0 (3,) m), the fingers' travel
+    q0 (3,) m and the design's contact points (part frame, and in the world at the release, m) at
+    the release; axes (3,3) the closing directions; grasp (3,) the fingers touching the part then."""
+
+    rot0: np.ndarray
+    pos0: np.ndarray
+    q0: np.ndarray
+    contacts: np.ndarray
+    points0: np.ndarray
+    axes: np.ndarray
+    grasp: np.ndarray
+
+
 def _run(mujoco, model, scene: SimScene, part: SimPart, shake_hz: float) -> PartRun:
     data = mujoco.MjData(model)
     probe = _Probe(model, mujoco)
-    p, act = scene.params, scene.actuation
     steps = _close(model, data, scene, part, probe, mujoco)
-    t_close = steps * p.timestep
-    axes = np.array([f.axis for f in scene.fingers], dtype=np.float64)
-    contacts_m = np.asarray(part.contacts, dtype=np.float64) * MM
+    contacts = np.asarray(part.contacts, dtype=np.float64) * MM
     rot0, pos0 = _pose(data, probe)
-    q0 = data.qpos[probe.qadr].copy()
-    grasp = finger_forces(model, data, probe, scene.mu)[0] > MIN_FORCE_N
-    points0 = contacts_m @ rot0.T + pos0
-    results, lost_for, dropped_in, t_run = [], 0.0, None, t_close
+    ref = _Release(rot0, pos0, data.qpos[probe.qadr].copy(), contacts, contacts @ rot0.T + pos0,
+                   np.array([f.axis for f in scene.fingers], dtype=np.float64),
+                   finger_forces(model, data, probe, scene.mu)[0] > MIN_FORCE_N)
+    results, dropped_in, t_run = [], None, steps * scene.params.timestep
     for phase in sequence(shake_hz):
         if dropped_in is not None:
             results.append(PhaseResult(phase.name, False, None, None, None, False))
             continue
-        n = int(round(phase.duration / p.timestep / SAMPLE_STEPS))
-        worst_mm = worst_deg = 0.0
-        least = RATIO_CAP
-        normal = np.zeros(3)
-        for i in range(n):
-            t = i * SAMPLE_STEPS * p.timestep
-            model.opt.gravity[:] = gravity(phase, t, part.accel_ms2, shake_hz)
-            if act.kind == "electric":
-                target = _servo_targets(scene, t_run + t - 0.0)
-                data.ctrl[:] = target[:1] if act.synchronized else target
-            mujoco.mj_step(model, data, SAMPLE_STEPS)
-            steps += SAMPLE_STEPS
-            rot, pos = _pose(data, probe)
-            mm, deg = _slip(rot, pos, rot0, data.qpos[probe.qadr], q0, points0, contacts_m, axes)
-            normal, ratio = finger_forces(model, data, probe, scene.mu)
-            worst_mm, worst_deg = max(worst_mm, mm), max(worst_deg, deg)
-            least = min(least, float(ratio[grasp].min(initial=RATIO_CAP)) if grasp.any() else 0.0)
-            lost_for = lost_for + SAMPLE_STEPS * p.timestep if normal.max() <= MIN_FORCE_N else 0.0
-            if lost_for >= LOST_S:
-                dropped_in = phase.name
-                break
-        t_run += phase.duration
-        touch = normal > MIN_FORCE_N
-        held = dropped_in is None and bool(touch[grasp].all()) and int(touch.sum()) >= 2
-        results.append(PhaseResult(phase.name, held, worst_mm, worst_deg, least, True))
+        result, lost, n = _phase(mujoco, model, data, probe, scene, part, phase, ref, t_run, shake_hz)
+        results.append(result)
+        steps, t_run = steps + n, t_run + phase.duration
+        dropped_in = phase.name if lost else None
     rot, pos = _pose(data, probe)
     final = np.eye(4)
     final[:3, :3], final[:3, 3] = rot, pos / MM
     warned = tuple((name, int(data.warning[int(getattr(mujoco.mjtWarning, f"mjWARN_{name}"))].number))
                    for name in WARNINGS)
-    warned = tuple(w for w in warned if w[1] > 0)
     return PartRun(tuple(results), final, data.qpos[probe.qadr].copy() / MM, steps, dropped_in, data.qpos.copy(),
-                   tuple(bool(x) for x in grasp), warned)
+                   tuple(bool(x) for x in ref.grasp), tuple(w for w in warned if w[1] > 0))
+
+
+def _phase(mujoco, model, data, probe, scene, part, phase: Phase, ref: _Release, t_run: float,
+           shake_hz: float) -> tuple[PhaseResult, bool, int]:
+    """Simulate one phase, sampling every SAMPLE_STEPS steps: (its result, whether the part was
+    lost, steps taken). t_run: seconds since closing began (the servo ramp's clock)."""
+    p, act = scene.params, scene.actuation
+    worst_mm = worst_deg = lost_for = 0.0
+    least, normal, steps = RATIO_CAP, np.zeros(3), 0
+    for i in range(int(round(phase.duration / p.timestep / SAMPLE_STEPS))):
+        t = i * SAMPLE_STEPS * p.timestep
+        model.opt.gravity[:] = gravity(phase, t, part.accel_ms2, shake_hz)
+        if act.kind == "electric":
+            target = _servo_targets(scene, t_run + t)
+            data.ctrl[:] = target[:1] if act.synchronized else target
+        mujoco.mj_step(model, data, SAMPLE_STEPS)
+        steps += SAMPLE_STEPS
+        rot, pos = _pose(data, probe)
+        mm, deg = _slip(rot, pos, ref, data.qpos[probe.qadr])
+        normal, ratio = finger_forces(model, data, probe, scene.mu)
+        worst_mm, worst_deg = max(worst_mm, mm), max(worst_deg, deg)
+        least = min(least, float(ratio[ref.grasp].min(initial=RATIO_CAP)) if ref.grasp.any() else 0.0)
+        lost_for = lost_for + SAMPLE_STEPS * p.timestep if normal.max() <= MIN_FORCE_N else 0.0
+        if lost_for >= LOST_S:
+            return PhaseResult(phase.name, False, worst_mm, worst_deg, least, True), True, steps
+    touch = normal > MIN_FORCE_N
+    held = bool(touch[ref.grasp].all()) and int(touch.sum()) >= 2
+    return PhaseResult(phase.name, held, worst_mm, worst_deg, least, True), False, steps

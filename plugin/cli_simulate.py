@@ -14,10 +14,10 @@ SIMULATE_HELP = (
     "Exports the design (as `export` does, into --out or <project>/exports/design_<ID>), reads the files back, "
     "and per part: opens the fingers around it at its grasp pose, closes them with the template's actuators, "
     "releases it under gravity with the gripper pointing down, turns the gripper sideways and up, and shakes "
-    "it along each axis. A part holds when it stays within [simulate] slip_mm and slip_deg of the fingers "
-    "throughout. Writes sim_<part>.png (the grasp after the shake) and sim_<part>.xml (the MuJoCo model) "
+    "it along each axis. A part holds when it stays within the settings simulate.slip_mm and slip_deg of the "
+    "fingers throughout. Writes sim_<part>.png (the grasp after the shake) and sim_<part>.xml (the MuJoCo model) "
     "beside the export, adds \"simulation\" to design.json and stores the results (`designs` shows them). "
-    "Needs the sim extra: pip install 'gripdesign[sim]'.\n\n"
+    "Needs the sim extra: pip install 'gripdesign\\[sim]'.\n\n"
     "Example:  gripdesign simulate 1 --template palm3 --out jaws/"
 )
 
