@@ -4,10 +4,11 @@ Sintov & Shapiro's run: a phone handset, a bottle and a banana, 400 contacts
 each, mu = 0.6, 5-sided pyramids, Q > 0.1 -> 16 common solutions, best
 quality 0.55, 8 hours in MATLAB. The demo does the same with the example
 parts shipped in gripdesign.examples: init, add-part x 3, solve, export the
-best design, and reports the figures next to the paper's. Two scales
-(docs/torque-scales.md): "rho" (the default torque scale, on the compact
-example parts that keep grasps there) and "paper" (the paper's own wrench, on
-the parts at their real size: handset_real, bottle_real, banana_real).
+best design, checks it in MuJoCo when the sim extra is installed (store/simulate.py), and
+reports the figures next to the paper's. Two scales (docs/torque-scales.md): "rho" (the
+default torque scale, on the compact example parts that keep grasps there) and "paper"
+(the paper's own wrench, on the parts at their real size: handset_real, bottle_real,
+banana_real).
 """
 from __future__ import annotations
 
@@ -140,6 +141,9 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None, scale:
     t1 = time.perf_counter()
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
     export = _export_best(proj, sol, Path(out).expanduser().absolute() / "export", say)
+    from gripdesign.store.simulate import demo_simulation  # the physics check of the export (the sim extra)
+
+    simulation = demo_simulation(proj, export["folder"], say) if export else None
     return {
         "project": str(proj),
         "torque_scale": scale,
@@ -154,6 +158,7 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None, scale:
         "buildable": {"checked": sol.get("buildable_checked"), "counts": sol.get("buildable_counts"),
                       "seconds": sol.get("buildable_seconds")},
         "export": export,
+        "simulation": simulation,
         "paper": PAPER,
         "q_note": SCALES[scale][1],
         "seconds": round(time.perf_counter() - t0, 2),

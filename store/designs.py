@@ -21,9 +21,16 @@ Columns (public; users query them with DuckDB):
   none does, NULL when solve did not check it (only the first few complete
   designs are checked; export checks any design).
 Design ids rank the checked designs some template builds first (docs/gripper.md).
+- ``simulations``: one row per (design, template, part) simulated (store/simulate.py,
+  docs/simulate.md): whether the part holds, its worst slip (mm, deg) and least contact
+  force ratio over the phases, the phase where it failed and why, its mass and shake.
+- ``simulation_phases``: one row per (design, template, part, phase) of those.
+The simulation rows belong to the solve whose designs they simulated (``solve_id``); a new
+solve clears them, and simulating a design again with a template replaces its rows.
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +68,20 @@ BUILDABLE_COLUMNS = (
 TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS,
           "design_buildable": BUILDABLE_COLUMNS}
 _REQUIRED = ("solves", "designs", "design_parts")  # what a project solved before buildability has
+SIM_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("actuator", "VARCHAR"),
+    ("part_id", "BIGINT"), ("part", "VARCHAR"), ("holds", "BOOLEAN"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("failed_phase", "VARCHAR"), ("reason", "VARCHAR"),
+    ("mass_kg", "DOUBLE"), ("mass_from", "VARCHAR"), ("shake_accel", "DOUBLE"), ("set_forces_n", "DOUBLE[]"),
+    ("force_imbalance_n", "DOUBLE"), ("steps", "BIGINT"), ("seconds", "DOUBLE"), ("image", "VARCHAR"),
+    ("folder", "VARCHAR"), ("created_at", "VARCHAR"),
+)
+SIM_PHASE_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("part_id", "BIGINT"),
+    ("part", "VARCHAR"), ("phase_index", "INTEGER"), ("phase", "VARCHAR"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("simulated", "BOOLEAN"),
+)
+SIM_TABLES = {"simulations": SIM_COLUMNS, "simulation_phases": SIM_PHASE_COLUMNS}
 
 
 @dataclass(frozen=True)
@@ -91,7 +112,7 @@ class DesignRecord:
 def ensure_tables(con) -> None:
     """Create the tables when missing and add the columns a project solved by an older
     gripdesign lacks (idempotent)."""
-    for name, cols in TABLES.items():
+    for name, cols in {**TABLES, **SIM_TABLES}.items():
         con.execute(f"CREATE TABLE IF NOT EXISTS {name} ({', '.join(f'{c} {t}' for c, t in cols)})")
         for c, t in cols:
             con.execute(f"ALTER TABLE {name} ADD COLUMN IF NOT EXISTS {c} {t}")
@@ -111,22 +132,66 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], builda
     ``solve``, ``designs``, ``parts``, ``buildable``: rows keyed by the column names above
     (``solve_id`` is assigned here; missing columns are NULL).
     """
-    con.execute("BEGIN TRANSACTION")
-    try:
+    with _transaction(con):
         ensure_tables(con)
         prev = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
         solve_id = 1 if prev is None else int(prev) + 1
-        for name in TABLES:
+        for name in (*TABLES, *SIM_TABLES):
             con.execute(f"DELETE FROM {name}")
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
         _insert(con, "design_buildable", BUILDABLE_COLUMNS, list(buildable))
+    return solve_id
+
+
+@contextlib.contextmanager
+def _transaction(con):
+    """One DuckDB transaction: committed when the block ends, rolled back when it raises."""
+    con.execute("BEGIN TRANSACTION")
+    try:
+        yield
     except BaseException:
         con.execute("ROLLBACK")
         raise
     con.execute("COMMIT")
-    return solve_id
+
+
+def write_simulation(con, solve_id: int, design_id: int, template: str, parts: list[dict],
+                     phases: list[dict]) -> None:
+    """Replace the simulation rows of (design_id, template) by these, in ONE transaction.
+
+    GripError when the stored solve is no longer ``solve_id`` (solved again meanwhile)."""
+    with _transaction(con):
+        ensure_tables(con)
+        now = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
+        if now is None or int(now) != int(solve_id):
+            raise GripError("the project was solved again while simulating: its design ids changed; "
+                            "simulate again")
+        for name in SIM_TABLES:
+            con.execute(f"DELETE FROM {name} WHERE design_id = ? AND template = ?", [int(design_id), template])
+        _insert(con, "simulations", SIM_COLUMNS, parts)
+        _insert(con, "simulation_phases", SIM_PHASE_COLUMNS, phases)
+
+
+def simulations(con) -> dict[int, list[dict]]:
+    """{design_id: [simulation summaries, one per template simulated, oldest first]} of the
+    stored solve: each {template, actuator, holds, parts: [per-part rows]}."""
+    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
+    if not set(SIM_TABLES) <= got:
+        return {}
+    out: dict[int, dict] = {}
+    for r in _rows(con, "SELECT * FROM simulations ORDER BY design_id, created_at, template, part_id"):
+        key = (int(r["design_id"]), r["template"])
+        entry = out.setdefault(key, {"template": r["template"], "actuator": r["actuator"], "holds": True,
+                                     "created_at": r["created_at"], "parts": []})
+        entry["holds"] = entry["holds"] and bool(r["holds"])
+        entry["parts"].append({k: r[k] for k in ("part", "holds", "held", "slip_mm", "slip_deg", "min_force_ratio",
+                                                  "failed_phase", "reason", "mass_kg", "image")})
+    by_design: dict[int, list[dict]] = {}
+    for (design_id, _), entry in out.items():
+        by_design.setdefault(design_id, []).append(entry)
+    return by_design
 
 
 def _insert(con, table: str, cols, rows: list[dict]) -> None:
@@ -205,6 +270,8 @@ def summary(con, top: int | None = None) -> dict | None:
         by_id.setdefault(int(r["design_id"]), []).append(r)
     verdicts = buildable_verdicts(con)
     cover = [int(i) for i in (solve["cover"] or [])]
+    sims = simulations(con)
+    designs = [dict(d, simulations=sims.get(int(d["design_id"]), [])) for d in designs]
     full = [d for d in designs if d["complete"]]
     part = [d for d in designs if not d["complete"]]
     if top is not None:
@@ -273,4 +340,5 @@ def _design_json(d: dict, rows: list[dict], verdicts: dict) -> dict:
         "stored_q": d["stored_q"],
         "buildable": verdicts[int(d["design_id"])] if checked else None,
         "builds_with": [v["template"] for v in verdicts.get(int(d["design_id"]), []) if v["passed"]],
+        "simulations": d.get("simulations", []),
     }

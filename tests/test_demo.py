@@ -135,3 +135,23 @@ def test_demo_refuses_an_unknown_scale(tmp_path, run_cli):
 
     error_line(run_cli("demo", "--scale", "Paper", "--out", tmp_path / "d"), "scale", "rho", "paper")
     assert not (tmp_path / "d").exists()
+
+
+def test_demo_checks_its_export_in_mujoco_and_prints_which_part_slips(demo, capsys):
+    pytest.importorskip("mujoco", reason="the sim extra (pip install 'gripdesign[sim]') is not installed")
+    from gripdesign.plugin.cli_demo import _report
+
+    out, rep = demo
+    sim = rep["simulation"]
+    doc = json.loads((out / "export" / "design.json").read_text())
+    assert doc["simulation"] == sim and sim["design_id"] == rep["export"]["design_id"]
+    assert [p["part"] for p in sim["parts"]] == [p["part"] for p in doc["parts"]]
+    for p in sim["parts"]:
+        assert p["holds"] or (p["failed_phase"] and p["reason"])
+        assert (out / "export" / p["image"]).stat().st_size > 5000
+    assert sim["holds"] == all(p["holds"] for p in sim["parts"])
+    _report(rep)
+    text = " ".join(capsys.readouterr().out.split())  # rich wraps long lines
+    assert ("HOLDS every part" if sim["holds"] else "does NOT hold every part") in text
+    for p in sim["parts"]:
+        assert p["part"] in text and (p["holds"] or f"{p['part']}: {' '.join(p['reason'].split())}" in text)
