@@ -1,4 +1,4 @@
 """Pure computation on arrays: mesh -> contacts -> wrenches -> quality -> features.
 
-engine/ knows nothing of disk layout, SQL or FreeCAD (DESIGN.md, "Layout").
+engine/ knows nothing of disk layout, SQL or FreeCAD (docs/internals.md, "Layers").
 """

@@ -1,6 +1,6 @@
 """Linearised Coulomb friction cones (friction pyramids).
 
-DESIGN.md, "Friction pyramid": with alpha = atan(mu), contact i's k-th edge is
+docs/design.md §3, "Friction pyramid": with alpha = atan(mu), contact i's k-th edge is
 ``f_ik = cos(alpha) u_i + sin(alpha) (cos(2 pi k / s) t1_i + sin(2 pi k / s) t2_i)``,
 k = 0..s-1, where u_i = -n_i is the inward axis and t2_i = u_i x t1_i. These
 are unit vectors on the Coulomb cone (the pyramid is inscribed in the cone).
@@ -29,7 +29,7 @@ def contact_frames(normals: np.ndarray, tangents: np.ndarray) -> tuple[np.ndarra
 def pyramid(normals: np.ndarray, tangents: np.ndarray, mu: float, s: int) -> np.ndarray:
     """Unit pyramid edges f_ik of every contact: shape (n, s, 3), float64, part frame.
 
-    normals: (n, 3) outward unit normals n_i; tangents: (n, 3) unit t1_i (DESIGN.md tangent rule).
+    normals: (n, 3) outward unit normals n_i; tangents: (n, 3) unit t1_i (the tangent rule, docs/design.md §2).
     """
     u, t1, t2 = contact_frames(normals, tangents)
     alpha = np.arctan(mu)

@@ -1,6 +1,6 @@
 """Contact candidates on a part's surface: points, outward normals, tangents t1.
 
-DESIGN.md "Grasp math" (normative): contact i is a point p_i on the surface,
+docs/design.md §2, "Contacts" (normative): contact i is a point p_i on the surface,
 its outward unit normal n_i, and the unit tangent t1_i = the unit projection
 onto the tangent plane of the first edge v1 - v0 of the mesh face the point
 lies on (that face's vertices in stored order); the face normal is
@@ -32,7 +32,7 @@ _INDEX: "weakref.WeakKeyDictionary[PartMesh, tuple]" = weakref.WeakKeyDictionary
 
 @dataclass(frozen=True, eq=False)
 class Contacts:
-    """Contact candidates in the part frame (DESIGN.md "Grasp math").
+    """Contact candidates in the part frame (docs/design.md §2).
 
     points: (n, 3) float64 mm, on the surface.
     normals: (n, 3) float64 outward unit face normals.
@@ -63,7 +63,7 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 def tangent_rule(vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray,
                  normals: np.ndarray) -> np.ndarray:
-    """t1 per contact: unit(e - (e . n) n), e = v1 - v0 of faces[face_ids] (DESIGN.md).
+    """t1 per contact: unit(e - (e . n) n), e = v1 - v0 of faces[face_ids] (docs/design.md §2).
 
     vertices (nv, 3) f8 mm; faces (nf, 3) int in stored order; face_ids (k,)
     int; normals (k, 3) unit. Returns (k, 3) float64 unit tangents. With the

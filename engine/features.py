@@ -1,6 +1,6 @@
 """The paper's 9-D feature vector of a contact triplet, its canonical and admissible labelings.
 
-DESIGN.md, "Feature vector" (Sintov & Shapiro, section III): for a labeling
+docs/design.md §6, "The feature vector" (Sintov & Shapiro, section III): for a labeling
 (p1, p2, p3) of the three contacts,
 ``e = (gamma1, gamma2, d, phi1, phi2, phi3, theta1, theta2, theta3)`` with
 gamma1 the angle at p1 between p2-p1 and p3-p1, gamma2 the angle at p2 between

@@ -1,4 +1,4 @@
-"""Finger solids for a posed design, built with manifold3d (DESIGN.md "Gripper model").
+"""Finger solids for a posed design, built with manifold3d (docs/design.md §8, "The gripper model").
 
 Each finger is a union of convex pieces, built in its finger frame (x along the
 finger's opening direction r_k, y = z x r_k, z the gripper axis) and then turned

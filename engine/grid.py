@@ -1,8 +1,8 @@
 """Integer grid-bucket keys of feature vectors, for the common-design hash join.
 
-A grid of cells is an index only (DESIGN.md, "Matching"): the join emits
+A grid of cells is an index only (docs/design.md §7): the join emits
 candidate pairs by cell and then filters all nine dimensions exactly. Cell
-widths derive from the tolerances (DESIGN.md's DuckDB fact: cell = 4 eps):
+widths derive from the tolerances (cell = 4 eps, docs/design.md §9):
 gamma and phi cells of width 4 eps, d cells of width 4 ln(1 + eps_d) in
 ln d, theta cells that tile the circle evenly: N = floor(2 pi / (4 eps_theta))
 cells of width 2 pi / N, index floor((theta + pi) / width) mod N.

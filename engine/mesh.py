@@ -1,7 +1,7 @@
 """Part loading: mesh and STEP files -> one repaired, validated, outward-wound solid.
 
-A part is a closed triangle mesh in its own frame, in millimetres (DESIGN.md,
-"Units and frames"). Everything downstream (contacts, wrenches, rho, the centre
+A part is a closed triangle mesh in its own frame, in millimetres (docs/design.md
+§1, "Units and frames"). Everything downstream (contacts, wrenches, rho, the centre
 of mass) trusts it, so :func:`load_part` and :func:`mesh_from_arrays` repair
 what a CAD export usually gets wrong and refuse, with a one-line
 :class:`GripError`, any mesh whose volume or centre of mass cannot be trusted.

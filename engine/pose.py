@@ -3,7 +3,7 @@
 A design gives, for each of its m parts, three verified fingertip points and
 their outward unit normals in the part's own frame (finger k takes contact k,
 docs/internals.md "DesignRecord"). This module places every part in one
-gripper frame (DESIGN.md "Units and frames": origin at the mounting face
+gripper frame (docs/design.md §1, "Units and frames": origin at the mounting face
 centre, +z from the gripper toward the part) so that
 
 1. the m contact triangles coincide as well as rigid motions allow
@@ -14,7 +14,7 @@ centre, +z from the gripper toward the part) so that
    axis) lies as deep as possible inside contact k's friction cone on every
    part: with u_Pk = -n_Pk the inward normal and alpha = atan(mu) the cone's
    half-angle, the pose maximises the worst margin
-   ``min_P,k  alpha - angle(d_k, u_Pk)`` (DESIGN.md "Gripper model").
+   ``min_P,k  alpha - angle(d_k, u_Pk)`` (docs/design.md §8, "The gripper model").
 
 For a centric gripper the three closing directions are the jaws' radial
 directions, 120 deg apart, so the unknowns are the gripper axis (2 DOF), its

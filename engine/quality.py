@@ -1,112 +1,14 @@
 """Exact Ferrari-Canny quality of 3-contact frictional grasps.
 
-Definitions (DESIGN.md, normative): the grasp's 3s wrenches w_ik (engine.wrenches)
-span a convex hull in R^6; the grasp is in force closure iff the origin lies
-strictly inside it, and Q is the distance from the origin to the nearest facet
-hyperplane (Ferrari & Canny, "Planning optimal grasps", ICRA 1992, the L1 /
-sum-of-forces metric); Q = 0 when not force closure; FC iff Q > 1e-9.
+The grasp's 3s wrenches w_ik (engine.wrenches) span a convex hull in R^6; the grasp is in
+force closure iff the origin lies strictly inside it, and Q is the distance from the origin to
+the nearest facet hyperplane (Ferrari & Canny, "Planning optimal grasps", ICRA 1992, the L1 /
+sum-of-forces metric); Q = 0 when not force closure; FC iff Q > 1e-9 (docs/design.md §5).
 
-Exact structured evaluation (DESIGN.md, "Facts worth knowing"). Write a facet
-hyperplane as a . w = b with a = (a_f, a_t) in R^6. On contact i it reads
-g_i . f = b with g_i = a_f + a_t x r_i, r_i = (p_i - c) / rho (a rigid-body
-velocity field, so (g_i - g_j) . (r_i - r_j) = 0 for every pair). The s tips of
-contact i lie on one polygon, so a facet meets contact i in nothing, a vertex,
-an edge of consecutive tips or the whole polygon, and needs 6 affinely
-independent points: polygon + edge + vertex, edge + edge + edge, or polygon +
-polygon (through the origin). Parametrising each g_i by its face
-(polygon: g = lambda u, b = lambda cos(alpha); edge: g = b q + mu e; vertex:
-g = b f + nu1 w1 + nu2 w2) leaves 4 unknowns and the 3 compatibility equations:
-the candidate normal is the null vector of a 3x4 matrix (its signed 3x3 minors),
-which also covers hyperplanes through the origin without any division.
-For any direction a, v(a) = min(h(a), h(-a)) / |a| with h the support function
-of the wrenches bounds Q from above when the grasp is in force closure, and the
-minimum over all candidates is exactly Q (it is <= 0 when the origin is not
-strictly inside): 3 polygon + polygon, 6 s^2 polygon + edge + vertex (6 role
-assignments), s^3 edge + edge + edge, 278 for s = 5. The running minimum stops as
-soon as it reaches the bound being decided (q_keep, or 1e-9).
-
-Facet test (a skip, never a change of the minimum). A hyperplane through edge
-(k, k+1) of a strictly convex polygon leaves all its other tips on the side of tip
-k+2; a line through vertex k supports the polygon iff both neighbours k-1, k+1 lie
-on one side (then all tips do). A candidate whose three test values (relative to
-its offset b) are strictly on both sides (beyond a relative 1e-10) is no facet and
-its v >= Q, so skipping it never changes the minimum, and the true nearest facet
-(every point within rounding of one side) is never skipped. When the three values
-are strictly on one side, so is every tip off the hyperplane: h(a) = b (or
-h(-a) = -b) and v = +-b / |a|, the reference's own facet offset; otherwise all 3s
-values are evaluated.
-
-Force closure. Necessary conditions (DESIGN.md): the contacts are not collinear,
-each u_i lies within alpha = atan(mu) of the contact plane (normal n_f), each
-pyramid strictly straddles it; with planar force closure of the in-plane sections
-of the pyramids they decide FC. A failed straddle means Q <= 0: the rotation about
-the line through the two other contacts has g_c = lambda_c n_f (lambda affine on
-the plane, zero on that line), so a . w = lambda_i f_ik . n_f on contact i and 0
-elsewhere, and min(h(a), h(-a)) <= 0. The pyramid is inscribed in the cone, so
-straddling implies |u_i . n_f| < sin(alpha) (for |u . n_f| = sin(beta) > sin(alpha)
-every edge has f . n_f of one sign, magnitude >= sin(beta - alpha)). Per triplet:
-a vectorised scan over k for each pair (i, j) (u . (d x e) = e . (u x d) with
-d = r_j - r_i, e = r_k - r_i; a looser copy of the prefilter, so it drops only
-triplets the prefilter drops), the prefilter, then the planar test when the margins
-exceed 1e-7 (robustly not FC: done, no candidate loop), then the candidate loop
-down to q_keep; FC of the not-kept is the planar test's when robust, else the
-loop's down to 1e-9.
-
-Pruning by the bound (the default enumeration; count_fc=False). Only "Q > q" is decided,
-never force closure, so a triplet may be dropped as soon as an upper bound on Q is <= q.
-Rule 1 (edge rotation): take the twist about the line through two contacts a, b, i.e. the
-direction A = (-(e x r_a), e) with e = unit(r_b - r_a). Its velocity field v(r) = e x (r - r_a)
-vanishes at a and b, so A . w = 0 on their 2s wrenches, and on contact c it is
-A . w_ck = f_ck . v(r_c) = h_c (n . f_ck), h_c = the distance of r_c from the line (the
-triangle's altitude at c) and n = +-n_f. Hence min(h(A), h(-A)) = h_c min(max_k n . f_ck,
-max_k -n . f_ck) and Q <= h_c sigma_c / |A|, |A| = sqrt(1 + |e x r_a|^2) >= 1.
-Rule 2 (cone slack): the tips lie on the Coulomb cone of half-angle alpha about u_c; if u_c
-is at angle beta = asin|u_c . n_f| from the plane, the cone's largest values of n . f and
--n . f are sin(alpha + beta) and sin(alpha - beta), so sigma_c <= sin(alpha - beta) (<= 0 when
-beta >= alpha: not FC, DESIGN.md's necessary condition). So Q > q needs, for every contact c,
-h_c sin(alpha - beta_c) > q, i.e. with N = (r_j - r_i) x (r_k - r_i), |N| = h_c |e_c| (e_c the
-edge opposite c): sin(alpha) |N x u_c| - cos(alpha) |N . u_c| > q |e_c|. pair_scan_q tests it
-for each pair (i, j) on all k at once (vectorised), looser by a relative 1e-9 in q and
-1e-13 |d| |e| absolute, far above the rounding of these well-conditioned terms, so it never
-drops a triplet with Q > q (tests compare with the exhaustive path and with Qhull). With
-q = 0 it is exactly the "normal within alpha of the plane" condition. It halves (box-like) to
-quarters (bottle-like) the triplets that reach the candidate loop. Rule 1 with the exact
-pyramid and the exact |A| is the loop's first three candidates (polygon + polygon), so
-the loop itself starts with the sharpest form of this bound. Kept-only triplets skip the
-planar force-closure test: the loop stopping at q decides "Q > q" alone (a grasp not in
-force closure has a candidate with v <= 0). Gripper limits (max_span_mm, min_spacing_mm)
-drop triplets whose edges fall outside them, as before.
-With count_fc the enumeration decides force closure of every triplet too (the parts table's
-n_fc) by the exhaustive path below; the kept set is the same either way.
-
-Remembered candidates (the default enumeration: triplet_q with hinted). A rejected triplet's
-loop stops at its first candidate with v <= q, and the next triplets in block order (same pair
-(i, j); contacts on the same faces share tangent frames) are often rejected by the same candidate
-index (role, edge ke, vertex kv, or edges e0 e1 e2): on the box-like benchmark part 45 % of the
-loop entries by the one that rejected the previous triplet, 91 % by one of the last 8. So each
-block keeps the last _NHINT (16) rejecting candidates, most recently useful first, and after the
-polygon + polygon candidates evaluates them alone, before the loop. Rule: v(a) >= Q for every
-direction a when the grasp is in force closure (else Q = 0), so a remembered candidate with
-v < stop (1 - 1e-12) proves Q <= stop: not kept. It is one of the loop's own candidates computed
-with the loop's arithmetic operation for operation (the same bits; tests/test_pruning.py), so the
-loop rejects that triplet too: if it has not stopped before, it reaches the candidate with
-best > stop, and _lower keeps min(best, v) up to its squared comparison (a few ulps, far inside
-the 1e-12). Otherwise the loop
-runs exactly as without them (same order, same minimum: the kept Q is bit-identical) and the
-candidate where it stops is remembered. A position of the list is tried only while at least 1 in
-8 of its tries hit (and on every 64th call), so parts whose candidates seldom repeat pay
-little (single-thread kernel time against none: box- and bottle-like at 2,000 contacts 0.63x and
-0.69x, sphere-like at 1,000 1.05x). Where a rejected triplet is rejected never changes the kept
-set or Q, and the list lives in each block's scratch.
-
-Cost and layout (engine._qkernel: C99, engine/_qkernel.c and its headers, compiled by
-`pip install .`). The data travels in four C-contiguous float64 arrays (pack) read through the
-buffer protocol; every loop runs with the GIL released, so ThreadExecutor's threads use all
-cores. The kernel is compiled twice from the same source, for the target's baseline and for AVX2
-(chosen at import when the CPU has it; the AVX2 copy vectorises the pair scans 4 doubles wide);
-contraction into fused multiply-adds is off, so both compute exactly the formulas as written and
-give the same bits (tests/test_quality_kernel.py). Kept triplets need the whole loop: sphere-like
-parts (~13 % kept at q = 0.1) stay the slow case.
+This module enumerates every triplet of a part and decides "Q > q_keep" exactly with the C
+kernel (engine._qkernel): structured facet candidates, the facet test, necessary conditions for
+force closure, pruning by the bound and remembered candidates. The rules and the proof that each
+shortcut is exact are in docs/kernel.md; ``grasp_quality`` is the plain entry for given grasps.
 """
 from __future__ import annotations
 
@@ -245,7 +147,7 @@ def grasp_quality(points, normals, tangents, com, rho, mu, s) -> np.ndarray:
 
     points, normals, tangents: (m, 3, 3) float64, part frame (mm; outward unit
     normals; unit t1 per the tangent rule); com: (3,) mm; rho: mm; mu, s as in
-    DESIGN.md. Returns (m,) float64: Q, or 0 where the grasp is not in force
+    docs/design.md §3. Returns (m,) float64: Q, or 0 where the grasp is not in force
     closure (Q <= 1e-9).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)

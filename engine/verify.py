@@ -1,6 +1,6 @@
 """Verification of a design on a part: rigid fit, surface projection, exact Q.
 
-DESIGN.md, "Every design is then verified on every part": the design's contact
+docs/design.md §7, "Verification": the design's contact
 triangle (from its configuration's gamma1, gamma2, d) is placed on the part's
 matched contacts by a least-squares rigid fit (Kabsch 1976, "A solution for the
 best rotation to relate two sets of vectors"), each fingertip point is projected

@@ -1,6 +1,6 @@
 """Contact wrenches of the friction-pyramid edges.
 
-DESIGN.md, "Wrenches": ``w_ik = (f_ik, (p_i - c) x f_ik / rho)`` with c the
+docs/design.md §4, "Wrenches and the torque scale": ``w_ik = (f_ik, (p_i - c) x f_ik / rho)`` with c the
 part's centre of mass (uniform solid) and rho the largest distance from c to a
 vertex of the part's mesh (the torque scale of Ferrari & Canny 1992 made
 dimensionless, as in Miller & Allen's GraspIt!, but with unit edges).

@@ -1,6 +1,6 @@
 """add-part / remove-part: compute a part's FCGS with the engine and store it atomically.
 
-The flow (DESIGN.md, "one-way flow"): load and repair the mesh -> sample N
+The flow (docs/internals.md, "Data flow"): load and repair the mesh -> sample N
 contacts -> decide every triplet exactly -> keep Q > q_part -> canonical and
 admissible labelings -> grid keys -> parquet shards + catalog rows in one
 transaction. A part whose file bytes and FCGS-shaping settings are unchanged
@@ -81,7 +81,7 @@ class AddRequest:
 
 
 def q_bound(q_min: float, mass: float | None, accel: float, gravity: float, force: float) -> float:
-    """q_part = max(q_min, m a / F), a = gravity + the user's extra acceleration (DESIGN.md)."""
+    """q_part = max(q_min, m a / F), a = gravity + the user's extra acceleration (docs/design.md §5)."""
     if mass is None:
         return q_min
     return max(q_min, mass * (gravity + accel) / force)

@@ -1,4 +1,4 @@
-"""Every column name and table definition of the project store (DESIGN.md, "Store").
+"""Every column name and table definition of the project store (docs/design.md §9, "The store").
 
 Nothing outside store/ spells a column name. The catalog is DuckDB
 (gripdesign.duckdb); FCGS and labelings live in hive-partitioned parquet shards

@@ -1,6 +1,6 @@
 """gripdesign.toml: the project's settings, validated into frozen dataclasses.
 
-Units follow DESIGN.md: lengths in mm, angles in degrees in the TOML (radians
+Units follow docs/design.md §1: lengths in mm, angles in degrees in the TOML (radians
 in code), mass in kg, force in N. Unknown keys and wrong types are refused
 with one line naming the file, the key and the problem.
 """
@@ -25,7 +25,7 @@ MIN_TOL = 0.01  # smallest tolerance, % or deg: finer is below mesh precision, a
 
 
 def default_eps_angle(mu: float) -> float:
-    """Default phi/theta tolerance in radians: 0.8 atan(mu) / sqrt(2) (DESIGN.md)."""
+    """Default phi/theta tolerance in radians: 0.8 atan(mu) / sqrt(2) (docs/design.md §7)."""
     return 0.8 * math.atan(mu) / math.sqrt(2.0)
 
 

@@ -1,4 +1,4 @@
-"""Slow, obviously-right twins of the fast paths (DESIGN.md definitions, literally).
+"""Slow, obviously-right twins of the fast paths (the definitions of docs/design.md, literally).
 
 Q: scipy's Qhull hull of the 3s wrenches per triplet; FC: a linear program.
 """

@@ -57,7 +57,7 @@ def _distance_to_own_face(mesh: PartMesh, c) -> np.ndarray:
 
 
 def _reference_tangent(mesh: PartMesh, c) -> np.ndarray:
-    """The DESIGN.md rule written out independently: unit(e - (e.n) n), e = v1 - v0."""
+    """The tangent rule (docs/design.md §2) written out independently: unit(e - (e.n) n), e = v1 - v0."""
     f = mesh.faces[c.face_ids]
     e = mesh.vertices[f[:, 1]] - mesh.vertices[f[:, 0]]
     t = e - np.sum(e * c.normals, axis=1, keepdims=True) * c.normals

@@ -215,7 +215,7 @@ PAPER_PARTS = ["phone_handset.stl", "bottle.stl", "banana.stl"]
 def test_paper_part_keeps_grasps_at_the_papers_q_min(name):
     """The demo runs at the paper's q_min 0.1: every paper part must keep grasps there.
 
-    Slender parts cannot reach Q = 0.1 on the normative scale (DESIGN.md), so the
+    Slender parts cannot reach Q = 0.1 on the normative scale (docs/design.md §4), so the
     shapes are compact; 200 contacts (the demo uses 400) keep the test short.
     """
     from gripdesign.engine.contacts import sample_contacts

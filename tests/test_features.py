@@ -1,8 +1,8 @@
 """The 9-D feature vector, its canonical labeling and the admissible labelings (engine/features.py).
 
-Checked against an independent, literal transcription of DESIGN.md ("Feature
+Checked against an independent, literal transcription of docs/design.md (§6, "The feature
 vector", "Admissible labelings") written below with plain loops and arccos, and
-for the invariants DESIGN.md states: rigid motions leave every Q and feature
+for the invariants docs/design.md states: rigid motions leave every Q and feature
 unchanged, permuting the contacts leaves the canonical features unchanged,
 scaling the part scales d only. Hypothesis runs derandomized (seeded).
 """
@@ -26,13 +26,13 @@ SETTINGS = settings(derandomize=True, max_examples=60, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
-# ----------------------------------------------------------------------------- the literal twin (DESIGN.md text)
+# ----------------------------------------------------------------------------- the literal twin (docs/design.md §6 text)
 def _unit(v):
     return v / math.sqrt(float(v @ v))
 
 
 def literal_features(p, u):
-    """DESIGN.md, word for word, for one labeling: p (3, 3) points p1, p2, p3; u (3, 3) inward normals."""
+    """docs/design.md §6, word for word, for one labeling: p (3, 3) points p1, p2, p3; u (3, 3) inward normals."""
     p1, p2, p3 = p
 
     def angle(x, y):

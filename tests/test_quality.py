@@ -4,7 +4,7 @@ Twins (tests/reference.py): Q = min facet offset of scipy's Qhull hull of the 3s
 wrenches per triplet; force closure = an LP. The fast path must give identical
 FC decisions (Q > 1e-9), |dQ| <= 1e-9 and identical kept sets on >= 100,000
 triplets over sphere-, box-, cylinder- and bottle-like parts and a CAD-symmetric
-cube whose contacts share faces and normals (DESIGN.md, "Facts worth knowing":
+cube whose contacts share faces and normals (docs/kernel.md, "Structured evaluation":
 such parts have many grasps with the origin exactly on the hull boundary).
 
 Budget: the Qhull twin costs ~0.7-1 ms per triplet; every triplet is sent to it

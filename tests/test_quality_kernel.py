@@ -330,7 +330,7 @@ def test_workers_and_buffers_do_not_change_results(name, monkeypatch):
 @settings(max_examples=25, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_q_invariant_under_relabeling_and_rigid_motion(parts, seed):
-    """Q does not depend on the order of a triplet's contacts nor on the part's pose (DESIGN.md)."""
+    """Q does not depend on the order of a triplet's contacts nor on the part's pose (docs/design.md §6)."""
     rng = np.random.default_rng(seed)
     part = parts["sphere" if seed % 2 else "phone_handset"]
     tris = _random_triplets(N_CONTACTS, 300, seed)

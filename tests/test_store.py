@@ -1,6 +1,6 @@
 """The project store: init, the add-part pipeline's round trip, views, reuse, replace, remove, q_part.
 
-DESIGN.md "Store": what add_part stores and the public `fcgs` / `labelings`
+docs/design.md §9 "The store": what add_part stores and the public `fcgs` / `labelings`
 views return must equal, bit for bit, what compute_fcgs computes; the views show
 only committed shards; a part is written completely or not at all; re-adding an
 unchanged file reuses it; a refused command leaves the project byte-identical.

@@ -27,7 +27,7 @@ Every pivot grasp takes part. The thinned greedy rounds decide
 almost all of them (50 parts: 11,280 at T = 4, then 14,467, 15,249, 15,292 at T = 16, 64,
 256; the capped rounds 1 and 16 the last 14). Before the thinned rounds and the two-pass reduction
 and forward checking: 2 parts 53 s, 5 parts 209 s, 10 parts not finished in 10 minutes;
-these near-identical boxes match grasp to grasp ~1,770 times per step (DESIGN.md, "Similar
+these near-identical boxes match grasp to grasp ~1,770 times per step (docs/search.md, "Similar
 parts make matching explode"), while a state meets at most 64 T thinned candidates.
 tests/test_many_parts.py solves the 50 parts at 400 contacts and checks every witness.
 """

@@ -11,7 +11,7 @@ geometric sample is replicated with small feature jitter (0.3 eps) up to the
 requested FCGS size, each copy with its sample's labelings. Stored Q follows a
 skewed law on (0.1, 0.6). Files are cached under $TMPDIR/gripdesign-bench/.
 
-Both searches run on the same rows with the same semantics (DESIGN.md): the
+Both searches run on the same rows with the same semantics (docs/design.md §7): the
 same pairwise reduction, the same capped rounds, the same chain order and the
 same tie-breaking, so their taking-part pivot grasps must be identical
 (asserted); witnesses agree except where the SQL's forward checking (not in the

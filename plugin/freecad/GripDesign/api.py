@@ -31,7 +31,7 @@ from GripDesign import transforms
 DEFAULT_DEFLECTION = 0.1
 #: Angular tessellation deflection (rad) used when a solid is sent as STL.
 DEFAULT_ANGULAR_DEFLECTION = 0.5
-#: The nine feature names of a configuration (DESIGN.md order; rad, mm for d).
+#: The nine feature names of a configuration (docs/design.md §6 order; rad, mm for d).
 FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 #: Properties stamped on a solid sent as a part (group "GripDesign").
 PART_PROPERTY = "GripDesignPart"
