@@ -26,6 +26,7 @@ from gripdesign.engine.cones import contact_frames, pyramid, pyramid_angles
 __all__ = ["FC_EPS", "ContactData", "Enumeration", "ThreadExecutor", "block_size", "contact_data", "decide_range",
            "enumerate_blocks", "enumerate_fcgs", "grasp_quality", "kept_decisions", "triplet_blocks",
            "triplet_decisions", "triplet_quality"]
+BLOCKS_AHEAD_PER_WORKER = 16  # blocks in flight per worker while the kept rows are written
 _CHUNK = 1 << 20  # kept triplets per output buffer (16 MB); a block resumes in a new one when full
 
 
@@ -252,7 +253,7 @@ def enumerate_blocks(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0,
     n = cd.tips.shape[0]
     shared = (pack(cd), (float(rho), float(max_span_mm), float(min_spacing_mm)), float(q_keep), bool(count_fc))
     executor = executor if executor is not None else ThreadExecutor(workers)
-    window = 16 * max(1, int(getattr(executor, "workers", 1) or 1))  # blocks ahead while rows are written
+    window = BLOCKS_AHEAD_PER_WORKER * max(1, int(getattr(executor, "workers", 1) or 1))
     yield from executor.run(decide_range, shared, triplet_blocks(n), window)
 
 

@@ -11,8 +11,6 @@ from rich.table import Table
 
 from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, out_console, print_json, user_errors
 
-FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
-
 
 def register(app: typer.Typer) -> None:
     """Add the commands to the main app (called by plugin/cli.py)."""

@@ -236,7 +236,11 @@ def find_project(start: Path | None) -> Path:
                     "`gripdesign init`", here)
 
 
-_DUCK_TYPES = {pa.int64(): "BIGINT", pa.int32(): "INTEGER", pa.int8(): "TINYINT", pa.float64(): "DOUBLE"}
+def duckdb_threads() -> int:
+    """DuckDB worker threads for every connection gripdesign opens: the cores this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 _HELD_BY = re.compile(r"Conflicting lock is held in (.*?) \(PID (\d+)\)")
 
 
@@ -244,7 +248,7 @@ def _connect(db: Path, read_only: bool, message=None) -> duckdb.DuckDBPyConnecti
     """duckdb.connect, waiting (up to GRIPDESIGN_LOCK_WAIT s) while another process holds the file.
 
     DuckDB lets one process write or several read; a writer holds the file only for
-    its transaction (see Project.commit_part), so waits are short. message(text) is
+    its transaction (see Project.commit_staged), so waits are short. message(text) is
     called once when the wait passes a second.
     """
     start = time.monotonic()
@@ -308,7 +312,7 @@ class Project:
             con.execute("INSERT INTO meta VALUES ('schema_version', ?), ('next_generation', '1')",
                         [str(schema.SCHEMA_VERSION)])
             project._write_grid()
-            project._refresh_views()
+            project.refresh_views()
         try:
             atomic_write_bytes(path / TOML_NAME, DEFAULT_TOML.encode())
         except OSError as exc:
@@ -346,7 +350,7 @@ class Project:
         return project
 
     def _configure(self) -> None:
-        self.con.execute("SET threads = 2")
+        self.con.execute(f"SET threads = {duckdb_threads()}")
         self.con.execute("SET preserve_insertion_order = true")
 
     def close(self) -> None:
@@ -378,7 +382,7 @@ class Project:
         for name, w, c in zip(FEATURE_NAMES, widths, counts):
             self.con.execute("INSERT INTO grid VALUES (?, ?, ?)", [name, float(w), int(c)])
 
-    def _view_body(self, rows: list[tuple], key: str, sch: pa.Schema) -> str:
+    def view_body(self, rows: list[tuple], key: str, sch: pa.Schema) -> str:
         """SELECT over exactly the committed files of ``rows`` (part_id, name, file columns...).
 
         A file that is missing or lacks the schema's columns becomes a branch that raises
@@ -386,8 +390,8 @@ class Project:
         """
         if not rows:
             return schema.empty_select(sch)
-        cols = ", ".join(f"CAST({f.name} AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
-        nulls = ", ".join(f"CAST(NULL AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
+        cols = ", ".join(f"CAST({f.name} AS {schema.DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
+        nulls = ", ".join(f"CAST(NULL AS {schema.DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
         branches = []
         for row in rows:
             pid, rel = int(row["part_id"]), row[key]
@@ -407,12 +411,12 @@ class Project:
         cur = self.con.execute("SELECT part_id, name, fcgs_file, labels_file FROM parts ORDER BY part_id")
         rows = [dict(zip(("part_id", "name", "fcgs_file", "labels_file"), r)) for r in cur.fetchall()]
         for view, key, sch in VIEWS:
-            body = self._view_body(rows, key, sch)
+            body = self.view_body(rows, key, sch)
             if not temp_only:
                 self.con.execute(f"CREATE OR REPLACE VIEW {view} AS {body}")
             self.con.execute(f"CREATE OR REPLACE TEMP VIEW {view} AS {body}")
 
-    def _refresh_views(self) -> None:
+    def refresh_views(self) -> None:
         """Rewrite the stored views (and this connection's TEMP ones); call inside the write transaction."""
         self._make_views(temp_only=self.read_only)
 
@@ -565,7 +569,7 @@ class Project:
                 con.execute(f"INSERT INTO contacts SELECT {', '.join(schema.CONTACT_NAMES)} FROM _new_contacts")
                 con.unregister("_new_contacts")
                 con.execute("UPDATE meta SET value = ? WHERE key = 'next_generation'", [str(staged["generation"] + 1)])
-                self._refresh_views()
+                self.refresh_views()
                 if hook:
                     hook("commit")
         except duckdb.Error as exc:
@@ -576,18 +580,6 @@ class Project:
         if old is not None:
             self._remove_files(old)
         return row
-
-    def commit_part(self, row: dict, contacts: dict, fcgs: pa.Table, labels: pa.Table, mesh: bytes,
-                    replace_id: int | None, hook=None) -> dict:
-        """Write a part's files atomically and catalogue it in one transaction.
-
-        row: the parts row without file columns; contacts: {column: array}; fcgs, labels:
-        arrow tables in schema.FCGS_SCHEMA / LABELS_SCHEMA; mesh: mesh_bytes(...). Returns the row.
-        hook(phase) is a test-only pause point: "shards" after each file, "commit" just before COMMIT.
-        (add_part stages the files before it opens the catalog for writing: stage_part + commit_staged.)
-        """
-        staged = self.stage_part(fcgs, labels, mesh, replace_id, hook)
-        return self.commit_staged(row, contacts, staged, hook)
 
     def _upgrade(self, con) -> None:
         """Bring a catalog of an older schema_version to this one, inside the caller's transaction."""
@@ -620,7 +612,7 @@ class Project:
         with self.transaction() as con:
             con.execute("DELETE FROM contacts WHERE part_id = ?", [row["part_id"]])
             con.execute("DELETE FROM parts WHERE part_id = ?", [row["part_id"]])
-            self._refresh_views()
+            self.refresh_views()
         self._remove_files(row)
         return row
 

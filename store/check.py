@@ -114,7 +114,7 @@ def check_project(project_dir: Path | None, repair: bool = False, message=None) 
                 for pid in sorted(broken) + orphans:
                     con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
                     con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
-                pr._refresh_views()
+                pr.refresh_views()
             debris = _debris(pr, pr.parts())
             for path in debris:
                 path.unlink()

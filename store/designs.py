@@ -36,8 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.features import FEATURE_NAMES
 
-FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 
 SOLVE_COLUMNS = (
     ("solve_id", "BIGINT"), ("created_at", "VARCHAR"), ("part_ids", "BIGINT[]"), ("parts", "VARCHAR[]"),
@@ -52,7 +52,7 @@ DESIGN_COLUMNS = (
     ("design_id", "BIGINT"), ("complete", "BOOLEAN"), ("n_covered", "BIGINT"), ("worst_q", "DOUBLE"),
     ("stored_q", "DOUBLE"), ("pivot_part_id", "BIGINT"), ("pivot_grasp_id", "BIGINT"),
     ("n_pivot_grasps", "BIGINT"), ("witnesses_tried", "BIGINT"), ("searched", "BIGINT[]"),
-) + tuple((f, "DOUBLE") for f in FEATURES) + (("buildable", "BOOLEAN"),)
+) + tuple((f, "DOUBLE") for f in FEATURE_NAMES) + (("buildable", "BOOLEAN"),)
 _XYZ = tuple(f"{a}{k}" for k in (1, 2, 3) for a in ("x", "y", "z"))
 _NXYZ = tuple(f"n{a}" for a in _XYZ)
 PART_COLUMNS = (
@@ -236,7 +236,7 @@ def _part_grasp(r: dict) -> PartGrasp:
 def _record(d: dict, part_rows: list[dict]) -> DesignRecord:
     parts = [_part_grasp(r) for r in part_rows if r["covered"]]
     return DesignRecord(id=int(d["design_id"]), worst_q=float(d["worst_q"]),
-                        features={f: float(d[f]) for f in FEATURES}, parts=parts)
+                        features={f: float(d[f]) for f in FEATURE_NAMES}, parts=parts)
 
 
 def load_design(project, design_id: int) -> DesignRecord:
@@ -331,7 +331,7 @@ def _design_json(d: dict, rows: list[dict], verdicts: dict) -> dict:
     return {
         "id": int(d["design_id"]),
         "worst_q": d["worst_q"],
-        "features": {f: d[f] for f in FEATURES},
+        "features": {f: d[f] for f in FEATURE_NAMES},
         "parts": [{"part": r["part"], "grasp_id": int(r["grasp_id"]), "contacts": [int(r["c1"]), int(r["c2"]),
                    int(r["c3"])], "q": r["q"], "verified_q": r["verified_q"]} for r in covered],
         "covers": [r["part"] for r in covered],

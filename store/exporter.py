@@ -36,6 +36,7 @@ import numpy as np
 from gripdesign.engine import collide
 from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.features import FEATURE_NAMES
 from gripdesign.engine.fingers import to_arrays
 from gripdesign.engine.gripper import GripperBuild, build_gripper, failed_checks
 from gripdesign.engine.render import render
@@ -44,7 +45,7 @@ __all__ = ["GripperBuild", "build_gripper", "design_document", "export_design", 
            "stl_bytes", "usd_variant_names", "write_export", "write_usd"]
 
 GENERATOR = "gripdesign export 1"
-FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+FLANGE_RADIUS_PER_PCD = 0.63  # ISO 9409-1: a flange's outer diameter is about 1.26 x its pitch circle
 CHECK_RULES = {
     "closing_in_cone": "for every part P and finger k the angle between the finger's closing direction d_k and "
                        "P's inward contact normal is at most atan(mu)",
@@ -123,8 +124,8 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
     failed = failed_checks(checks, template.name)
     return {
         "generator": GENERATOR, "design_id": int(design.id), "worst_q": float(design.worst_q),
-        "features": {k: float(design.features[k]) for k in FEATURES if k in design.features},
-        "configuration": {k: float(design.features[k]) for k in FEATURES if k in design.features},
+        "features": {k: float(design.features[k]) for k in FEATURE_NAMES if k in design.features},
+        "configuration": {k: float(design.features[k]) for k in FEATURE_NAMES if k in design.features},
         "units": "lengths mm, angles rad unless a key ends in _deg",
         "frame": "gripper frame: origin at the mounting face centre, +z from the gripper toward the part",
         "mu": float(mu),
@@ -330,8 +331,8 @@ def _body_mesh(spec) -> tuple[np.ndarray, np.ndarray]:
     """A plain cylinder standing for the gripper body below the mounting face (pictures only)."""
     import trimesh
 
-    # a robot flange (ISO 9409-1: outer diameter ~ 1.26 x the pitch circle) or the gripper housing
-    radius = 0.63 * spec.palm.flange_pcd if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
+    # a robot flange or the gripper housing
+    radius = FLANGE_RADIUS_PER_PCD * spec.palm.flange_pcd if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
     height = 0.25 * radius
     body = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
     return np.asarray(body.vertices) - [0.0, 0.0, height / 2 + (spec.palm.spigot_height if spec.palm else 0.0)], \

@@ -101,7 +101,7 @@ LABELS_SCHEMA = pa.schema(
     + [(k, pa.int32()) for k in KEY_NAMES]
 )
 
-_DUCK_TYPES = {pa.int64(): "BIGINT", pa.int32(): "INTEGER", pa.int8(): "TINYINT", pa.float64(): "DOUBLE"}
+DUCK_TYPES = {pa.int64(): "BIGINT", pa.int32(): "INTEGER", pa.int8(): "TINYINT", pa.float64(): "DOUBLE"}
 
 
 def ddl() -> list[str]:
@@ -118,7 +118,7 @@ def ddl() -> list[str]:
 
 def _empty_select(schema: pa.Schema) -> str:
     cols = ["CAST(NULL AS BIGINT) AS part_id"]
-    cols += [f"CAST(NULL AS {_DUCK_TYPES[f.type]}) AS {f.name}" for f in schema]
+    cols += [f"CAST(NULL AS {DUCK_TYPES[f.type]}) AS {f.name}" for f in schema]
     return f"SELECT {', '.join(cols)} WHERE false"
 
 

@@ -54,6 +54,23 @@ class Tolerances:
         return dataclasses.asdict(self)
 
 
+# [tolerances] as the TOML states them (percent, degrees; "auto" = default_eps_angle(mu))
+TOLERANCE_DEFAULTS = {"eps_d_pct": 4.0, "eps_gamma_deg": 4.0, "eps_phi_deg": "auto", "eps_theta_deg": "auto",
+                      "label_margin_pct": 10.0}
+
+
+def tolerances_from(tol: dict, mu: float) -> Tolerances:
+    """Tolerances in code units from [tolerances] values (TOML units; keys missing take the defaults)."""
+    tol = {**TOLERANCE_DEFAULTS, **tol}
+    auto = default_eps_angle(mu)
+
+    def angle(key: str) -> float:
+        return auto if tol[key] == "auto" else math.radians(tol[key])
+
+    return Tolerances(eps_d=tol["eps_d_pct"] / 100.0, eps_gamma=math.radians(tol["eps_gamma_deg"]),
+                      eps_phi=angle("eps_phi_deg"), eps_theta=angle("eps_theta_deg"))
+
+
 @dataclass(frozen=True)
 class GripperLimits:
     templates: tuple = ("centric3", "palm3")  # allowed templates, in order of preference
@@ -83,10 +100,9 @@ DECOMPOSERS = ("cuts", "coacd")
 @dataclass(frozen=True)
 class Settings:
     grasp: GraspSettings = field(default_factory=GraspSettings)
-    tolerances: Tolerances = field(
-        default_factory=lambda: Tolerances(0.04, math.radians(4.0), default_eps_angle(0.6), default_eps_angle(0.6))
-    )
-    label_margin: float = 0.10  # labelings admissible within this relative edge tolerance are stored
+    tolerances: Tolerances = field(default_factory=lambda: tolerances_from({}, GraspSettings.mu))
+    label_margin: float = TOLERANCE_DEFAULTS["label_margin_pct"] / 100.0  # labelings admissible within this
+    # relative edge tolerance are stored
     gripper: GripperLimits = field(default_factory=GripperLimits)
     template_overrides: dict = field(default_factory=dict)  # {template name: {param: value}}
     simulate: SimulateSettings = field(default_factory=SimulateSettings)
@@ -105,52 +121,90 @@ class Settings:
         }
 
 
-DEFAULT_TOML = """\
+_TOML_HEAD = """\
 # gripdesign project settings (the README's Settings table). Lengths in mm, angles in degrees,
 # mass in kg, force in N. Every key is optional; these are the defaults.
-
-[grasp]
-mu = 0.6                  # Coulomb friction coefficient at the fingertips
-cone_sides = 5            # sides s of the friction pyramid (paper: 5)
-q_min = 0.1               # keep grasps with Ferrari-Canny Q > q_min (paper: 0.1)
-contacts_per_part = 400   # contact candidates sampled per part (paper: 400)
-seed = 0                  # seed of the contact sampling (same seed, same contacts)
-finger_force_n = 100.0    # total finger force F: q_part = max(q_min, m a / F)
-gravity = 9.81            # m/s^2, added to add-part --accel when --mass is given
-torque_scale = "rho"      # Q's torques: "rho" (/ the part's largest com-to-vertex distance, scale-free),
-                          # "paper" (the paper's N and N mm, edges n + mu t), or a length in mm (torque / L)
-
-[tolerances]
-# A configuration covers a part when some grasp of it is within these of it.
-eps_d_pct = 4.0           # longest edge d, relative (|ln v - ln d| <= ln(1 + eps))
-eps_gamma_deg = 4.0       # triangle angles gamma1, gamma2, absolute
-eps_phi_deg = "auto"      # normal-to-plane angles; "auto" = 0.8 atan(mu)/sqrt(2) (17.5 deg at mu 0.6)
-eps_theta_deg = "auto"    # in-plane normal angles, circular; "auto" as above
-label_margin_pct = 10.0   # store every labeling admissible within this edge tolerance (>= eps_d_pct)
-
-[gripper]
-templates = ["centric3", "palm3"]  # allowed templates, preferred first (see `gripdesign templates`)
-# template = "palm3"      # use this one template only (overrides templates)
-max_span_mm = 0.0         # longest contact-triangle edge the gripper reaches; 0 = off
-min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
-
-[simulate]
-# The physics check (`gripdesign simulate`, docs/simulate.md): a part holds when it stays within
-# slip_mm and slip_deg of the fingers through every phase.
-slip_mm = 2.0             # largest slip of a contact point relative to its finger
-slip_deg = 5.0            # largest rotation of the part
-density_kg_m3 = 1000.0    # mass of parts added without --mass (water; PLA 1240, aluminium 2700)
-shake_accel = 9.81        # m/s^2, the shake of parts added without --accel (1 g)
-shake_hz = 4.0            # shake frequency, two cycles per axis
-concavity_mm = 0.25       # convex pieces reach at most this far beyond a surface
-max_pieces = 64           # convex pieces per mesh at most
-decomposer = "cuts"       # "cuts" (exact plane cuts) or "coacd"
-
+"""
+_TOML_TAIL = """
 # Template parameters can be overridden per template, and a size pinned, e.g.
 # [template.centric3]
 # size = "64"             # else solve and export take the smallest size that builds
 # pad_radius_mm = 6.0
 """
+# (section, notes under its header, [(key, comment, continuation lines)]); the values are the defaults above
+_TOML_KEYS = (
+    ("grasp", (), (
+        ("mu", "Coulomb friction coefficient at the fingertips", ()),
+        ("cone_sides", "sides s of the friction pyramid (paper: 5)", ()),
+        ("q_min", "keep grasps with Ferrari-Canny Q > q_min (paper: 0.1)", ()),
+        ("contacts_per_part", "contact candidates sampled per part (paper: 400)", ()),
+        ("seed", "seed of the contact sampling (same seed, same contacts)", ()),
+        ("finger_force_n", "total finger force F: q_part = max(q_min, m a / F)", ()),
+        ("gravity", "m/s^2, added to add-part --accel when --mass is given", ()),
+        ("torque_scale", "Q's torques: \"rho\" (/ the part's largest com-to-vertex distance, scale-free),",
+         ("\"paper\" (the paper's N and N mm, edges n + mu t), or a length in mm (torque / L)",)),
+    )),
+    ("tolerances", ("A configuration covers a part when some grasp of it is within these of it.",), (
+        ("eps_d_pct", "longest edge d, relative (|ln v - ln d| <= ln(1 + eps))", ()),
+        ("eps_gamma_deg", "triangle angles gamma1, gamma2, absolute", ()),
+        ("eps_phi_deg", "normal-to-plane angles; \"auto\" = 0.8 atan(mu)/sqrt(2) (17.5 deg at mu 0.6)", ()),
+        ("eps_theta_deg", "in-plane normal angles, circular; \"auto\" as above", ()),
+        ("label_margin_pct", "store every labeling admissible within this edge tolerance (>= eps_d_pct)", ()),
+    )),
+    ("gripper", (), (
+        ("templates", "allowed templates, preferred first (see `gripdesign templates`)", ()),
+        ("# template", "use this one template only (overrides templates)", ()),
+        ("max_span_mm", "longest contact-triangle edge the gripper reaches; 0 = off", ()),
+        ("min_finger_spacing_mm", "shortest edge the fingers' width allows; 0 = off", ()),
+    )),
+    ("simulate", ("The physics check (`gripdesign simulate`, docs/simulate.md): a part holds when it stays within",
+                  "slip_mm and slip_deg of the fingers through every phase."), (
+        ("slip_mm", "largest slip of a contact point relative to its finger", ()),
+        ("slip_deg", "largest rotation of the part", ()),
+        ("density_kg_m3", "mass of parts added without --mass (water; PLA 1240, aluminium 2700)", ()),
+        ("shake_accel", "m/s^2, the shake of parts added without --accel (1 g)", ()),
+        ("shake_hz", "shake frequency, two cycles per axis", ()),
+        ("concavity_mm", "convex pieces reach at most this far beyond a surface", ()),
+        ("max_pieces", "convex pieces per mesh at most", ()),
+        ("decomposer", "\"cuts\" (exact plane cuts) or \"coacd\"", ()),
+    )),
+)
+_COMMENT_COLUMN = 26
+
+
+def _toml_value(value) -> str:
+    """A default as TOML text (strings and lists of strings quoted as JSON, which TOML reads alike)."""
+    if isinstance(value, TorqueScale):
+        value = value.setting
+    if isinstance(value, (str, list, tuple)):
+        return json.dumps(list(value) if isinstance(value, tuple) else value)
+    return repr(value)
+
+
+def _default_value(section: str, key: str):
+    """The default of ``section.key`` in TOML units."""
+    if section == "tolerances":
+        return TOLERANCE_DEFAULTS[key]
+    if key == "template":
+        return "palm3"  # the commented example
+    holder = {"grasp": GraspSettings, "gripper": GripperLimits, "simulate": SimulateSettings}[section]
+    return getattr(holder, key)
+
+
+def _default_toml() -> str:
+    """The gripdesign.toml `init` writes: every key with its default and a comment."""
+    lines = [_TOML_HEAD]
+    for section, notes, keys in _TOML_KEYS:
+        lines.append(f"[{section}]")
+        lines += [f"# {n}" for n in notes]
+        for key, comment, more in keys:
+            text = f"{key} = {_toml_value(_default_value(section, key.lstrip('# ')))}"
+            pad = _COMMENT_COLUMN - len(text) if len(text) < _COMMENT_COLUMN - 1 else 2
+            lines.append(f"{text}{' ' * pad}# {comment}")
+            lines += [f"{' ' * _COMMENT_COLUMN}# {m}" for m in more]
+        lines.append("")
+    return "\n".join(lines[:-1]) + "\n" + _TOML_TAIL
+
 
 _SCHEMA = {
     "grasp": {
@@ -231,19 +285,8 @@ def parse_settings(path: Path, text: str) -> Settings:
                             path)
     grasp = GraspSettings(**_section(path, data, "grasp"))
     tol = _section(path, data, "tolerances")
-    auto = default_eps_angle(grasp.mu)
-
-    def angle(key: str, default: float) -> float:
-        v = tol.get(key, "auto" if default is None else default)
-        return auto if v == "auto" else math.radians(v)
-
-    tolerances = Tolerances(
-        eps_d=tol.get("eps_d_pct", 4.0) / 100.0,
-        eps_gamma=math.radians(tol.get("eps_gamma_deg", 4.0)),
-        eps_phi=angle("eps_phi_deg", None),
-        eps_theta=angle("eps_theta_deg", None),
-    )
-    margin = tol.get("label_margin_pct", 10.0) / 100.0
+    tolerances = tolerances_from(tol, grasp.mu)
+    margin = tol.get("label_margin_pct", TOLERANCE_DEFAULTS["label_margin_pct"]) / 100.0
     if margin < tolerances.eps_d:
         raise GripError(
             f"tolerances.label_margin_pct ({margin * 100:g}) must be >= eps_d_pct ({tolerances.eps_d * 100:g})", path
@@ -274,3 +317,6 @@ def load_settings(project_dir: Path) -> Settings:
 def settings_digest(obj: dict) -> str:
     """A stable sha256 of a JSON-able dict (sorted keys, repr-exact floats)."""
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
+
+
+DEFAULT_TOML = _default_toml()

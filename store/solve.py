@@ -301,7 +301,7 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         parts = select_parts(pr.parts(), req.parts)
         pids = [int(p["part_id"]) for p in parts]
         gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
-        view = pr._view_body(parts, "labels_file", schema.LABELS_SCHEMA)  # the committed files, as now
+        view = pr.view_body(parts, "labels_file", schema.LABELS_SCHEMA)  # the committed files, as now
         settings, origin = pr.settings, project_toml(pr.path)
         view = buildable.search_view(view, settings, origin)  # what some allowed template can build
         verifier = Verifier(pr, parts)

@@ -66,7 +66,8 @@ def planted_project(root, cases, extra: dict | None = None):
     12 contacts; extra: {name: {"mass": kg, "accel": m/s^2}}) and a stored solve whose design 1 grasps each
     part at its case's contacts, finger k on contact k. Returns the project path."""
     from gripdesign.store.catalog import Project
-    from gripdesign.store.designs import DESIGN_COLUMNS, FEATURES, PART_COLUMNS, SOLVE_COLUMNS, write_solve
+    from gripdesign.engine.features import FEATURE_NAMES as FEATURES
+    from gripdesign.store.designs import DESIGN_COLUMNS, PART_COLUMNS, SOLVE_COLUMNS, write_solve
     from gripdesign.store.parts import AddRequest, add_part
 
     proj = root / "proj"

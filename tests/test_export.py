@@ -359,7 +359,8 @@ def test_cli_export_bad_input_is_one_line_exit_2(cli, tmp_path):
 def solved_project(tmp_path, cli):
     """A project with one part (a cylinder) and a stored solve whose design 1 grasps it radially."""
     from gripdesign.store.catalog import Project
-    from gripdesign.store.designs import DESIGN_COLUMNS, FEATURES, PART_COLUMNS, SOLVE_COLUMNS, write_solve
+    from gripdesign.engine.features import FEATURE_NAMES as FEATURES
+    from gripdesign.store.designs import DESIGN_COLUMNS, PART_COLUMNS, SOLVE_COLUMNS, write_solve
 
     proj = tmp_path / "p"
     assert cli("init", str(proj)).exit_code == 0
