@@ -72,7 +72,8 @@ def refusal(design_id: int, judgements: list[Judgement], best: int | None) -> st
 
 def record_of(design, names: dict, design_id: int):
     """The DesignRecord of a verified solve Design (exactly what export loads from the store)."""
-    from gripdesign.store.designs import FEATURES, DesignRecord, PartGrasp
+    from gripdesign.engine.features import FEATURE_NAMES as FEATURES
+    from gripdesign.store.designs import DesignRecord, PartGrasp
 
     parts = []
     for pid in design.searched:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import math
-import os
 import re
 import time
 import unicodedata
@@ -349,47 +348,17 @@ def _round_down(x: float) -> float:
     return math.floor(x / e) * e
 
 
-def env_hook():
-    """Test-only pause point from the environment: GRIPDESIGN_TEST_PAUSE=enumerate|shards|commit|cleanup.
-
-    On first reaching that phase the process writes GRIPDESIGN_TEST_PAUSE_FILE (if set) and
-    sleeps up to GRIPDESIGN_TEST_PAUSE_S seconds (default 3600), or until the file
-    GRIPDESIGN_TEST_RESUME_FILE exists (if set), so a test can kill it there or let it go on.
-    Unset (always, for users): no hook.
-    """
-    phase = os.environ.get("GRIPDESIGN_TEST_PAUSE")
-    if not phase:
-        return None
-    marker = os.environ.get("GRIPDESIGN_TEST_PAUSE_FILE")
-    resume = os.environ.get("GRIPDESIGN_TEST_RESUME_FILE")
-    seconds = float(os.environ.get("GRIPDESIGN_TEST_PAUSE_S", "3600"))
-    done = []
-
-    def hook(at: str) -> None:
-        if at != phase or done:
-            return
-        done.append(at)
-        if marker:
-            Path(marker).write_text(at)
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline and not (resume and Path(resume).exists()):
-            time.sleep(0.05)
-
-    return hook
-
-
 def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=None, hook=None) -> dict:
     """Compute and store a part's FCGS; returns summary(). GripError on bad input (project unchanged).
 
     progress(done, total) reports triplets decided; message(text) gets one-line notes;
     hook(phase) is a test-only pause point ("enumerate" after the first block of triplets,
     "shards" after each file written, "commit" before COMMIT, "cleanup" after it, before a
-    replaced part's files are removed); default: env_hook().
+    replaced part's files are removed), injected by tests (tests/bad_inputs/paused_cli.py); None: no pause.
     The catalog is open for writing only while the rows are committed: the computation runs
     unlocked, the files are written under the project lock (readers still see the old state).
     """
     t0 = time.perf_counter()
-    hook = hook if hook is not None else env_hook()
     with Project.open(project_dir, read_only=True, message=message) as pr:
         settings, root = pr.settings, pr.path
         existing = {p["name"]: p for p in pr.parts()}

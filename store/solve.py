@@ -279,7 +279,7 @@ def _rank(designs: list[Design], n_parts: int) -> list[Design]:
     return full + part
 
 
-def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
+def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None) -> dict:
     """Search, verify, rank and store the common designs; returns designs.summary().
 
     ``progress(step, done, total)``; ``message(text)`` gets one-line notes. A
@@ -288,7 +288,6 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
     """
     from gripdesign.store import buildable, designs as store_designs, schema
     from gripdesign.store.catalog import Project, project_lock
-    from gripdesign.store.parts import env_hook
     from gripdesign.store.templates import project_toml
 
     if req.top is not None and req.top < 1:
@@ -305,7 +304,6 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         settings, origin = pr.settings, project_toml(pr.path)
         view = buildable.search_view(view, settings, origin)  # what some allowed template can build
         verifier = Verifier(pr, parts)
-    hook = env_hook()  # test-only pause point "search": the catalog is closed here
     with search_connection(root, view) as con:
         if hook:
             hook("search")
@@ -373,7 +371,7 @@ def _solve_row(parts, tol, full: SearchResult, ranked: list, subsets: int, secon
 
 
 def _design_rows(ranked: list[Design], names: dict, verifier: Verifier, n_parts: int) -> tuple[list, list]:
-    from gripdesign.store.designs import FEATURES
+    from gripdesign.engine.features import FEATURE_NAMES as FEATURES
 
     rows_d, rows_p = [], []
     for i, d in enumerate(ranked, start=1):

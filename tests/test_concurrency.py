@@ -9,7 +9,7 @@ finds the lock held says "waiting for ..." and goes on when it is free, or
 after GRIPDESIGN_LOCK_WAIT seconds says "project busy"; a reader during a write
 sees the state before it (files staged, not committed, are invisible), and a
 reader that arrives during the commit waits for it and then sees the state after.
-The test-only pause hook (GRIPDESIGN_TEST_PAUSE / _RESUME_FILE) holds a writer
+A pause point injected by tests/bad_inputs/paused_cli.py (TEST_PAUSE / TEST_RESUME_FILE) holds a writer
 in a phase so that the overlaps are certain, not left to timing.
 """
 from __future__ import annotations
@@ -94,8 +94,8 @@ def test_lock_wait_busy_and_consistent_readers(stocked, files, tmp_path):
     # 1. a writer pauses under the lock after staging its first file
     paused, resume = tmp_path / "paused", tmp_path / "resume"
     w1 = procs.start("add-part", files["brick"], "-p", stocked, "--contacts", N,
-                     GRIPDESIGN_TEST_PAUSE="shards", GRIPDESIGN_TEST_PAUSE_FILE=paused,
-                     GRIPDESIGN_TEST_RESUME_FILE=resume)
+                     TEST_PAUSE="shards", TEST_PAUSE_FILE=paused,
+                     TEST_RESUME_FILE=resume)
     procs.wait_for(paused, w1)
     # 2. readers meanwhile see the state before it: the staged shard is invisible
     assert _snapshot(stocked) == before
@@ -118,8 +118,8 @@ def test_lock_wait_busy_and_consistent_readers(stocked, files, tmp_path):
     # 5. a reader arriving while a writer holds the catalog in its commit waits, then sees the new state
     paused2, resume2 = tmp_path / "paused2", tmp_path / "resume2"
     w3 = procs.start("add-part", files["brick"], "-p", stocked, "--contacts", N + 5, "--name", "late",
-                     GRIPDESIGN_TEST_PAUSE="commit", GRIPDESIGN_TEST_PAUSE_FILE=paused2,
-                     GRIPDESIGN_TEST_RESUME_FILE=resume2)
+                     TEST_PAUSE="commit", TEST_PAUSE_FILE=paused2,
+                     TEST_RESUME_FILE=resume2)
     procs.wait_for(paused2, w3)
     err4 = tmp_path / "reader.err"
     reader = procs.start("parts", "-p", stocked, "--json", stderr=err4)

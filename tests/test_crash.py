@@ -1,7 +1,7 @@
 """Crash safety (issue 7): `gripdesign add-part` killed with SIGKILL in each phase.
 
 A real console-script process is paused by the test-only hook
-(GRIPDESIGN_TEST_PAUSE=enumerate|shards|commit|cleanup, store/parts.py env_hook)
+(TEST_PAUSE=enumerate|shards|commit|cleanup, injected by tests/bad_inputs/paused_cli.py)
 and killed with SIGKILL there. Afterwards the store is consistent: the parts
 rows and the fcgs / labelings views are exactly what they were before (or, for
 a kill after COMMIT, exactly the new state); every catalogued part has all its
@@ -61,7 +61,7 @@ def _state(project) -> tuple:
 def _kill_in(phase: str, project, file, tmp_path, *args) -> None:
     marker = tmp_path / f"paused-{phase}"
     proc = procs.start("add-part", file, "-p", project, "--contacts", N, *args,
-                       GRIPDESIGN_TEST_PAUSE=phase, GRIPDESIGN_TEST_PAUSE_FILE=marker)
+                       TEST_PAUSE=phase, TEST_PAUSE_FILE=marker)
     procs.wait_for(marker, proc)
     proc.send_signal(signal.SIGKILL)
     assert proc.wait(timeout=30) == -signal.SIGKILL

@@ -17,7 +17,7 @@ running solve does not hold the catalog.
 - Spilling: the same search under a DuckDB memory limit far below its working set
   writes temp files (seen in duckdb_temporary_files) and gets the same witnesses.
 - The search runs on its own connection: an add-part commits while a solve is paused
-  in its search (test-only hook GRIPDESIGN_TEST_PAUSE=search), without waiting.
+  in its search (a pause point injected by tests/bad_inputs/paused_cli.py), without waiting.
 """
 from __future__ import annotations
 
@@ -284,8 +284,8 @@ def test_add_part_commits_while_a_solve_searches(tmp_path):
     for name in ("cube", "brick"):  # in-process
         add_part(pr.path, AddRequest(file=files[name], contacts=40))
     paused, resume = tmp_path / "paused", tmp_path / "resume"
-    solver = procs.start("solve", "-p", pr.path, "--json", GRIPDESIGN_TEST_PAUSE="search",
-                         GRIPDESIGN_TEST_PAUSE_FILE=paused, GRIPDESIGN_TEST_RESUME_FILE=resume)
+    solver = procs.start("solve", "-p", pr.path, "--json", TEST_PAUSE="search",
+                         TEST_PAUSE_FILE=paused, TEST_RESUME_FILE=resume)
     procs.wait_for(paused, solver)
     # the solve is inside its search: a writer needing the catalog gets it at once (a 2 s wait would fail)
     r = procs.run("add-part", files["big"], "-p", pr.path, "--contacts", 40, GRIPDESIGN_LOCK_WAIT="2")

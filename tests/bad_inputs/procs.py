@@ -2,7 +2,7 @@
 
 ``command()`` is the installed console script (``pip install -e .`` puts it on PATH
 next to the interpreter); ``env(**extra)`` the environment every child gets
-(progress bars off, wide lines, and the test-only pause hook when asked).
+(progress bars off, wide lines; TEST_PAUSE=PHASE runs paused_cli.py, which injects a pause point).
 ``wait_for(path, proc)`` waits until a paused child has written its marker.
 The time limits are generous: the machine may be shared with other work.
 """
@@ -16,8 +16,14 @@ import time
 from pathlib import Path
 
 
-def command() -> list[str]:
-    """argv prefix of the `gripdesign` console script (the one next to this interpreter first)."""
+PAUSED_CLI = Path(__file__).with_name("paused_cli.py")
+
+
+def command(paused: bool = False) -> list[str]:
+    """argv prefix of the `gripdesign` console script (the one next to this interpreter first), or of
+    paused_cli.py (the same CLI with a pause point injected) when ``paused``."""
+    if paused:
+        return [sys.executable, str(PAUSED_CLI)]
     here = Path(sys.executable).parent / "gripdesign"
     if here.is_file():
         return [str(here)]
@@ -38,7 +44,7 @@ def start(*args, stderr: Path | None = None, **extra) -> subprocess.Popen:
     to the file ``stderr`` (so a test can watch it while the child runs)."""
     err = subprocess.PIPE if stderr is None else open(stderr, "w")
     try:
-        return subprocess.Popen(command() + [str(a) for a in args], env=env(**extra), stdout=subprocess.PIPE,
+        return subprocess.Popen(command("TEST_PAUSE" in extra) + [str(a) for a in args], env=env(**extra), stdout=subprocess.PIPE,
                                 stderr=err, text=True)
     finally:
         if stderr is not None:
@@ -61,7 +67,7 @@ def wait_for_text(path: Path, text: str, proc: subprocess.Popen, timeout: float 
 
 
 def run(*args, timeout: float = 300.0, **extra) -> subprocess.CompletedProcess:
-    return subprocess.run(command() + [str(a) for a in args], env=env(**extra), capture_output=True, text=True,
+    return subprocess.run(command("TEST_PAUSE" in extra) + [str(a) for a in args], env=env(**extra), capture_output=True, text=True,
                           timeout=timeout)
 
 
