@@ -8,9 +8,7 @@ debris that ``check --repair`` removes). A project lock file serialises writers;
 the catalog is opened read-write only for the transaction itself, so readers
 wait at most for that moment.
 
-The views name each committed shard by its absolute path (glob characters
-escaped, part_id a literal: no hive partitioning, so no folder name above the
-project can inject a column). Every connection this module opens shadows the
+The views (store/views.py) list the committed shard files. Every connection this module opens shadows the
 stored views with TEMP views over the files of the folder it opened, so a moved
 or copied project reads its own shards; the stored views (for users' own DuckDB
 sessions) are rewritten by every write and by ``check --repair``. A committed
@@ -19,195 +17,23 @@ file that has gone missing becomes a branch that raises a clear error when read.
 from __future__ import annotations
 
 import contextlib
-import fcntl
-import hashlib
-import io
 import os
-import re
-import time
 from pathlib import Path
 
 import duckdb
 import numpy as np
 import pyarrow as pa
-import pyarrow.parquet as pq
 
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.scales import parse_scale
 from gripdesign.engine.grid import cell_widths
 from gripdesign.engine.features import FEATURE_NAMES
 from gripdesign.store import schema
+from gripdesign.store.files import (FILE_KEYS, Spool, atomic_write_bytes, fsync_dir, read_mesh_bytes,
+                                    remove_paths, sha256_file, spool_table)
+from gripdesign.store.locks import LOCK_NAME, connect, duckdb_threads
 from gripdesign.store.settings import DEFAULT_TOML, TOML_NAME, Settings, load_settings, parse_settings
-
-LOCK_NAME = ".gripdesign.lock"
-LOCK_WAIT_S = float(os.environ.get("GRIPDESIGN_LOCK_WAIT", "600"))
-VIEWS = (("fcgs", "fcgs_file", schema.FCGS_SCHEMA), ("labelings", "labels_file", schema.LABELS_SCHEMA))
-FILE_KEYS = ("fcgs_file", "labels_file", "mesh_file")
-_GLOB_CHARS = "*?["
-
-
-def _lock_wait_s() -> float:
-    """Seconds to wait for the project lock or the catalog (GRIPDESIGN_LOCK_WAIT, read at each call)."""
-    try:
-        return max(0.0, float(os.environ.get("GRIPDESIGN_LOCK_WAIT", LOCK_WAIT_S)))
-    except ValueError:
-        return LOCK_WAIT_S
-
-
-def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write data to path via a temporary name in the same folder, fsync, rename, fsync the folder.
-
-    On an OSError the temporary file is removed and the error re-raised.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    _fsync_dir(path.parent)
-
-
-def _fsync_dir(folder: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(folder, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-def escape_glob(path: str) -> str:
-    """A path DuckDB's read_parquet reads literally: each of * ? [ becomes a one-character class."""
-    return "".join(f"[{c}]" if c in _GLOB_CHARS else c for c in path)
-
-
-def _sql_str(text: str) -> str:
-    return "'" + text.replace("'", "''") + "'"
-
-
-# No dictionary encoding: the columns are floats and near-unique ids, where it only costs (measured on
-# 2^18 sphere-like grasps: writes 2.9x faster and the shards 18 % smaller without it).
-_PARQUET_OPTS = dict(compression="zstd", use_dictionary=False, write_statistics=True, store_schema=False)
-_ROW_GROUP = 1 << 20
-
-
-class Spool:
-    """A shard written a chunk at a time under a temporary name in its final folder.
-
-    Spool(root, folder, sch): the file root/folder/.tmp-<pid>-<token>.parquet (debris for
-    ``check`` once this process is gone); write(table) appends its rows (row groups of at
-    most 2^20 rows, fixed options and no timestamps, so the bytes depend on the rows and
-    on how they were chunked only); close() flushes and fsyncs; discard() removes it.
-    Project.stage_part renames a closed spool into place.
-    """
-
-    def __init__(self, root: Path, folder: str, sch: pa.Schema):
-        (root / folder).mkdir(parents=True, exist_ok=True)
-        self.path = root / folder / f".tmp-{os.getpid()}-{os.urandom(6).hex()}.parquet"
-        self.rows = 0
-        self._writer = pq.ParquetWriter(str(self.path), sch, **_PARQUET_OPTS)
-
-    def write(self, table: pa.Table) -> None:
-        self._writer.write_table(table, row_group_size=_ROW_GROUP)
-        self.rows += table.num_rows
-
-    def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
-            with open(self.path, "rb+") as fh:
-                os.fsync(fh.fileno())
-
-    def discard(self) -> None:
-        with contextlib.suppress(OSError, pa.ArrowException):
-            self.close()
-        with contextlib.suppress(OSError):
-            self.path.unlink()
-
-
-def spool_table(root: Path, folder: str, table: pa.Table) -> Spool:
-    """A closed Spool holding table (written at once)."""
-    sp = Spool(root, folder, table.schema)
-    try:
-        sp.write(table)
-        sp.close()
-    except BaseException:
-        sp.discard()
-        raise
-    return sp
-
-
-def mesh_bytes(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, rho: float, volume: float) -> bytes:
-    """The part's stored mesh (float64 mm, int64 faces) as deterministic .npy-in-npz-free bytes."""
-    buf = io.BytesIO()
-    np.save(buf, np.ascontiguousarray(vertices, dtype=np.float64), allow_pickle=False)
-    np.save(buf, np.ascontiguousarray(faces, dtype=np.int64), allow_pickle=False)
-    np.save(buf, np.concatenate([np.asarray(com, dtype=np.float64), [float(rho), float(volume)]]),
-            allow_pickle=False)
-    return buf.getvalue()
-
-
-def read_mesh_bytes(data: bytes) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
-    buf = io.BytesIO(data)
-    v = np.load(buf, allow_pickle=False)
-    f = np.load(buf, allow_pickle=False)
-    extra = np.load(buf, allow_pickle=False)
-    return v, f, extra[:3], float(extra[3]), float(extra[4])
-
-
-@contextlib.contextmanager
-def project_lock(path: Path, message=None):
-    """Exclusive writer lock on the project; calls message(text) once if it has to wait.
-
-    Waits up to GRIPDESIGN_LOCK_WAIT seconds (default 600), then raises GripError
-    "project busy". The lock is an flock on <project>/.gripdesign.lock: the kernel
-    drops it when its holder dies, so a killed writer never leaves it held.
-    """
-    try:
-        fh = open(path / LOCK_NAME, "a+")
-    except OSError as exc:
-        raise GripError(f"cannot open the project lock {LOCK_NAME} ({exc.strerror or exc})", path) from None
-    try:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if message is not None:
-                message(f"waiting for another gripdesign process to finish writing {path} ...")
-            deadline = time.monotonic() + _lock_wait_s()
-            while True:
-                try:
-                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                    break
-                except BlockingIOError:
-                    if time.monotonic() > deadline:
-                        raise GripError("project busy: another gripdesign process holds the lock "
-                                        f"(waited {_lock_wait_s():g} s; GRIPDESIGN_LOCK_WAIT sets the wait)",
-                                        path) from None
-                    time.sleep(0.1)
-        yield
-    finally:
-        fcntl.flock(fh, fcntl.LOCK_UN)
-        fh.close()
-
+from gripdesign.store.views import VIEWS, view_body
 
 def _check_path(path: Path) -> Path:
     """Refuse a project folder DuckDB cannot open faithfully ('?' starts its URL options, '\\' becomes '/')."""
@@ -234,44 +60,6 @@ def find_project(start: Path | None) -> Path:
             return _check_path(p)
     raise GripError("not inside a gripdesign project (no gripdesign.toml here or above); use -p DIR or run "
                     "`gripdesign init`", here)
-
-
-def duckdb_threads() -> int:
-    """DuckDB worker threads for every connection gripdesign opens: the cores this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-
-
-_HELD_BY = re.compile(r"Conflicting lock is held in (.*?) \(PID (\d+)\)")
-
-
-def _connect(db: Path, read_only: bool, message=None) -> duckdb.DuckDBPyConnection:
-    """duckdb.connect, waiting (up to GRIPDESIGN_LOCK_WAIT s) while another process holds the file.
-
-    DuckDB lets one process write or several read; a writer holds the file only for
-    its transaction (see Project.commit_staged), so waits are short. message(text) is
-    called once when the wait passes a second.
-    """
-    start = time.monotonic()
-    told = False
-    while True:
-        try:
-            return duckdb.connect(str(db), read_only=read_only)
-        except duckdb.IOException as exc:
-            text = str(exc).splitlines()[0]
-            if "lock" not in text.lower():
-                raise GripError(f"cannot open catalog ({text})", db) from None
-            held = _HELD_BY.search(text)
-            who = f"PID {held.group(2)} ({Path(held.group(1)).name})" if held else "another process"
-            waited = time.monotonic() - start
-            if waited > _lock_wait_s():
-                raise GripError(f"project busy: the catalog is held by {who} (waited {waited:.0f} s; "
-                                "GRIPDESIGN_LOCK_WAIT sets the wait)", db) from None
-            if message is not None and not told and waited > 1.0:
-                message(f"waiting for {who} to release the catalog {db} ...")
-                told = True
-            time.sleep(0.05)
-        except duckdb.Error as exc:
-            raise GripError(f"cannot open catalog ({str(exc).splitlines()[0]})", db) from None
 
 
 class Project:
@@ -331,7 +119,7 @@ class Project:
         db = root / schema.DB_NAME
         if not db.is_file():
             raise GripError(f"project has no {schema.DB_NAME} catalog (damaged project?)", root)
-        con = _connect(db, read_only, message)
+        con = connect(db, read_only, message)
         project = cls(root, settings, con, read_only=read_only)
         try:
             project._configure()
@@ -382,36 +170,16 @@ class Project:
         for name, w, c in zip(FEATURE_NAMES, widths, counts):
             self.con.execute("INSERT INTO grid VALUES (?, ?, ?)", [name, float(w), int(c)])
 
-    def view_body(self, rows: list[tuple], key: str, sch: pa.Schema) -> str:
-        """SELECT over exactly the committed files of ``rows`` (part_id, name, file columns...).
-
-        A file that is missing or lacks the schema's columns becomes a branch that raises
-        a clear error when read (reading other parts still works).
-        """
-        if not rows:
-            return schema.empty_select(sch)
-        cols = ", ".join(f"CAST({f.name} AS {schema.DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
-        nulls = ", ".join(f"CAST(NULL AS {schema.DUCK_TYPES[f.type]}) AS {f.name}" for f in sch)
-        branches = []
-        for row in rows:
-            pid, rel = int(row["part_id"]), row[key]
-            path = self.path / rel
-            bad = _shard_problem(path, sch)
-            if bad is None:
-                branches.append(f"SELECT CAST({pid} AS BIGINT) AS part_id, {cols} "
-                                f"FROM read_parquet({_sql_str(escape_glob(str(path)))})")
-            else:
-                msg = f"part {row['name']!r}: {rel} {bad}; run `gripdesign check --repair`, then add the part again"
-                branches.append(f"SELECT CAST({pid} AS BIGINT) AS part_id, {nulls} FROM range(1) "
-                                f"WHERE error({_sql_str(msg)}) IS NULL")
-        return " UNION ALL ".join(branches)
+    def view_body(self, rows: list[dict], key: str, sch: pa.Schema) -> str:
+        """views.view_body over this project's folder."""
+        return view_body(self.path, rows, key, sch)
 
     def _make_views(self, temp_only: bool = False) -> None:
         """(Re)create the fcgs / labelings views: TEMP ones always, the stored ones unless temp_only."""
         cur = self.con.execute("SELECT part_id, name, fcgs_file, labels_file FROM parts ORDER BY part_id")
         rows = [dict(zip(("part_id", "name", "fcgs_file", "labels_file"), r)) for r in cur.fetchall()]
         for view, key, sch in VIEWS:
-            body = self.view_body(rows, key, sch)
+            body = view_body(self.path, rows, key, sch)
             if not temp_only:
                 self.con.execute(f"CREATE OR REPLACE VIEW {view} AS {body}")
             self.con.execute(f"CREATE OR REPLACE TEMP VIEW {view} AS {body}")
@@ -534,13 +302,13 @@ class Project:
                     sp = src if isinstance(src, Spool) else spool_table(self.path, str(target.parent.relative_to(
                         self.path)), src)
                     os.replace(sp.path, target)
-                    _fsync_dir(target.parent)
+                    fsync_dir(target.parent)
                 written.append(target)
                 sums[key.replace("_file", "_sha256")] = sha256_file(target)
                 if hook:
                     hook("shards")
         except OSError as exc:
-            _remove_paths(written)
+            remove_paths(written)
             raise GripError(f"cannot write {files[key]} ({exc.strerror or exc})", self.path) from None
         return dict(part_id=pid, generation=gen, **files, **sums)
 
@@ -573,7 +341,7 @@ class Project:
                 if hook:
                     hook("commit")
         except duckdb.Error as exc:
-            _remove_paths([self.path / staged[k] for k in FILE_KEYS])
+            remove_paths([self.path / staged[k] for k in FILE_KEYS])
             raise GripError(f"cannot write the catalog ({str(exc).splitlines()[0]})", self.path) from None
         if hook:
             hook("cleanup")  # committed, not yet checkpointed; the replaced files are still there
@@ -621,25 +389,3 @@ def _part_columns(con) -> set[str]:
     """The column names of the catalog's parts table."""
     return {r[0] for r in con.execute("SELECT column_name FROM duckdb_columns() WHERE table_name = 'parts' "
                                       "AND schema_name = 'main' AND database_name = current_database()").fetchall()}
-
-
-def _shard_problem(path: Path, sch: pa.Schema) -> str | None:
-    """None when path is a parquet file holding sch's columns with their types, else what is wrong."""
-    if not path.is_file():
-        return "is missing"
-    try:
-        got = pq.read_schema(path)
-    except (OSError, pa.ArrowException) as exc:
-        return f"is unreadable ({type(exc).__name__})"
-    for f in sch:
-        i = got.get_field_index(f.name)
-        if i < 0 or got.field(i).type != f.type:
-            return f"lacks column {f.name} {f.type}"
-    return None
-
-
-def _remove_paths(paths: list[Path]) -> None:
-    """Best-effort removal of files (and then folders) written by an unfinished write."""
-    for p in sorted(paths, key=lambda q: q.is_dir()):
-        with contextlib.suppress(OSError):
-            p.rmdir() if p.is_dir() else p.unlink()

@@ -18,7 +18,8 @@ import re
 from pathlib import Path
 
 from gripdesign.store import schema
-from gripdesign.store.catalog import Project, project_lock
+from gripdesign.store.catalog import Project
+from gripdesign.store.locks import project_lock
 
 _DIRS = (schema.FCGS_DIR, schema.LABELS_DIR, schema.MESH_DIR)
 _TEMP_RE = re.compile(r"\.tmp-(\d{1,9})-")

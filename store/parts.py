@@ -30,7 +30,9 @@ from gripdesign.engine.quality import Enumeration, contact_data, enumerate_block
 from gripdesign.engine.scales import PAPER, RHO, parse_scale, q_ceiling
 from gripdesign.store.executors import make_executor, parse_executor
 from gripdesign.store import schema
-from gripdesign.store.catalog import Project, Spool, mesh_bytes, project_lock, sha256_file
+from gripdesign.store.catalog import Project
+from gripdesign.store.files import Spool, mesh_bytes, sha256_file
+from gripdesign.store.locks import project_lock
 from gripdesign.store.settings import MAX_CONTACTS, MIN_CONTACTS, settings_digest
 
 ALGORITHM_VERSION = 1

@@ -438,7 +438,8 @@ def simulate_folder(project_dir, folder, progress=None, message=None) -> dict:
 
 def _store(root: Path, solve: dict, block: dict, runs: list, message) -> None:
     """The simulation rows, in one transaction under the project lock."""
-    from gripdesign.store.catalog import Project, project_lock
+    from gripdesign.store.catalog import Project
+    from gripdesign.store.locks import project_lock
     from gripdesign.store.designs import write_simulation
 
     key = {"solve_id": int(solve["solve_id"]), "design_id": block["design_id"], "template": block["template"]}

@@ -287,7 +287,8 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
     an error (the summary then holds the partial designs and the cover).
     """
     from gripdesign.store import buildable, designs as store_designs, schema
-    from gripdesign.store.catalog import Project, project_lock
+    from gripdesign.store.catalog import Project
+    from gripdesign.store.locks import project_lock
     from gripdesign.store.templates import project_toml
 
     if req.top is not None and req.top < 1:

@@ -17,7 +17,8 @@ from gripdesign.engine.errors import GripError
 from gripdesign.engine.mesh import load_part
 from gripdesign.store import parts as parts_mod
 from gripdesign.store import schema
-from gripdesign.store.catalog import Project, Spool
+from gripdesign.store.catalog import Project
+from gripdesign.store.files import Spool
 from gripdesign.store.check import check_project
 from gripdesign.store.parts import AddRequest, add_part, compute_fcgs
 
