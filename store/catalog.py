@@ -377,12 +377,31 @@ class Project:
     def remove_part(self, name: str) -> dict:
         """Remove a part (rows and files) in one transaction; returns its old row."""
         row = self.part(name)
-        with self.transaction() as con:
-            con.execute("DELETE FROM contacts WHERE part_id = ?", [row["part_id"]])
-            con.execute("DELETE FROM parts WHERE part_id = ?", [row["part_id"]])
-            self.refresh_views()
+        self.drop_part_rows([int(row["part_id"])])
         self._remove_files(row)
         return row
+
+    def drop_part_rows(self, part_ids: list[int]) -> None:
+        """Delete the parts and contacts rows of ``part_ids`` and rewrite the views, in one transaction."""
+        with self.transaction() as con:
+            for pid in part_ids:
+                con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
+                con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
+            self.refresh_views()
+
+    # -- consistency (check) ---------------------------------------------------------
+    def row_counts(self, part_id: int) -> dict:
+        """{"fcgs", "labelings", "contacts"}: the rows each holds for ``part_id``."""
+        out = {v: self.con.execute(f"SELECT count(*) FROM {v} WHERE part_id = ?", [part_id]).fetchone()[0]
+               for v, _, _ in VIEWS}
+        out["contacts"] = self.con.execute("SELECT count(*) FROM contacts WHERE part_id = ?", [part_id]).fetchone()[0]
+        return out
+
+    def orphan_contact_parts(self) -> list[int]:
+        """part_ids that have contacts but no parts row, ascending."""
+        got = self.con.execute("SELECT DISTINCT part_id FROM contacts WHERE part_id NOT IN (SELECT part_id FROM parts) "
+                               "ORDER BY part_id").fetchall()
+        return [int(r[0]) for r in got]
 
 
 def _part_columns(con) -> set[str]:

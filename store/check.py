@@ -26,23 +26,12 @@ _TEMP_RE = re.compile(r"\.tmp-(\d{1,9})-")
 
 
 def _count_problems(pr: Project, row: dict) -> list[str]:
-    pid = row["part_id"]
-    out = []
-    for view, col in (("fcgs", "n_grasps"), ("labelings", "n_labelings")):
-        got = pr.con.execute(f"SELECT count(*) FROM {view} WHERE part_id = ?", [pid]).fetchone()[0]
-        if got != row[col]:
-            out.append(f"part {row['name']!r}: {view} has {got} rows, catalog says {row[col]}")
-    got = pr.con.execute("SELECT count(*) FROM contacts WHERE part_id = ?", [pid]).fetchone()[0]
-    if got != row["n_contacts"]:
-        out.append(f"part {row['name']!r}: {got} contacts stored, catalog says {row['n_contacts']}")
+    got = pr.row_counts(int(row["part_id"]))
+    out = [f"part {row['name']!r}: {view} has {got[view]} rows, catalog says {row[col]}"
+           for view, col in (("fcgs", "n_grasps"), ("labelings", "n_labelings")) if got[view] != row[col]]
+    if got["contacts"] != row["n_contacts"]:
+        out.append(f"part {row['name']!r}: {got['contacts']} contacts stored, catalog says {row['n_contacts']}")
     return out
-
-
-def _orphans(pr: Project) -> list[int]:
-    """part_ids that have contacts but no parts row."""
-    got = pr.con.execute("SELECT DISTINCT part_id FROM contacts WHERE part_id NOT IN (SELECT part_id FROM parts) "
-                         "ORDER BY part_id").fetchall()
-    return [int(r[0]) for r in got]
 
 
 def _debris(pr: Project, rows: list[dict]) -> list[Path]:
@@ -86,7 +75,7 @@ def _inspect(pr: Project) -> tuple[dict, set[int]]:
             problems += lines
             if lines:
                 broken.add(int(row["part_id"]))
-    problems += [f"contacts of part_id {pid}, which is not in the catalog" for pid in _orphans(pr)]
+    problems += [f"contacts of part_id {pid}, which is not in the catalog" for pid in pr.orphan_contact_parts()]
     if not broken:
         problems += [f"the stored view {v} does not list exactly the committed files of {pr.path} (moved or copied "
                      "project?)" for v in pr.stale_views()]
@@ -110,12 +99,8 @@ def check_project(project_dir: Path | None, repair: bool = False, message=None) 
         with Project.open(root, message=message) as pr:
             report, broken = _inspect(pr)
             names = {int(r["part_id"]): r["name"] for r in pr.parts()}
-            orphans = _orphans(pr)
-            with pr.transaction() as con:
-                for pid in sorted(broken) + orphans:
-                    con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
-                    con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
-                pr.refresh_views()
+            orphans = pr.orphan_contact_parts()
+            pr.drop_part_rows(sorted(broken) + orphans)
             debris = _debris(pr, pr.parts())
             for path in debris:
                 path.unlink()
