@@ -1,13 +1,13 @@
 """Matching semantics of the common-design search, and its brute-force twin.
 
-DESIGN.md, "Matching" and "A solution": a configuration v covers part P iff a
+docs/design.md §7, "Covering" and "Solution": a configuration v covers part P iff a
 grasp g of P has, in some admissible labeling, |ln v_d - ln e_d| <= ln(1+eps_d),
 |v_k - e_k| <= eps_k for gamma and phi, and circular distance <= eps_theta for
 theta. A *solution* is one labeling per part whose tolerance boxes intersect:
 in every dimension max - min <= 2 eps (ln space for d; the shortest arc holding
 the values for theta); its configuration is the centre of the intersection.
 
-Feature vectors are ``(m, 9)`` float64 in DESIGN.md order ``(gamma1, gamma2, d,
+Feature vectors are ``(m, 9)`` float64 in docs/design.md §6 order ``(gamma1, gamma2, d,
 phi1, phi2, phi3, theta1, theta2, theta3)``: radians, d in mm, theta in
 (-pi, pi]. A running *hull* of the values chosen so far is a pair ``lo, hi`` of
 ``(m, 9)`` arrays: min / max for gamma, d and phi; for theta ``lo`` is the arc's
@@ -97,7 +97,7 @@ def hull_centre(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def covers(v: np.ndarray, e: np.ndarray, tol, slack: float = 0.0) -> np.ndarray:
-    """DESIGN.md's cover test of configurations ``v`` for vectors ``e`` (both ``(m, 9)``) -> ``(m,)``.
+    """The cover test (docs/design.md §7) of configurations ``v`` for vectors ``e`` (both ``(m, 9)``) -> ``(m,)``.
 
     ``slack`` (rad / relative) widens every tolerance, for floating-point checks.
     """
@@ -133,7 +133,7 @@ class PartLabels:
     """One part's admissible labelings (rows), for the brute force.
 
     ``grasp_id (r,) i8``, ``perm (r,) i8``, ``quality (r,) f8`` (stored Q),
-    ``features (r, 9) f8`` (DESIGN.md order, theta in (-pi, pi]); ``n_grasps``
+    ``features (r, 9) f8`` (docs/design.md §6 order, theta in (-pi, pi]); ``n_grasps``
     the part's FCGS row count (picks the pivot).
     """
 
@@ -157,7 +157,7 @@ class Witness:
 
 
 def pivot_index(parts: list[PartLabels]) -> int:
-    """Index of the pivot part: fewest grasps, ties lowest part_id (DESIGN.md)."""
+    """Index of the pivot part: fewest grasps, ties lowest part_id (docs/design.md §7)."""
     return min(range(len(parts)), key=lambda i: (parts[i].n_grasps, parts[i].part_id))
 
 

@@ -1,6 +1,6 @@
 """The common-design search in DuckDB SQL (store.solve drives it, verifies and stores designs).
 
-DESIGN.md, "Matching" / "A solution" / "Every design is then verified". The
+docs/design.md §7, "Covering" / "Solution" / "Verification". The
 cross-part match runs in SQL (store/sql/solve_*.sql); Python prepares the
 parameters, drives the steps and reads the results.
 
@@ -223,7 +223,7 @@ class SearchResult:
 
 
 def choose_pivot(parts: list[dict]) -> int:
-    """part_id of the part with the fewest grasps, ties lowest part_id (DESIGN.md)."""
+    """part_id of the part with the fewest grasps, ties lowest part_id (docs/design.md §7)."""
     return min(parts, key=lambda p: (int(p["n_grasps"]), int(p["part_id"])))["part_id"]
 
 

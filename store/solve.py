@@ -1,6 +1,6 @@
 """`gripdesign solve`: search the designs common to the parts, verify them on every part, store them.
 
-DESIGN.md, "A solution" / "Every design is then verified". The search itself (exact,
+docs/design.md §7, "Solution" / "Verification". The search itself (exact,
 bounded, in DuckDB SQL on its own connection off the catalog) is store.search; this
 module clusters its witnesses into designs, verifies each on the real surfaces, ranks
 them, finds partial covers when nothing covers all parts, and stores the solve. Which
@@ -34,7 +34,7 @@ from gripdesign.store.search import (  # noqa: F401 (also re-exported: tests and
     sql_text,
 )
 
-MAX_WITNESSES = 10  # witnesses of one design tried in verification (DESIGN.md)
+MAX_WITNESSES = 10  # witnesses of one design tried in verification (docs/design.md §7)
 MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
 PARTIAL_PER_SUBSET = 20  # designs of one subset search that are verified and kept
 

@@ -1,5 +1,5 @@
 -- One step of the search: every state of the states table (a hull per dimension) joined to the
--- labelings of part $pidx whose point keeps the hull a solution box (DESIGN.md "A solution":
+-- labelings of part $pidx whose point keeps the hull a solution box (docs/design.md §7 "Solution":
 -- max - min <= 2 eps; max <= min (1 + eps_d)^2 for d; shortest arc <= 2 eps_theta).
 -- Hash equi-join on the six grid cells: a state emits every cell its hull may still
 -- reach (at most 2 per dimension, cell = 4 eps), a labeling sits in its home cell, so

@@ -1,5 +1,5 @@
 -- The search's labelings: the rows of view `labelings` of the solved parts that are
--- admissible under this solve's eps_d (DESIGN.md "Admissible labelings"; perm 0, the
+-- admissible under this solve's eps_d (docs/design.md §6 "Admissible labelings"; perm 0, the
 -- canonical labeling, always is), theta moved into (-pi, pi], and the home grid cell of
 -- the six gridded dimensions (gamma1, gamma2, ln d, theta1..3; cell = 4 eps), recomputed
 -- here from the features with this solve's tolerances (the formula of engine/grid.py; the
