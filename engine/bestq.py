@@ -23,7 +23,8 @@ import math
 
 import numpy as np
 
-from gripdesign.engine.quality import (FC_EPS, ThreadExecutor, block_size, decide_range, pack, triplet_blocks,
+from gripdesign.engine.executors import ThreadExecutor
+from gripdesign.engine.quality import (FC_EPS, block_size, decide_range, pack, triplet_blocks,
                                        triplet_quality)
 
 SAMPLE = 20_000  # triplets of the seeding sample

@@ -13,17 +13,15 @@ shortcut is exact are in docs/kernel.md; ``grasp_quality`` is the plain entry fo
 from __future__ import annotations
 
 import math
-import os
-from collections import deque
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine.executors import ThreadExecutor
 from gripdesign.engine._qkernel import FC_EPS, HINTS, SCRATCH_INTS, _NHINT, _decide_block, _decide_many, _kept_many
 from gripdesign.engine.cones import contact_frames, pyramid, pyramid_angles
 
-__all__ = ["FC_EPS", "ContactData", "Enumeration", "ThreadExecutor", "block_size", "contact_data", "decide_range",
+__all__ = ["FC_EPS", "ContactData", "Enumeration", "block_size", "contact_data", "decide_range",
            "enumerate_blocks", "enumerate_fcgs", "grasp_quality", "kept_decisions", "triplet_blocks",
            "triplet_decisions", "triplet_quality"]
 BLOCKS_AHEAD_PER_WORKER = 16  # blocks in flight per worker while the kept rows are written
@@ -216,27 +214,6 @@ def decide_range(shared: tuple, block: tuple[int, int]) -> Enumeration:
     tris = np.concatenate(tri_parts) if tri_parts else np.empty((0, 3), dtype=np.int32)
     qs = np.concatenate(q_parts) if q_parts else np.empty(0)
     return Enumeration(triplets=tris, quality=qs, n_triplets=size, n_fc=int(n_fc) if count_fc else None)
-
-
-class ThreadExecutor:
-    """The default, embedded executor: ``workers`` threads in this process (the kernel releases the GIL).
-
-    The executor protocol enumerate_blocks needs: run(fn, shared, items, window) yields
-    fn(shared, item) for each item, in item order, with at most ``window`` items in flight.
-    """
-
-    def __init__(self, workers: int | None = None):
-        self.workers = workers or os.cpu_count() or 1
-
-    def run(self, fn, shared, items, window: int):
-        items = list(items)
-        with ThreadPoolExecutor(max_workers=self.workers) as pool:
-            pending = deque(pool.submit(fn, shared, it) for it in items[:window])
-            for k in range(len(items)):
-                got = pending.popleft().result()
-                if k + window < len(items):
-                    pending.append(pool.submit(fn, shared, items[k + window]))
-                yield got
 
 
 def enumerate_blocks(cd: "ContactData", q_keep: float, max_span_mm: float = 0.0, min_spacing_mm: float = 0.0,

@@ -28,7 +28,7 @@ from gripdesign.engine.grid import cell_indices
 from gripdesign.engine.mesh import load_part
 from gripdesign.engine.quality import Enumeration, contact_data, enumerate_blocks
 from gripdesign.engine.scales import PAPER, RHO, parse_scale, q_ceiling
-from gripdesign.store.executors import make_executor, parse_executor
+from gripdesign.engine.executors import make_executor, parse_executor
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project
 from gripdesign.store.files import Spool, mesh_bytes, sha256_file
@@ -76,7 +76,7 @@ class AddRequest:
     replace: bool = False
     allow_open: bool = False
     workers: int | None = None
-    executor: str = "local"  # "local" (threads here) or "ray" / "ray=ADDRESS" (store.executors)
+    executor: str = "local"  # "local" (threads here) or "ray" / "ray=ADDRESS" (engine.executors)
     count_fc: bool = False  # also count the force-closure triplets (n_fc; slower)
     q_min: float | None = None  # this part's q_min (default: the project's grasp.q_min)
 
@@ -88,7 +88,7 @@ def q_bound(q_min: float, mass: float | None, accel: float, gravity: float, forc
     return max(q_min, mass * (gravity + accel) / force)
 
 
-def _validate(req: AddRequest, settings) -> tuple[str, int]:
+def _validate(req: AddRequest, settings) -> tuple[str, int, tuple]:
     path = req.file
     if req.units not in UNITS:
         raise GripError(f"unknown --units {req.units!r} (use one of {', '.join(UNITS)})", path)
@@ -103,9 +103,9 @@ def _validate(req: AddRequest, settings) -> tuple[str, int]:
         raise GripError(f"--q-min {req.q_min} must be a number in [0, 10]", path)
     if req.workers is not None and not 1 <= req.workers <= MAX_WORKERS:
         raise GripError(f"--workers {req.workers} is out of range (1 to {MAX_WORKERS})", path)
-    parse_executor(req.executor, path)
+    executor = parse_executor(req.executor, path)
     name = check_name(req.name, path) if req.name is not None else default_name(path)
-    return name, n
+    return name, n, executor
 
 
 def _q_min(settings, req: AddRequest) -> float:
@@ -364,7 +364,7 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
     with Project.open(project_dir, read_only=True, message=message) as pr:
         settings, root = pr.settings, pr.path
         existing = {p["name"]: p for p in pr.parts()}
-        name, n = _validate(req, settings)
+        name, n, parsed = _validate(req, settings)
         old = existing.get(name)
         damaged = bool(old is not None and pr.file_problems(old))
     g = settings.grasp
@@ -398,7 +398,7 @@ def add_part(project_dir: Path | None, req: AddRequest, progress=None, message=N
             hook("enumerate")
 
     try:
-        with make_executor(req.executor, req.workers, file, message) as executor:
+        with make_executor(req.executor, req.workers, file, message, parsed) as executor:
             res = compute_fcgs(mesh, n, settings, q_part, executor=executor, progress=tick, root=root,
                                count_fc=req.count_fc, message=message)
     except OSError as exc:  # the spools (a store folder that is a file, a full disk, ...)

@@ -11,7 +11,8 @@ from reference import reference_quality
 
 from gripdesign.engine.bestq import best_grasp, inside_limits, sample_best, sample_triplets
 from gripdesign.engine.mesh import mesh_from_arrays
-from gripdesign.engine.quality import FC_EPS, ThreadExecutor, contact_data, triplet_quality
+from gripdesign.engine.executors import ThreadExecutor
+from gripdesign.engine.quality import FC_EPS, contact_data, triplet_quality
 
 MU, S = 0.6, 5
 

@@ -33,7 +33,7 @@ from cli_checks import error_line, ok
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.quality import triplet_blocks
 from gripdesign.store.catalog import Project
-from gripdesign.store.executors import RayExecutor, make_executor, parse_executor
+from gripdesign.engine.executors import RayExecutor, make_executor, parse_executor
 from store_checks import FILES, stored
 
 needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None,

@@ -1,8 +1,9 @@
-"""Executors for the triplet enumeration: local threads (the default, embedded) or Ray tasks.
+"""Executors for the triplet enumeration: local threads (the default, embedded) or Ray tasks; the one
+executors module (engine.quality and engine.bestq run their blocks through one of these).
 
 ``--executor`` values (add-part):
 
-- ``local``: engine.quality.ThreadExecutor, ``--workers`` threads in this process (default).
+- ``local``: ThreadExecutor, ``--workers`` threads in this process (default).
 - ``ray``: Ray tasks. If this process is already connected to Ray, that session is used; else,
   if ``RAY_ADDRESS`` is set, that cluster is joined (Ray's own convention, e.g. under
   ``ray job submit``); else a private Ray is started on this machine with ``--workers`` CPUs
@@ -25,17 +26,38 @@ import logging
 import os
 import socket
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.quality import ThreadExecutor
 
-__all__ = ["CONNECT_TIMEOUT_S", "RayExecutor", "make_executor", "parse_executor"]
+__all__ = ["CONNECT_TIMEOUT_S", "RayExecutor", "ThreadExecutor", "make_executor", "parse_executor"]
 CONNECT_TIMEOUT_S = 5.0  # a cluster address that accepts no TCP connection in this time is refused
 _USE = "use local, ray or ray=ADDRESS with ADDRESS auto, HOST:PORT or ray://HOST:PORT"
 _INSTALL = "the ray executor needs the ray extra: pip install 'gripdesign[ray]'"
 _RAY_FAILURES = (ConnectionError, RuntimeError, TimeoutError, ValueError)  # what ray.init raises when it cannot
+
+
+class ThreadExecutor:
+    """The default, embedded executor: ``workers`` threads in this process (the kernel releases the GIL).
+
+    The executor protocol enumerate_blocks needs: run(fn, shared, items, window) yields
+    fn(shared, item) for each item, in item order, with at most ``window`` items in flight.
+    """
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or os.cpu_count() or 1
+
+    def run(self, fn, shared, items, window: int):
+        items = list(items)
+        with ThreadPoolExecutor(max_workers=self.workers) as pool:
+            pending = deque(pool.submit(fn, shared, it) for it in items[:window])
+            for k in range(len(items)):
+                got = pending.popleft().result()
+                if k + window < len(items):
+                    pending.append(pool.submit(fn, shared, items[k + window]))
+                yield got
 
 
 def parse_executor(spec: str, path=None) -> tuple[str, str | None]:
@@ -66,13 +88,14 @@ def _host_port(address: str, what: str, path=None) -> tuple[str, int]:
 
 
 @contextlib.contextmanager
-def make_executor(spec: str, workers: int | None = None, path=None, message=None):
+def make_executor(spec: str, workers: int | None = None, path=None, message=None, parsed=None):
     """The executor an --executor value names, as a context manager (Ray is connected inside it only).
+    ``parsed``: parse_executor(spec) when the caller has checked the value already.
 
     workers: threads of the local executor, CPUs of an embedded Ray (default: all cores; a
     cluster's size is its own); message(text) gets one note naming the Ray cluster used.
     """
-    kind, address = parse_executor(spec, path)
+    kind, address = parsed if parsed is not None else parse_executor(spec, path)
     if kind == "local":
         yield ThreadExecutor(workers)
         return
@@ -139,7 +162,7 @@ def _first_line(exc: BaseException) -> str:
 
 
 class RayExecutor:
-    """The executor protocol of engine.quality.ThreadExecutor over Ray tasks.
+    """The executor protocol of ThreadExecutor over Ray tasks.
 
     run(fn, shared, items, window) puts ``shared`` in the object store once, runs fn(shared, item)
     as one Ray task per item with at most ``window`` in flight, and yields the results in item
