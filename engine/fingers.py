@@ -33,11 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine import cad
 from gripdesign.engine.errors import GripError
 
 SEGMENTS = 48  # circular segments of pads and holes (deterministic tessellation)
 NECK_GAP = 0.5  # mm between the pad's back face and the riser end (the neck bridges it)
 NECK_SEAT = 0.9  # the neck's base ring lies at this fraction of the pad's thickness behind its face
+HOUSING_HEIGHT = 1.0  # a centric gripper's housing height / its radius (nominal envelope, CAD only)
 
 
 @dataclass(frozen=True)
@@ -172,6 +174,12 @@ class Finger:
     block_x: float = 0.0
     pad_thickness: float = 0.0
     n_pieces: int | None = None  # connected pieces of solid (counted when it was built)
+    cad_inputs: tuple | None = None  # what _finger_csg needs (kept: the tree is made only for an export)
+
+    @property
+    def csg(self) -> dict | None:
+        """The same finger as CAD primitives (engine.cad), gripper frame; None when unknown."""
+        return None if self.cad_inputs is None else _finger_csg(*self.cad_inputs)
 
 
 def manifold_module():
@@ -252,6 +260,13 @@ def _disc_frame(normal: np.ndarray) -> np.ndarray:
     return np.stack([e1, np.cross(normal, e1), normal], axis=1)
 
 
+def _bolt_holes(spec: GripperSpec, x0: float) -> list[tuple[float, float, float, float]]:
+    """[(x, z0, height, radius)] of the block's blind bolt holes (finger frame, mm): on the jaw
+    line around x0, from 1 mm below the block's underside."""
+    return [(x0 + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch, spec.base_z - 1.0, spec.bolt_depth + 1.0,
+             spec.bolt_hole / 2) for i in range(spec.bolt_count)]
+
+
 def mount_block(spec: GripperSpec, block_x: float | None = None):
     """(plain block, bolt holes) in the finger frame, the block centred on x = block_x
     (default: the template's jaw_radius).
@@ -264,11 +279,8 @@ def mount_block(spec: GripperSpec, block_x: float | None = None):
     h = spec.block_height
     x0 = spec.jaw_radius if block_x is None else float(block_x)
     plain = _box(m3, (x0, 0.0, spec.base_z + h / 2), (spec.block_length, spec.block_width, h))
-    holes = []
-    for i in range(spec.bolt_count):
-        x = x0 + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch
-        shaft = m3.Manifold.cylinder(spec.bolt_depth + 1.0, spec.bolt_hole / 2, circular_segments=SEGMENTS)
-        holes.append(shaft.translate([x, 0.0, spec.base_z - 1.0]))
+    holes = [m3.Manifold.cylinder(height, radius, circular_segments=SEGMENTS).translate([x, 0.0, z0])
+             for x, z0, height, radius in _bolt_holes(spec, x0)]
     return plain, m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
 
@@ -344,13 +356,15 @@ def finger_origin(spec: GripperSpec, centre: np.ndarray) -> np.ndarray:
 
 def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.ndarray,
                  normal: np.ndarray, parts: list, pad_radius: float | None = None,
-                 pad_thickness: float | None = None) -> Finger:
+                 pad_thickness: float | None = None, carve_parts: list | None = None) -> Finger:
     """Finger `index` (0..2) closing along -`opening` (3,) (gripper frame, z = 0).
 
     centre: (3,) nominal fingertip, normal: (3,) unit mean outward normal there (gripper
     frame, mm); parts: posed part Manifolds as this finger sees them (gripper frame), used
     for the riser radius and, when spec.carve, to carve the pad; pad_radius, pad_thickness:
-    this finger's pad, mm (default: the template's).
+    this finger's pad, mm (default: the template's); carve_parts: [(part name, transform
+    (4,4) part frame -> gripper frame)] saying where each of `parts` comes from, named in the
+    finger's CAD tree (Finger.csg; default "part 1", ... with unit transforms).
     """
     m3 = manifold_module()
     spec = dataclasses.replace(spec, pad_radius=spec.pad_radius if pad_radius is None else float(pad_radius),
@@ -370,19 +384,43 @@ def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.
     body = (m3.Manifold.batch_boolean([plain, *beam], m3.OpType.Add) - holes).transform(to_grip)
     pad = pad_disc(q, m, radius, spec.pad_thickness).transform(to_grip)
     pieces = tuple(p.transform(to_grip) for p in (plain, *beam)) + (pad,)
-    cut = pad
+    cut, carved = pad, []
     if spec.carve:  # pad - (A u B u C) as ((pad - A) - B) - C: each boolean meets only the pad's region
-        for p in parts:
+        for i, p in enumerate(parts):
             if _boxes_meet(cut, p):
                 cut = cut - p
+                carved.append(i)
     solid, n_pieces = drop_slivers_counted(body + cut)
     frame = np.eye(4)
     frame[:3, :3] = rot
     frame[:3, 3] = origin + rot @ np.array([block_x, 0.0, spec.base_z])
+    names = carve_parts or [(f"part {i + 1}", np.eye(4)) for i in range(len(parts))]
+    cad_inputs = (spec, index, (rot, origin), (plain, beam, block_x), (q, m), [names[i] for i in carved])
     return Finger(index=index, pieces=pieces, body=body, pad=pad, solid=solid, opening=np.asarray(opening, float),
                   centre=np.asarray(centre, float), normal=np.asarray(normal, float), r_out=float(r_out),
                   jaw_frame=frame, pad_radius=radius, origin=origin, block_x=float(block_x),
-                  pad_thickness=spec.pad_thickness, n_pieces=n_pieces)
+                  pad_thickness=spec.pad_thickness, n_pieces=n_pieces, cad_inputs=cad_inputs)
+
+
+def _finger_csg(spec: GripperSpec, index: int, frame: tuple, body: tuple, tip: tuple, carved: list) -> dict:
+    """The finger as CAD primitives (engine.cad): ((block + run + riser + neck) - bolt holes)
+    + (pad - the parts that carve it). frame: (rot, origin) finger frame -> gripper frame;
+    body: (plain block, beam pieces [run?, riser, neck], block x) in the finger frame; tip: (q,
+    m) pad centre and normal in the finger frame; carved: [(part name, transform)]."""
+    rot, origin = frame
+    plain, beam, block_x = body
+    q, m = tip
+    grip = lambda solid: solid.transform(_affine(rot, origin))  # noqa: E731
+    holes = [cad.cylinder_node(f"bolt hole {i + 1}", r, h, rot, rot @ np.array([x, 0.0, z0]) + origin)
+             for i, (x, z0, h, r) in enumerate(_bolt_holes(spec, block_x))]
+    pieces = [cad.box_node("mount block", plain, rot, origin)]
+    pieces += [cad.polyhedron_node("beam run", np.asarray(grip(p).to_mesh64().vert_properties)[:, :3])
+               for p in beam[:-2]]
+    pieces.append(cad.box_node("riser", beam[-2], rot, origin))
+    pieces.append(cad.polyhedron_node("neck", np.asarray(grip(beam[-1]).to_mesh64().vert_properties)[:, :3]))
+    pad = cad.cylinder_node("pad", spec.pad_radius, spec.pad_thickness, rot @ _disc_frame(m), rot @ q + origin)
+    body_node = cad.cut_node("finger body", cad.fuse_node("block and beam", pieces), holes)
+    return cad.fuse_node(f"finger {index + 1}", [body_node, cad.carve_node("carved pad", pad, carved)])
 
 
 @dataclass(frozen=True)
@@ -397,6 +435,7 @@ class Slide:
     footprint: np.ndarray
     bolts: np.ndarray
     span: tuple
+    csg: dict | None = None  # the body as a CAD box (engine.cad), gripper frame
 
 
 def slide_body(spec: GripperSpec, finger: Finger, closed_most: float) -> Slide:
@@ -420,7 +459,42 @@ def slide_body(spec: GripperSpec, finger: Finger, closed_most: float) -> Slide:
     bolts = np.array([[mid + a * s.bolt_pitch / 2, 0.0, 0.0] for a in (-1, 1)])
     to_xy = lambda pts: (pts @ rot.T + finger.origin)[:, :2]  # noqa: E731
     return Slide(index=finger.index, solid=box.transform(to_grip), footprint=to_xy(corners), bolts=to_xy(bolts),
-                 span=(float(lo), float(hi)))
+                 span=(float(lo), float(hi)), csg=cad.box_node(f"slide {finger.index + 1}", box, rot, finger.origin))
+
+
+def _palm_layout(spec: GripperSpec, openings: np.ndarray | None, slides: list | None,
+                 flange_phase: float) -> tuple:
+    """(feet, cuts) of the palm: feet (n,2) the slide footprints' corners grown by palm_rim (None
+    without slides); cuts [(name, x, y, z0, height, radius)] every hole and counterbore (mm)."""
+    p = spec.palm
+    feet, screws = None, []
+    if slides:
+        feet = []
+        for s in slides:
+            c = s.footprint.mean(axis=0)
+            feet.append(c + (s.footprint - c) * (1.0 + 2 * spec.palm_rim
+                                                 / np.linalg.norm(s.footprint - c, axis=1, keepdims=True)))
+        feet = np.vstack(feet)
+        screws = [b for s in slides for b in s.bolts]
+    else:
+        for opening in openings:
+            for i in range(spec.bolt_count):
+                screws.append((spec.jaw_radius + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch) * opening[:2])
+    cuts, r = [], p.flange_pcd / 2
+    for i in range(p.flange_bolts):
+        a = flange_phase + 2 * math.pi * i / p.flange_bolts
+        x, y = r * math.cos(a), r * math.sin(a)
+        cuts.append((f"flange bolt hole {i + 1}", x, y, -p.spigot_height - 1, p.thickness + p.spigot_height + 2,
+                     p.flange_hole / 2))
+        cuts.append((f"flange counterbore {i + 1}", x, y, p.thickness - p.flange_counterbore_depth,
+                     p.flange_counterbore_depth + 1, p.flange_counterbore / 2))
+    a = flange_phase + math.pi / p.flange_bolts
+    cuts.append(("dowel pin hole", r * math.cos(a), r * math.sin(a), -1.0, p.thickness / 2 + 1, p.pin / 2))
+    for i, xy in enumerate(screws):
+        x, y = float(xy[0]), float(xy[1])
+        cuts.append((f"foot screw hole {i + 1}", x, y, -1.0, p.thickness + 2, p.foot_hole / 2))
+        cuts.append((f"foot counterbore {i + 1}", x, y, -1.0, p.foot_counterbore_depth + 1, p.foot_counterbore / 2))
+    return feet, cuts
 
 
 def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: list | None = None,
@@ -434,42 +508,65 @@ def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: li
     the slides' bolts; otherwise (openings (3,3)) a disc with the feet at jaw_radius."""
     m3, p = manifold_module(), spec.palm
     seg = SEGMENTS
+    feet, cuts = _palm_layout(spec, openings, slides, flange_phase)
     plate = m3.Manifold.cylinder(p.thickness, p.radius, circular_segments=2 * seg)
-    screws = []
-    if slides:
-        rim = spec.palm_rim
-        feet = []
-        for s in slides:
-            c = s.footprint.mean(axis=0)
-            grown = c + (s.footprint - c) * (1.0 + 2 * rim / np.linalg.norm(s.footprint - c, axis=1, keepdims=True))
-            feet.append(np.column_stack([grown, np.zeros(4)]))
-            feet.append(np.column_stack([grown, np.full(4, p.thickness)]))
-        plate = m3.Manifold.batch_hull([plate, m3.Manifold.hull_points(np.ascontiguousarray(np.vstack(feet)))])
-        screws = [b for s in slides for b in s.bolts]
-    else:
-        for opening in openings:
-            for i in range(spec.bolt_count):
-                screws.append((spec.jaw_radius + (i - (spec.bolt_count - 1) / 2.0) * spec.bolt_pitch) * opening[:2])
+    if feet is not None:
+        corners = np.vstack([np.column_stack([feet, np.zeros(len(feet))]),
+                             np.column_stack([feet, np.full(len(feet), p.thickness)])])
+        plate = m3.Manifold.batch_hull([plate, m3.Manifold.hull_points(np.ascontiguousarray(corners))])
     plate += m3.Manifold.cylinder(p.spigot_height, p.spigot / 2, circular_segments=2 * seg).translate(
         [0.0, 0.0, -p.spigot_height])
-    cuts, r = [], p.flange_pcd / 2
-    for i in range(p.flange_bolts):
-        a = flange_phase + 2 * math.pi * i / p.flange_bolts
-        xy = [r * math.cos(a), r * math.sin(a)]
-        cuts.append(m3.Manifold.cylinder(p.thickness + p.spigot_height + 2, p.flange_hole / 2,
-                                         circular_segments=seg).translate([*xy, -p.spigot_height - 1]))
-        cuts.append(m3.Manifold.cylinder(p.flange_counterbore_depth + 1, p.flange_counterbore / 2,
-                                         circular_segments=seg).translate([*xy, p.thickness - p.flange_counterbore_depth]))
-    a = flange_phase + math.pi / p.flange_bolts
-    cuts.append(m3.Manifold.cylinder(p.thickness / 2 + 1, p.pin / 2, circular_segments=seg).translate(
-        [r * math.cos(a), r * math.sin(a), -1.0]))
-    for xy in screws:
-        x, y = float(xy[0]), float(xy[1])
-        cuts.append(m3.Manifold.cylinder(p.thickness + 2, p.foot_hole / 2, circular_segments=seg)
-                    .translate([x, y, -1.0]))
-        cuts.append(m3.Manifold.cylinder(p.foot_counterbore_depth + 1, p.foot_counterbore / 2,
-                                         circular_segments=seg).translate([x, y, -1.0]))
-    return plate - m3.Manifold.batch_boolean(cuts, m3.OpType.Add)
+    holes = [m3.Manifold.cylinder(h, radius, circular_segments=seg).translate([x, y, z0])
+             for _, x, y, z0, h, radius in cuts]
+    return plate - m3.Manifold.batch_boolean(holes, m3.OpType.Add)
+
+
+def palm_csg(spec: GripperSpec, openings: np.ndarray | None = None, slides: list | None = None,
+             flange_phase: float = math.pi / 4) -> dict:
+    """palm_plate as CAD primitives (engine.cad): the plate (the exact outline of the flange disc
+    and the grown slide footprints, lines and arcs, extruded; a disc without slides) and the
+    spigot, minus every hole and counterbore as a cylinder."""
+    p, unit = spec.palm, np.eye(3)
+    feet, cuts = _palm_layout(spec, openings, slides, flange_phase)
+    if feet is not None:
+        plate = cad.extrusion_node("palm plate", cad.disc_hull_outline(p.radius, feet), p.thickness, 0.0)
+    else:
+        plate = cad.cylinder_node("palm plate", p.radius, p.thickness, unit, np.zeros(3))
+    spigot = cad.cylinder_node("centring spigot", p.spigot / 2, p.spigot_height, unit,
+                               np.array([0.0, 0.0, -p.spigot_height]))
+    holes = [cad.cylinder_node(name, radius, h, unit, np.array([x, y, z0])) for name, x, y, z0, h, radius in cuts]
+    return cad.cut_node("palm", cad.fuse_node("plate and spigot", [plate, spigot]), holes)
+
+
+def body_radius(spec: GripperSpec) -> float:
+    """Radius (mm) of the body drawn under a gripper: a robot flange (ISO 9409-1: outer diameter
+    ~ 1.26 x the pitch circle) below a palm, else the centric gripper's housing, reaching the
+    mount blocks' outer ends at the open pose."""
+    if spec.palm is not None:
+        return 0.63 * spec.palm.flange_pcd
+    return spec.jaw_radius + spec.block_length / 2 + spec.stroke
+
+
+def centric_body(spec: GripperSpec, fingers: list) -> list[dict]:
+    """The bought centric gripper under the fingers as CAD primitives (a nominal envelope, not
+    a vendor's drawing): [{name, kind, finger (base jaws: the finger it carries, 1-based),
+    csg}] for base jaw 1..3, each a box block_length x block_width x block_height under its
+    finger's mount block (its top face the jaw face, z = 0), and the housing, a cylinder of
+    radius body_radius and HOUSING_HEIGHT x that below the jaws."""
+    jaw = (spec.block_length, spec.block_width, spec.block_height)
+    out = []
+    for f in fingers:
+        rot, at = f.jaw_frame[:3, :3], f.jaw_frame[:3, 3]
+        lo = np.array([-jaw[0] / 2, -jaw[1] / 2, -jaw[2]])
+        name = f"base jaw {f.index + 1}"
+        out.append({"name": name, "kind": "base jaw", "finger": f.index + 1,
+                    "csg": {"name": name, "box": list(jaw), "placement": cad.placement(rot, rot @ lo + at)}})
+    radius = body_radius(spec)
+    height = HOUSING_HEIGHT * radius
+    out.append({"name": "housing", "kind": "housing",
+                "csg": cad.cylinder_node("housing", radius, height, np.eye(3),
+                                         np.array([0.0, 0.0, -spec.block_height - height]))})
+    return out
 
 
 def flange_bolts_covered(spec: GripperSpec, slides: list, flange_phase: float = math.pi / 4) -> list[int]:

@@ -70,6 +70,7 @@ class GripperBuild:
     slides: list = field(default_factory=list)
     search: dict = field(default_factory=dict)
     complete: bool = True  # False: built with report=False (figures that decide nothing left out)
+    flange_phase: float = math.pi / 4  # rad: azimuth of the palm's first flange bolt (engine.fingers.palm_plate)
 
     @property
     def closure(self) -> np.ndarray:
@@ -220,7 +221,8 @@ def full_build(spec, outcome: Outcome, inputs: DesignInputs, mu: float) -> Gripp
         checks = {"closing_in_cone": cone_check(spec, trial.pose), **_seated_checks(spec, seated, inputs, mu, True)}
         build = _build_at(spec, seated, inputs, mu, checks)
     return GripperBuild(pose=build.pose, strokes=build.strokes, fingers=build.fingers, palm=build.palm,
-                        parts=build.parts, checks=build.checks, slides=build.slides, search=outcome.search_report())
+                        parts=build.parts, checks=build.checks, slides=build.slides, search=outcome.search_report(),
+                        flange_phase=build.flange_phase)
 
 
 def cone_check(spec, pose: GripperPose) -> dict:
@@ -287,7 +289,8 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
            for k in range(3)]
     thick = _pad_thickness(spec, centres, normals, radii, rel)
-    fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k])
+    fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k],
+                            _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]))
                for k in range(3)]
     slides, palm, phase = [], None, math.pi / 4
     if spec.slide is not None:
@@ -302,7 +305,18 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
         out["fingers_solid"]["flange_bolts_under_slides"] = flange_bolts_covered(spec, slides, phase)
     return GripperBuild(pose=pose, strokes=strokes, fingers=fingers, palm=palm, parts=parts, checks=out,
-                        slides=slides, complete=report)
+                        slides=slides, complete=report, flange_phase=phase)
+
+
+def _carve_names(names: list, transforms: np.ndarray, strokes: np.ndarray, opening: np.ndarray) -> list:
+    """[(part name, (4,4) part frame -> gripper frame as the finger sees the part)]: the part's
+    pose shifted by the finger's stroke on it along the finger's opening direction (_build_at)."""
+    out = []
+    for name, t, s in zip(names, transforms, strokes):
+        shifted = np.array(t, dtype=np.float64)
+        shifted[:3, 3] += float(s) * np.asarray(opening, dtype=np.float64)
+        out.append((name, shifted))
+    return out
 
 
 def _transform(solid, t: np.ndarray):

@@ -13,7 +13,10 @@ to the target that is then renamed into place:
   at a time through the variant set "part", UsdPhysics rigid bodies and
   colliders, and the design's numbers as ``gripdesign:*`` custom attributes;
 - part_<name>.png: the gripper holding each part (software z-buffer render);
-- design.json (see ``design_document``).
+- carve_<k>_<name>.stl: each part that carves finger k's pad, cut down to the pad's
+  neighbourhood, as the finger sees it (gripper frame);
+- design.json (see ``design_document``), with "cad": every solid as CAD primitives
+  (``cad_document``, engine.cad; the FreeCAD workbench rebuilds the gripper from it).
 
 Whether the template builds the design is engine.buildable.judge's verdict, the same
 function solve stores its buildability with (docs/gripper.md). Nothing is written when
@@ -36,7 +39,7 @@ import numpy as np
 from gripdesign.engine import collide
 from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.fingers import to_arrays
+from gripdesign.engine.fingers import body_radius, centric_body, palm_csg, to_arrays
 from gripdesign.engine.gripper import GripperBuild, build_gripper, failed_checks
 from gripdesign.engine.render import render
 
@@ -144,8 +147,24 @@ def design_document(design, template, build: GripperBuild, mu: float, files: dic
         "parts": parts, "fingers": files["fingers"], "palm": files.get("palm"),
         "assembly": {"stl": files["gripper"], "usd": files["usd"]},
         "checks": checks, "check_rules": {k: CHECK_RULES[k] for k in checks}, "passed": not failed, "failed": failed,
-        "forced": bool(force and failed),
+        "forced": bool(force and failed), "cad": cad_document(build, template.spec),
     }
+
+
+def cad_document(build: GripperBuild, spec) -> dict:
+    """design.json "cad": each finger and each piece of the gripper body (palm and slides, or
+    a centric gripper's base jaws and housing) as a tree of CAD primitives (engine.cad),
+    gripper frame, mm; a pad's carve names the parts that carve it (and, once written, the
+    file of each part's piece near the pad: _write_carve_pieces)."""
+    body = []
+    if build.palm is not None:
+        body.append({"name": "palm", "kind": "palm",
+                     "csg": palm_csg(spec, -build.pose.directions, build.slides or None, build.flange_phase)})
+    body += [{"name": f"slide {s.index + 1}", "kind": "slide", "csg": s.csg} for s in build.slides]
+    if spec.synchronized:  # a base jaw moves with its finger ("finger": k)
+        body += centric_body(spec, build.fingers)
+    return {"format": "gripdesign-csg 1", "units": "mm", "frame": "gripper",
+            "fingers": [f.csg for f in build.fingers], "body": body}
 
 
 # ----------------------------------------------------------------------------- STL
@@ -330,8 +349,7 @@ def _body_mesh(spec) -> tuple[np.ndarray, np.ndarray]:
     """A plain cylinder standing for the gripper body below the mounting face (pictures only)."""
     import trimesh
 
-    # a robot flange (ISO 9409-1: outer diameter ~ 1.26 x the pitch circle) or the gripper housing
-    radius = 0.63 * spec.palm.flange_pcd if spec.palm is not None else spec.jaw_radius + spec.block_length / 2 + spec.stroke
+    radius = body_radius(spec)
     height = 0.25 * radius
     body = trimesh.creation.cylinder(radius=radius, height=height, sections=64)
     return np.asarray(body.vertices) - [0.0, 0.0, height / 2 + (spec.palm.spigot_height if spec.palm else 0.0)], \
@@ -414,6 +432,22 @@ def _commit(stage: Path, out: Path) -> None:
         shutil.rmtree(old)
 
 
+def _write_carve_pieces(stage: Path, doc: dict, meshes: dict) -> None:
+    """carve_<k>_<name>.stl: each carve entry of finger k's tree as its part cut down to the pad's
+    neighbourhood (engine.cad.carve_pieces: the pad minus the piece is the pad minus the part),
+    named in the entry as "mesh" (None when nothing of the part is near the pad)."""
+    from gripdesign.engine.cad import carve_pieces
+    from gripdesign.engine.fingers import to_manifold
+
+    safe = {p["part"]: p["image"][len("part_"):-len(".png")] for p in doc["parts"]}
+    solids = {n: to_manifold(np.asarray(meshes[n].vertices), np.asarray(meshes[n].faces), n) for n in safe}
+    for k, tree in enumerate(doc["cad"]["fingers"], 1):
+        for entry, piece in carve_pieces(tree, solids):
+            entry["mesh"] = None if piece.is_empty() else f"carve_{k}_{safe[entry['part']]}.stl"
+            if entry["mesh"]:
+                (stage / entry["mesh"]).write_bytes(stl_bytes(*to_arrays(piece)))
+
+
 def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict, template) -> None:
     """Every file of the export into the stage folder."""
     fingers = [to_arrays(f.solid) for f in build.fingers]
@@ -428,6 +462,7 @@ def _write_all(stage: Path, doc: dict, build: GripperBuild, design, meshes: dict
               build.pose.transforms[i], pg.verified_q) for i, pg in enumerate(design.parts)]
     slides = [to_arrays(sl.solid) for sl in build.slides]
     write_usd(stage / doc["assembly"]["usd"], doc, fingers, palm, parts, slides)
+    _write_carve_pieces(stage, doc, meshes)
     pieces = [(v, f, _COLOURS["finger"][k]) for k, (v, f) in enumerate(fingers)]
     if palm is not None:
         pieces.append((palm[0], palm[1], _COLOURS["palm"]))

@@ -41,8 +41,10 @@ def _files(folder: Path) -> list[str]:
 
 def test_export_writes_every_file(exported):
     out, doc, _, _ = exported
-    assert _files(out) == ["design.json", "finger_1.stl", "finger_2.stl", "finger_3.stl", "gripper.stl",
-                           "gripper.usda", "part_can-b.png", "part_can_a.png"]
+    carve = sorted(e["mesh"] for tree in doc["cad"]["fingers"] for e in tree["fuse"][1].get("parts", []) if e["mesh"])
+    assert carve and all(n.startswith(("carve_1_", "carve_2_", "carve_3_")) for n in carve)
+    assert _files(out) == sorted(["design.json", "finger_1.stl", "finger_2.stl", "finger_3.stl", "gripper.stl",
+                                  "gripper.usda", "part_can-b.png", "part_can_a.png"] + carve)
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no stage folder left
     assert json.loads((out / "design.json").read_text()) == json.loads(json.dumps(doc))
     assert doc["passed"] and doc["failed"] == [] and all(c["ok"] for c in doc["checks"].values())
@@ -70,6 +72,30 @@ def test_design_json_names_and_transforms(exported):
     assert doc["template"]["name"] == "centric3" and doc["template"]["params"]["stroke_mm"] == 6.0
     assert doc["clearance"]["closed_body_min_gap_mm"] >= load_template("centric3").spec.clearance - 1e-9
     assert set(doc["features"]) == {"gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3"}
+
+
+def test_cad_trees_and_carve_pieces_are_written(exported):
+    from gripdesign.engine import cad
+    from gripdesign.engine.fingers import to_manifold
+
+    out, doc, design, meshes = exported
+    tree = doc["cad"]
+    assert tree["frame"] == "gripper" and tree["units"] == "mm" and len(tree["fingers"]) == 3
+    assert [b["kind"] for b in tree["body"]] == ["base jaw", "base jaw", "base jaw", "housing"]
+    parts = {n: to_manifold(np.asarray(m.vertices), np.asarray(m.faces), n) for n, m in meshes.items()}
+    carving = [f["fuse"][1] for f in tree["fingers"] if "carve" in f["fuse"][1]]
+    assert carving
+    for node in carving:  # the pad minus the pieces is the pad minus the whole parts
+        pad = cad.evaluate(node["carve"], {})
+        by_parts, by_pieces = pad, pad
+        for e in node["parts"]:
+            assert e["part"] in meshes
+            by_parts = by_parts - parts[e["part"]].transform(np.asarray(e["transform"])[:3, :4])
+            if e["mesh"]:
+                tm = trimesh.load(out / e["mesh"], force="mesh")
+                assert tm.is_watertight and len(tm.faces) < len(meshes[e["part"]].faces)
+                by_pieces = by_pieces - to_manifold(np.asarray(tm.vertices), np.asarray(tm.faces), e["mesh"])
+        assert by_pieces.volume() == pytest.approx(by_parts.volume(), rel=1e-5)  # float32 STL pieces
 
 
 def test_stl_files_are_fabrication_ready(exported):
