@@ -2,7 +2,8 @@
 <package format="1" xmlns="https://wiki.freecad.org/Package_Metadata">
   <name>GripDesign</name>
   <description>One 3-finger gripper for a whole family of parts: select solids, solve for the
-    common force-closure grasp (Sintov and Shapiro), and insert the finger solids around a part.
+    common force-closure grasp (Sintov and Shapiro), and insert the gripper around a part: fingers
+    rebuilt as editable Part solids, with the palm and slides or the centric gripper's body and jaws.
     Runs the gripdesign command-line tool as a subprocess.</description>
   <version>0.1.0</version>
   <maintainer email="">gripdesign developers</maintainer>

@@ -5,10 +5,15 @@ the project's, so every computation runs in the ``gripdesign`` command-line
 tool as a subprocess, exchanging files (STL in, JSON and STL out).
 
 Modules:
-- ``GripDesign.api``       the documented headless API (add_parts, solve, insert_design)
+- ``GripDesign.api``       the documented headless API (add_parts, solve, designs, insert_design,
+                           insert_export, export_step)
+- ``GripDesign.insert``    an export's design into the document: fingers and gripper body
+- ``GripDesign.csg``       design.json "cad" trees rebuilt as editable Part features
+- ``GripDesign.properties`` the design's numbers, template, checks and physics check as properties
 - ``GripDesign.runner``    finds the ``gripdesign`` executable and runs it
 - ``GripDesign.transforms`` 4x4 part->gripper transforms as FreeCAD placements
-- ``GripDesign.commands``  the GUI commands (imported only when FreeCAD.GuiUp)
+- ``GripDesign.commands``  the GUI commands and the designs panel (imported only when FreeCAD.GuiUp)
+- ``GripDesign.preview``   a design drawn in the 3D view before it is inserted (GUI only)
 """
 import os
 

@@ -24,15 +24,14 @@ import tempfile
 import unicodedata
 
 from GripDesign import GripDesignError
+from GripDesign import insert as _insert
 from GripDesign import runner as _runner
-from GripDesign import transforms
+from GripDesign.properties import FEATURE_NAMES  # noqa: F401  (api.FEATURE_NAMES, as before)
 
 #: Linear tessellation deflection (mm, absolute) used when a solid is sent as STL.
 DEFAULT_DEFLECTION = 0.1
 #: Angular tessellation deflection (rad) used when a solid is sent as STL.
 DEFAULT_ANGULAR_DEFLECTION = 0.5
-#: The nine feature names of a configuration (DESIGN.md order; rad, mm for d).
-FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 #: Properties stamped on a solid sent as a part (group "GripDesign").
 PART_PROPERTY = "GripDesignPart"
 PROJECT_PROPERTY = "GripDesignProject"
@@ -211,6 +210,18 @@ def solve(project, extra_args=(), runner=None):
     return result
 
 
+def designs(project, runner=None):
+    """The designs of the project's last solve: ``gripdesign designs -p PROJECT --json``
+    (the same object as solve(), without solving again)."""
+    project = project_dir(project)
+    done = _runner.run_cli(["designs", "-p", project, "--json"], "Listing designs of " + os.path.basename(project),
+                           runner)
+    result = _runner.parse_json(done, "gripdesign designs")
+    if not isinstance(result, dict) or not isinstance(result.get("designs"), list):
+        raise GripDesignError("gripdesign designs printed JSON without a 'designs' list")
+    return result
+
+
 # ---------------------------------------------------------------- designs in
 
 def first_buildable(design):
@@ -244,15 +255,7 @@ def export_design(project, design_id, out_dir, force=False, runner=None, templat
     if template:
         args += ["--template", str(template)]
     _runner.run_cli(args, "Exporting design %s" % design_id, runner)
-    path = os.path.join(out_dir, "design.json")
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except (OSError, ValueError) as exc:
-        raise GripDesignError("cannot read %s: %s" % (path, exc)) from None
-    if not isinstance(data, dict) or not isinstance(data.get("parts"), list) or not data.get("fingers"):
-        raise GripDesignError("%s lacks 'parts' or 'fingers'" % path)
-    return data
+    return read_export(out_dir)
 
 
 def find_part_object(doc, part):
@@ -274,91 +277,9 @@ def find_part_object(doc, part):
                           % (doc.Name, part))
 
 
-def finger_solid(path):
-    """Part solid of a finger STL (mm, its own frame): Mesh -> sewn shell -> solid."""
-    import Mesh
-    import Part
-
-    if not os.path.isfile(path):
-        raise GripDesignError("finger file missing: " + path)
-    mesh = Mesh.Mesh(path)
-    if mesh.CountFacets == 0:
-        raise GripDesignError("finger file has no triangles: " + path)
-    shell = Part.Shape()
-    shell.makeShapeFromMesh(mesh.Topology, 0.01)
-    solid = Part.makeSolid(shell)
-    if solid.Volume < 0:
-        solid.reverse()
-    return solid
-
-
-def _finger_entries(data, folder):
-    """[(stl path, finger->gripper rows or None)] from design.json 'fingers'.
-
-    An entry is a file name (the STL is in the gripper frame, closed pose) or
-    {stl|file|name, transform} where transform maps the finger STL's frame to
-    the gripper frame.
-    """
-    out = []
-    for i, entry in enumerate(data["fingers"], 1):
-        rows = None
-        if isinstance(entry, dict):
-            rows = entry.get("transform")
-            entry = entry.get("stl") or entry.get("file") or entry.get("name")
-        if not isinstance(entry, str):
-            raise GripDesignError("design.json finger %d has no file name" % i)
-        out.append((os.path.join(folder, entry), rows))
-    return out
-
-
-def _add_props(obj, props):
-    for group, name, kind, value, doc in props:
-        if value is None:
-            continue
-        if name not in obj.PropertiesList:
-            obj.addProperty(kind, name, group, doc)
-        setattr(obj, name, value)
-
-
-def _design_props(design_id, name, design, data, entry, project):
-    worst = design.get("worst_q") if design else None
-    if worst is None:
-        worst = data.get("worst_q")
-    if worst is None:
-        worst = min(float(p["verified_q"]) for p in data["parts"])
-    feats = (design or {}).get("features") or data.get("features") or data.get("configuration") or {}
-    props = [
-        ("GripDesign", "DesignId", "App::PropertyInteger", int(design_id), "gripdesign design id"),
-        ("GripDesign", "PartName", "App::PropertyString", name, "part the gripper is placed around"),
-        ("GripDesign", "Project", "App::PropertyString", project, "gripdesign project folder"),
-        ("GripDesign", "WorstQ", "App::PropertyFloat", float(worst), "worst verified Ferrari-Canny Q over all parts"),
-        ("GripDesign", "VerifiedQ", "App::PropertyFloat", float(entry["verified_q"]),
-         "verified Q on this part"),
-    ]
-    tmpl = data.get("template")
-    if isinstance(tmpl, dict) and tmpl.get("name"):
-        props.append(("GripDesign", "Template", "App::PropertyString", str(tmpl["name"]), "gripper template"))
-        if tmpl.get("size") is not None:
-            props.append(("GripDesign", "TemplateSize", "App::PropertyString", str(tmpl["size"]), "template size"))
-    if isinstance(feats, dict):
-        for f in FEATURE_NAMES:
-            if f in feats:
-                unit = "mm" if f == "d" else "rad"
-                props.append(("Features", f, "App::PropertyFloat", float(feats[f]),
-                              "configuration feature %s (%s)" % (f, unit)))
-    return props
-
-
-def _contacts_of(design, name, entry):
-    for p in (design or {}).get("parts", []):
-        if p.get("part") == name and isinstance(p.get("contacts"), list):
-            return p["contacts"]
-    return entry.get("contacts") if isinstance(entry.get("contacts"), list) else []
-
-
 def insert_design(doc, project, design_id, part, design=None, out_dir=None, force=False, runner=None,
                   template=None):
-    """Insert design ``design_id``'s fingers around ``part``; returns created objects.
+    """Insert design ``design_id``'s gripper around ``part``; returns created objects.
 
     part: the part's document object or its part name.  design: the design's
     dict from solve() (adds worst_q/features when design.json lacks them, and
@@ -369,53 +290,56 @@ def insert_design(doc, project, design_id, part, design=None, out_dir=None, forc
     temporary folder removed afterwards.  force: pass ``--force`` (export even
     when no template passes its checks).
     Returns [group, finger_1, finger_2, finger_3]: an App::DocumentObjectGroup
-    per design holding one Part::Feature solid per finger, each placed at
-    P_part_global * T^-1 (* the finger's own transform, if design.json gives
-    one), all carrying the design's numbers as properties.
+    per design holding the three fingers and a sub-group with the gripper body
+    (palm and slides, or housing and base jaws), each solid an editable feature
+    tree rebuilt from design.json "cad" (GripDesign.insert), placed at
+    P_part_global * T^-1, all carrying the design's numbers as properties.
     """
     project = project_dir(project)
-    obj, name = find_part_object(doc, part)
+    find_part_object(doc, part)  # refuse an unknown part before exporting
     tmp = None
     if out_dir is None:
         tmp = tempfile.mkdtemp(prefix="gripdesign-design-")
         out_dir = os.path.join(tmp, "design_%d" % int(design_id))
     try:
         data = export_design(project, design_id, out_dir, force, runner, template or first_buildable(design))
-        return _build(doc, project, int(design_id), obj, name, design, data, out_dir)
+        return insert_export(doc, out_dir, part, design=design, project=project, design_id=design_id, data=data)
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _build(doc, project, design_id, obj, name, design, data, folder):
-    entry = next((p for p in data["parts"] if p.get("part") == name), None)
-    if entry is None:
-        known = ", ".join(str(p.get("part")) for p in data["parts"])
-        raise GripDesignError("design %d has no part '%s' (it has: %s)" % (design_id, name, known))
-    grip = transforms.gripper_placement(obj.getGlobalPlacement(), entry.get("transform"))
-    fingers = _finger_entries(data, folder)
-    shapes = [finger_solid(path) for path, _ in fingers]  # read all before touching the document
-    props = _design_props(design_id, name, design, data, entry, project)
-    contacts = _contacts_of(design, name, entry)
-    group = doc.addObject("App::DocumentObjectGroup", "GripDesignDesign%d" % design_id)
-    group.Label = "GripDesign design %d on %s" % (design_id, name)
-    _add_props(group, props + [("GripDesign", "GripperPlacement", "App::PropertyPlacement", grip,
-                                "gripper frame (mounting face centre, +z approach) in the document")])
-    created = [group]
-    for k, ((path, rows), shape) in enumerate(zip(fingers, shapes), 1):
-        finger = doc.addObject("Part::Feature", "GripDesignFinger")
-        finger.Label = "Design %d finger %d" % (design_id, k)
-        finger.Shape = shape
-        local = transforms.placement(rows, "finger %d transform" % k) if rows is not None else None
-        finger.Placement = grip.multiply(local) if local is not None else grip
-        contact = contacts[k - 1] if len(contacts) >= k else None
-        _add_props(finger, props + [
-            ("GripDesign", "FingerIndex", "App::PropertyInteger", k, "finger k takes contact k"),
-            ("GripDesign", "ContactId", "App::PropertyInteger",
-             int(contact) if contact is not None else None, "contact id on this part"),
-            ("GripDesign", "SourceFile", "App::PropertyString", os.path.basename(path), "finger STL"),
-        ])
-        group.addObject(finger)
-        created.append(finger)
-    doc.recompute()
-    return created
+def read_export(folder):
+    """design.json of an export folder as a dict (GripDesignError when unreadable or incomplete)."""
+    path = os.path.join(folder, "design.json")
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except (OSError, ValueError) as exc:
+        raise GripDesignError("cannot read %s: %s" % (path, exc)) from None
+    if not isinstance(data, dict) or not isinstance(data.get("parts"), list) or not data.get("fingers"):
+        raise GripDesignError("%s lacks 'parts' or 'fingers'" % path)
+    return data
+
+
+def insert_export(doc, folder, part, design=None, project="", design_id=None, data=None):
+    """Insert the design exported to ``folder`` (by ``gripdesign export``) around ``part``;
+    returns [group, finger_1, finger_2, finger_3] (as insert_design, without running the CLI)."""
+    data = data if data is not None else read_export(folder)
+    obj, name = find_part_object(doc, part)
+    design_id = int(design_id if design_id is not None else data.get("design_id", 0))
+    return _insert.insert_export(doc, project, design_id, obj, name, design, data, folder, find_part_object)
+
+
+def export_step(objects, path):
+    """Write document objects (a design group: its fingers and gripper body) to a STEP file, as
+    File > Export does; returns the path."""
+    import Import
+
+    objs = list(objects) if isinstance(objects, (list, tuple)) else [objects]
+    if os.path.splitext(path)[1].lower() not in (".step", ".stp"):
+        raise GripDesignError("a STEP file name ends in .step or .stp: " + path)
+    Import.export(objs, path)
+    if not os.path.isfile(path):
+        raise GripDesignError("FreeCAD wrote no STEP file at " + path)
+    return path

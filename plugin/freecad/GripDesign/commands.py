@@ -15,6 +15,8 @@ in freecadcmd.
 """
 import functools
 import os
+import shutil
+import tempfile
 
 import FreeCAD
 
@@ -213,6 +215,8 @@ def show_panel(project):
     if doc is None:
         raise GripDesignError("open or create a document to insert designs into")
     selected = [getattr(o, api.PART_PROPERTY, "") for o in Gui.Selection.getSelection()]
+    if LAST_PANEL is not None:
+        LAST_PANEL.close()  # its preview goes with it
     LAST_PANEL = DesignsPanel(doc, project, RESULTS[project], [s for s in selected if s])
     Gui.Control.closeDialog()
     Gui.Control.showDialog(LAST_PANEL)
@@ -224,9 +228,11 @@ def _fmt(value, spec="%.3f"):
 
 
 class DesignsPanel:
-    """Task panel: the ranked designs with the templates that build them; OK inserts the
-    chosen one around the chosen part, with the chosen template (by default the design's
-    first buildable template)."""
+    """Task panel: the ranked designs with the templates that build them; picking one previews
+    it (exported once, its fingers and palm drawn around the chosen part in the 3D view, its
+    picture shown in the panel); OK inserts the chosen one around the chosen part, with the
+    chosen template (by default the design's first buildable template), reusing the preview's
+    export."""
 
     def __init__(self, doc, project, result, preferred_parts=()):
         self.doc, self.project, self.result = doc, project, result
@@ -257,7 +263,21 @@ class DesignsPanel:
         layout.addWidget(self.template_box)
         self.force_box = QtGui.QCheckBox("Insert even when an export check fails (--force)")
         layout.addWidget(self.force_box)
+        self.picture = QtGui.QLabel("Pick a design to preview it.")
+        self.picture.setMinimumHeight(120)
+        self.picture.setAlignment(QtCore.Qt.AlignCenter)
+        layout.addWidget(self.picture)
         self.inserted = []
+        from GripDesign.preview import Preview
+
+        self.preview = Preview()
+        self.exports = {}  # (design id, template, force) -> export folder
+        self.tmp = tempfile.mkdtemp(prefix="gripdesign-preview-")
+        self.table.itemSelectionChanged.connect(self.show_preview)
+        self.table.cellClicked.connect(lambda row, col: self.show_preview())
+        for box in (self.template_box, self.part_box):
+            box.currentIndexChanged.connect(lambda index: self.show_preview() if self.preview.node else None)
+        self.force_box.toggled.connect(lambda on: self.show_preview() if self.preview.node else None)
 
     def _summary_text(self):
         if self.designs:
@@ -302,25 +322,80 @@ class DesignsPanel:
     def getStandardButtons(self):
         return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
 
+    def _key(self, design):
+        return design["id"], self.chosen_template(design), self.force_box.isChecked()
+
+    def export_of(self, design):
+        """The export folder of `design` with the chosen template (exported on first use)."""
+        key = self._key(design)
+        if key not in self.exports:
+            folder = os.path.join(self.tmp, "design_%s_%d" % (design["id"], len(self.exports)))
+            api.export_design(self.project, design["id"], folder, key[2], _runner(), key[1])
+            self.exports[key] = folder
+        return self.exports[key]
+
+    @guarded
+    def show_preview(self):
+        """Preview the chosen design around the chosen part (a failed export is one line in the
+        report view and clears the preview)."""
+        design, part = self.chosen()
+        self.preview.clear()
+        self.picture.clear()
+        if design is None:
+            return
+        self.picture.setText("Exporting design %s for its preview ..." % design["id"])
+        try:
+            folder = self.export_of(design)
+        except GripDesignError:
+            self.picture.setText("No preview: the export failed (see the report view).")
+            raise
+        data = api.read_export(folder)
+        obj, name = api.find_part_object(self.doc, part)
+        entry = next((p for p in data["parts"] if p.get("part") == name), None)
+        if entry is None:
+            raise GripDesignError("design %s has no part '%s'" % (design["id"], name))
+        from GripDesign import transforms
+
+        self.preview.show(folder, data, transforms.gripper_placement(obj.getGlobalPlacement(), entry["transform"]))
+        image = os.path.join(folder, entry.get("image") or "")
+        pixmap = QtGui.QPixmap(image) if entry.get("image") and os.path.isfile(image) else None
+        if pixmap is not None and not pixmap.isNull():
+            self.picture.setPixmap(pixmap.scaledToWidth(min(360, pixmap.width()), QtCore.Qt.SmoothTransformation))
+        else:
+            self.picture.setText("Design %s (%s) previewed in the 3D view." % (design["id"], data["template"]["name"]))
+
     @guarded
     def _insert(self):
         design, part = self.chosen()
         if design is None:
             return True
         template = self.chosen_template(design)
-        self.inserted = api.insert_design(self.doc, self.project, design["id"], part, design=design,
-                                          force=self.force_box.isChecked(), runner=_runner(), template=template)
+        folder = self.exports.get(self._key(design))
+        if folder is not None:  # the preview's export
+            self.inserted = api.insert_export(self.doc, folder, part, design=design, project=self.project,
+                                              design_id=design["id"])
+        else:
+            self.inserted = api.insert_design(self.doc, self.project, design["id"], part, design=design,
+                                              force=self.force_box.isChecked(), runner=_runner(), template=template)
         report("inserted design %s around %s (%s, template %s)"
                % (design["id"], part, self.inserted[0].Label, getattr(self.inserted[0], "Template", template)))
         return True
 
+    def close(self):
+        """Take the preview away and remove its exports."""
+        self.preview.clear()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        self.exports = {}
+
     def accept(self):
         if self._insert():
+            self.close()
             Gui.Control.closeDialog()
             if FreeCAD.ActiveDocument is not None:
                 Gui.SendMsgToActiveView("ViewFit")
         return True
 
     def reject(self):
+        self.close()
         Gui.Control.closeDialog()
         return True
