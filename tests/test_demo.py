@@ -93,3 +93,17 @@ def test_solve_and_export_agree_on_every_design_of_the_demo(demo, tmp_path):
     copy, summary = fully_checked_copy(out / "project", tmp_path / "all")
     assert summary["designs"] and all(d["buildable"] is not None for d in summary["designs"])
     assert_solve_and_export_agree(copy, tmp_path)
+
+
+def test_the_best_design_comes_into_freecad_around_the_handset(demo, tmp_path):
+    """Issue 18's "done when": in FreeCAD (headless and the GUI under Xvfb) the demo's best
+    design, inserted around the handset, brings the gripper body (palm and slides, or housing
+    and jaws) and three clean fingers, and its STEP export reads back as solids
+    (tests/freecad/fc_demo.py)."""
+    from freecad_checks import FREECADCMD, demo_in_freecad
+
+    if FREECADCMD is None:
+        pytest.skip("FreeCAD not installed")
+    out, _ = demo
+    assert len(demo_in_freecad(out / "project", tmp_path / "headless", gui=False)) == 1
+    assert len(demo_in_freecad(out / "project", tmp_path / "gui", gui=True)) == 2  # + the 3D view

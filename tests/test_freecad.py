@@ -5,17 +5,14 @@
   TEST DOUBLE tests/freecad/fake_gripdesign.py;
 - tests/freecad/fc_gui.py: the workbench commands in `xvfb-run freecad`, same double;
 - tests/freecad/fc_roundtrip.py: three solids through the REAL gripdesign CLI.
+A STEP file a script exports (listed in <work>/step_files.jsonl with its solids' FreeCAD
+volumes) is read back here with cascadio, as another CAD would read it.
 The FreeCAD scripts are skipped only where freecadcmd is not installed.
 Each runs with a private HOME holding the addon link, so the user's FreeCAD
 settings are neither read nor changed.
 """
 from __future__ import annotations
 
-import json
-import os
-import shutil
-import stat
-import subprocess
 import sys
 from pathlib import Path
 
@@ -23,14 +20,10 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
+from freecad_checks import (FREECADCMD, HERE, check_step_files, freecad_env, gui_argv, needs_freecad,
+                            real_gripdesign, run_script)
 from gripdesign.engine.errors import GripError
 from gripdesign.plugin import freecad_install
-
-HERE = Path(__file__).resolve().parent / "freecad"
-FREECADCMD = shutil.which("freecadcmd")
-needs_freecad = pytest.mark.skipif(FREECADCMD is None, reason="FreeCAD not installed")
-SCRIPT_TIMEOUT_S = 600
-
 
 # ---------------------------------------------------------------- install / uninstall
 
@@ -100,60 +93,26 @@ def test_cli_group_prints_where(tmp_path):
 @pytest.fixture
 def fc_env(tmp_path):
     """Environment for a FreeCAD script: private HOME with the addon linked, the fake CLI."""
-    home = tmp_path / "home"
-    freecad_install.install(home / ".local" / "share" / "FreeCAD" / "Mod")
-    fake = tmp_path / "bin" / "gripdesign-fake"
-    fake.parent.mkdir()
-    shutil.copy(HERE / "fake_gripdesign.py", fake)
-    fake.chmod(fake.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
-    (tmp_path / "work").mkdir()
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("XDG_", "FAKE_GRIPDESIGN_", "GRIPDESIGN_"))}
-    env.update(HOME=str(home), GRIPDESIGN_EXE=str(fake), FAKE_GRIPDESIGN_LOG=str(tmp_path / "fake.log"),
-               FC_TEST_DIR=str(HERE), FC_TEST_WORK=str(tmp_path / "work"),
-               FC_TEST_RESULT=str(tmp_path / "result.json"), QTWEBENGINE_CHROMIUM_FLAGS="--no-sandbox",
-               GRIPDESIGN_PROGRESS="0")
-    return env
-
-
-def run_script(argv, env):
-    """Run a tests/freecad script; fail with every failing check's traceback."""
-    result = Path(env["FC_TEST_RESULT"])
-    proc = subprocess.run(argv, env=env, cwd=env["FC_TEST_WORK"], stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, text=True, errors="replace", timeout=SCRIPT_TIMEOUT_S)
-    if not result.exists():
-        pytest.fail(f"{argv[-1]} wrote no results (exit {proc.returncode}):\n{proc.stdout[-4000:]}")
-    checks = json.loads(result.read_text())
-    failed = [c for c in checks if not c["ok"]]
-    assert not failed, "\n".join(f"FAILED {c['name']}\n{c['detail']}" for c in failed)
-    assert proc.returncode == 0, proc.stdout[-4000:]
-    assert checks, "no checks ran"
-    return checks
+    return freecad_env(tmp_path)
 
 
 @needs_freecad
-def test_headless_api_in_freecadcmd(fc_env):
+def test_headless_api_in_freecadcmd(fc_env, tmp_path):
     checks = run_script([FREECADCMD, str(HERE / "fc_headless.py")], fc_env)
-    assert len(checks) >= 13
+    assert len(checks) >= 16
+    assert check_step_files(Path(fc_env["FC_TEST_WORK"]), tmp_path) == 1
 
 
 @needs_freecad
-def test_workbench_commands_in_the_gui(fc_env):
-    xvfb = shutil.which("xvfb-run")
-    assert xvfb, "xvfb-run is missing: install the Debian packages xvfb and xauth"
-    freecad = shutil.which("freecad") or shutil.which("FreeCAD")
-    assert freecad, "freecadcmd is installed but the FreeCAD GUI (freecad) is not"
-    checks = run_script([xvfb, "-a", freecad, str(HERE / "fc_gui.py")], fc_env)
-    assert len(checks) >= 9
-
-
-def real_gripdesign():
-    beside = Path(sys.executable).with_name("gripdesign")
-    found = str(beside) if beside.is_file() else shutil.which("gripdesign")
-    assert found, "the gripdesign console script is not installed (pip install -e .)"
-    return found
+def test_workbench_commands_in_the_gui(fc_env, tmp_path):
+    checks = run_script(gui_argv("fc_gui.py"), fc_env)
+    assert len(checks) >= 12
+    assert check_step_files(Path(fc_env["FC_TEST_WORK"]), tmp_path) == 1  # File > Export of a design group
+    assert (Path(fc_env["FC_TEST_WORK"]) / "gui_insert.png").stat().st_size > 1000  # the screenshot it checked
 
 
 @needs_freecad
-def test_round_trip_through_the_real_cli(fc_env):
+def test_round_trip_through_the_real_cli(fc_env, tmp_path):
     fc_env.update(GRIPDESIGN_EXE=real_gripdesign(), FC_RT_CONTACTS="60")
     run_script([FREECADCMD, str(HERE / "fc_roundtrip.py")], fc_env)
+    assert check_step_files(Path(fc_env["FC_TEST_WORK"]), tmp_path) == 3

@@ -14,11 +14,18 @@ Canned behaviour:
   ``error: <canned message>`` on stderr and exit 2, as the real CLI does;
 - add-part reads the STL it is given and reports its facet count and
   bounding box (so tests can check what the addon sent);
-- solve returns two designs over the parts added so far, design 1 buildable
-  by palm3 (size 8) only, design 2 by no template;
+- solve (and designs) returns two designs over the parts added so far, design 1
+  buildable by palm3 (size 8) only, design 2 by no template;
 - export writes finger_1..3.stl (boxes in the gripper frame), gripper.stl,
   gripper.usda and design.json whose per-part transform is canned_transform(i)
-  and whose template is --template's (default centric3).
+  and whose template is --template's (default centric3); its "cad" section
+  gives each finger as two stacked boxes whose union is the finger's box
+  (finger_box), and the gripper body: for palm3 a palm (an outline of lines
+  and an arc, extruded, with a spigot and a hole: palm_volume()) and three
+  slide boxes, else a housing cylinder and three base-jaw boxes (body_volumes());
+  design 1 also carries a "simulation" section, design 2 none;
+  $FAKE_GRIPDESIGN_CAD=none leaves "cad" out (an older export), =wrong makes
+  every finger's tree 1 mm taller than its STL.
 """
 import json
 import math
@@ -26,6 +33,7 @@ import os
 import struct
 import sys
 import time
+import zlib
 
 FEATURES = {"gamma1": 1.1, "gamma2": 1.0, "d": 42.0, "phi1": 1.5, "phi2": 1.6,
             "phi3": 1.55, "theta1": 0.1, "theta2": -0.2, "theta3": 3.0}
@@ -72,11 +80,95 @@ def write_ascii_stl(path, tris, name="finger"):
         fh.write("endsolid %s\n" % name)
 
 
+def closing_direction(k):
+    """Finger k's closing direction (gripper frame): toward the axis."""
+    a = 2 * math.pi * (k - 1) / 3
+    return [-math.cos(a), -math.sin(a), 0.0]
+
+
+def finger_strokes(i):
+    """The strokes (mm) of fingers 1..3 closing on the i-th part."""
+    return [0.25 * (i + 1), 0.5 * (i + 1), 0.0]
+
+
 def finger_box(k):
     """Finger k (1..3) as an axis-aligned box in the gripper frame (mm)."""
     a = 2 * math.pi * (k - 1) / 3
     cx, cy = 30 * math.cos(a), 30 * math.sin(a)
     return (cx - 4, cy - 4, 0.0), (cx + 4, cy + 4, 50.0 + 5 * k)
+
+
+SPLIT_Z = 20.0  # mm: finger k's CAD tree is two boxes meeting at this height
+
+
+def placed(pos, rot=None):
+    """4x4 row-major: rotation rot (3x3 rows, default identity), then translation pos."""
+    r = rot or [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    return [r[0] + [pos[0]], r[1] + [pos[1]], r[2] + [pos[2]], [0.0, 0.0, 0.0, 1.0]]
+
+
+def finger_tree(k):
+    """finger_box(k) as the union of two stacked boxes (the "cad" tree of finger k)."""
+    (x0, y0, z0), (x1, y1, z1) = finger_box(k)
+    return {"name": "finger %d" % k, "fuse": [
+        {"name": "mount block", "box": [x1 - x0, y1 - y0, SPLIT_Z - z0], "placement": placed((x0, y0, z0))},
+        {"name": "riser", "box": [x1 - x0, y1 - y0, z1 - SPLIT_Z], "placement": placed((x0, y0, SPLIT_Z))}]}
+
+
+PALM = {"side": 40.0, "thickness": 6.0, "spigot": (8.0, 2.0), "hole": (3.0, (10.0, 10.0))}
+
+
+def palm_tree():
+    """A palm: the square [0, 40]^2 with its right side bulged out by a half disc, 6 mm thick,
+    a spigot (r 8, 2 mm) below its centre, minus a hole (r 3) through it at (10, 10)."""
+    a, t = PALM["side"], PALM["thickness"]
+    (rs, hs), (rh, (hx, hy)) = PALM["spigot"], PALM["hole"]
+    outline = [{"line": [[0, 0], [a, 0]]}, {"arc": [[a, 0], [a + a / 2, a / 2], [a, a]]},
+               {"line": [[a, a], [0, a]]}, {"line": [[0, a], [0, 0]]}]
+    plate = {"name": "palm plate", "extrusion": {"outline": outline, "height": t}, "placement": placed((0, 0, 0))}
+    spigot = {"name": "centring spigot", "cylinder": [rs, hs], "placement": placed((a / 2, a / 2, -hs))}
+    hole = {"name": "bolt hole", "cylinder": [rh, t + hs + 2], "placement": placed((hx, hy, -hs - 1))}
+    return {"name": "palm", "cut": [{"name": "plate and spigot", "fuse": [plate, spigot]}, hole]}
+
+
+def palm_volume():
+    a, t = PALM["side"], PALM["thickness"]
+    (rs, hs), (rh, _) = PALM["spigot"], PALM["hole"]
+    return (a * a + math.pi * (a / 2) ** 2 / 2) * t + math.pi * rs ** 2 * hs - math.pi * rh ** 2 * t
+
+
+def body_trees(template):
+    """[(name, kind, tree, volume mm^3)] of the gripper body the fake exports."""
+    if template == "palm3":
+        out = [("palm", "palm", palm_tree(), palm_volume())]
+        for k in (1, 2, 3):
+            size = [30.0, 10.0, 8.0 + k]
+            out.append(("slide %d" % k, "slide", {"name": "slide %d" % k, "box": size,
+                                                  "placement": placed((20.0 * k, -50.0, 6.0))}, 30.0 * 10.0 * (8 + k)))
+        return out
+    out = [("housing", "housing", {"name": "housing", "cylinder": [45.0, 40.0], "placement": placed((0, 0, -50))},
+            math.pi * 45.0 ** 2 * 40.0)]
+    for k in (1, 2, 3):
+        a = 2 * math.pi * (k - 1) / 3
+        rot = [[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]]
+        out.append(("base jaw %d" % k, "base jaw", {"name": "base jaw %d" % k, "box": [20.0, 12.0, 10.0],
+                                                     "placement": placed((20 * math.cos(a), 20 * math.sin(a), -10.0),
+                                                                         rot)}, 20.0 * 12.0 * 10.0))
+    return out
+
+
+SIMULATION = {"holds": True, "parts": [{"part": "any", "held": True, "slip_mm": 0.4}]}
+
+
+def write_png(path, rgb=(200, 120, 40), size=8):
+    """A tiny solid-colour PNG (the fake's part pictures)."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    rows = b"".join(b"\x00" + bytes(rgb) * size for _ in range(size))
+    with open(path, "wb") as fh:
+        fh.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", size, size, 8, 2, 0, 0, 0))
+                 + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
 
 
 def read_stl(path):
@@ -193,11 +285,30 @@ def cmd_export(args):
     write_ascii_stl(os.path.join(out, "gripper.stl"), all_tris, "gripper")
     with open(os.path.join(out, "gripper.usda"), "w") as fh:
         fh.write("#usda 1.0\n# TEST DOUBLE output\n")
-    parts = [{"part": p["name"], "transform": canned_transform(i), "verified_q": 0.3 + 0.01 * i}
-             for i, p in enumerate(load_parts(proj))]
+    parts = [{"part": p["name"], "transform": canned_transform(i), "verified_q": 0.3 + 0.01 * i,
+              "image": "part_%d.png" % i, "finger_stroke_mm": finger_strokes(i)} for i, p in enumerate(load_parts(proj))]
+    for entry in parts:
+        write_png(os.path.join(out, entry["image"]))
+    cad = {"format": "gripdesign-csg 1", "fingers": [finger_tree(k) for k in (1, 2, 3)],
+           "body": [dict({"name": n, "kind": kind, "csg": tree}, **({"finger": int(n[-1])} if kind == "base jaw" else {}))
+                    for n, kind, tree, _ in body_trees(template)]}
+    if os.environ.get("FAKE_GRIPDESIGN_CAD") == "wrong":
+        for tree in cad["fingers"]:
+            tree["fuse"][1]["box"][2] += 1.0
+    checks = {"closing_in_cone": {"ok": True, "margin_deg": 12.5}, "jaw_travel": {"ok": True}}
+    doc = {"design_id": did, "parts": parts, "fingers": names, "test_double": True, "cad": cad,
+           "template": {"name": template, "kind": "palm" if template == "palm3" else "centric",
+                        "size": "8" if template == "palm3" else None},
+           "buildable": {"template": template, "passed": True, "margin_deg": 12.5,
+                         "forces_n": [10.0, 11.0, 12.0] if template == "palm3" else None},
+           "checks": checks, "passed": True, "failed": [],
+           "jaws": [{"finger": k, "closing_direction": closing_direction(k)} for k in (1, 2, 3)]}
+    if did == 1:
+        doc["simulation"] = SIMULATION
+    if os.environ.get("FAKE_GRIPDESIGN_CAD") == "none":
+        del doc["cad"]
     with open(os.path.join(out, "design.json"), "w") as fh:
-        json.dump({"design_id": did, "parts": parts, "fingers": names, "test_double": True,
-                   "template": {"name": template, "size": "8" if template == "palm3" else None}}, fh)
+        json.dump(doc, fh)
     print("exported design %d to %s" % (did, out))
 
 
@@ -216,7 +327,8 @@ def main(argv):
         sys.stderr.flush()
     if os.environ.get("FAKE_GRIPDESIGN_FAIL") == cmd:
         fail(FAIL_MESSAGES.get(cmd, "canned failure"))
-    table = {"init": cmd_init, "add-part": cmd_add_part, "solve": cmd_solve, "export": cmd_export}
+    table = {"init": cmd_init, "add-part": cmd_add_part, "solve": cmd_solve, "designs": cmd_solve,
+             "export": cmd_export}
     if cmd not in table:
         fail("no such command: %s" % cmd)
     table[cmd](args)

@@ -17,9 +17,11 @@ sys.path.insert(0, os.environ["FC_TEST_DIR"])
 
 import FreeCAD  # noqa: E402
 import FreeCADGui as Gui  # noqa: E402
+import Part  # noqa: E402
 from PySide import QtCore, QtGui  # noqa: E402
 
-from fc_harness import log_calls, run  # noqa: E402
+from fc_design_checks import shown_pixels  # noqa: E402
+from fc_harness import log_calls, record_step, run  # noqa: E402
 
 WORK = os.environ["FC_TEST_WORK"]
 LOG = os.environ["FAKE_GRIPDESIGN_LOG"]
@@ -142,20 +144,76 @@ def test_solve_command_lists_designs_and_inserts_one():
     assert panel.part_box.currentText() == "Cyl_2"  # the selected solid
     items = [panel.template_box.itemText(i) for i in range(panel.template_box.count())]
     assert items == [c.AUTO_TEMPLATE, "centric3", "palm3"], items
-    panel.table.selectRow(1)
-    panel.template_box.setCurrentIndex(items.index("centric3"))  # the user picks a template
     n_objects, n_calls = len(doc.Objects), len(log_calls(LOG))
+    panel.table.selectRow(1)  # picking a design previews it: one export, drawn in the 3D view
+    pump()
+    (export,) = exports_since(n_calls)
+    assert export[1] == "2" and "--template" not in export, export  # design 2 builds with no template
+    assert panel.preview.shown() and panel.preview.triangles == 3 * 12, panel.preview.triangles
+    assert panel.picture.pixmap() is not None and not panel.picture.pixmap().isNull()
+    assert len(doc.Objects) == n_objects  # a preview leaves the document alone
+    panel.template_box.setCurrentIndex(items.index("centric3"))  # the user picks a template: previewed again
+    pump()
+    (export,) = exports_since(n_calls)[1:]
+    assert export[1] == "2" and export[export.index("--template") + 1] == "centric3", export
+    folder = panel.exports[(2, "centric3", False)]
     panel.accept()
     pump()
-    assert not Gui.Control.activeDialog()
-    (export,) = [call for call in log_calls(LOG)[n_calls:] if call[0] == "export"]
-    assert export[1] == "2" and export[export.index("--template") + 1] == "centric3", export
+    assert not Gui.Control.activeDialog() and not panel.preview.shown()
+    assert len(exports_since(n_calls)) == 2  # OK inserts the previewed export
+    assert not os.path.exists(folder)  # the preview's exports are removed with the panel
     made = doc.Objects[n_objects:]
-    groups = [o for o in made if o.TypeId == "App::DocumentObjectGroup"]
+    groups = [o for o in made if o.Name.startswith("GripDesignDesign")]
     assert len(groups) == 1 and groups[0].DesignId == 2 and groups[0].PartName == "Cyl_2"
     assert groups[0].Template == "centric3"
-    fingers = [o for o in made if o.TypeId == "Part::Feature"]
-    assert len(fingers) == 3 and all(f.Shape.isValid() and f.ViewObject.Visibility for f in fingers)
+    fingers = groups[0].Group[:3]
+    assert all(f.Shape.isValid() and f.ViewObject.Visibility and f.Geometry.startswith("primitives")
+               for f in fingers)
+    (body,) = groups[0].Group[3:]
+    assert [o.Piece for o in body.Group] == ["housing", "base jaw", "base jaw", "base jaw"]
+    assert all(o.ViewObject.Visibility for o in body.Group)
+    hidden = [o for o in made if o not in (groups[0], body, *fingers, *body.Group)]
+    assert hidden and not any(o.ViewObject.Visibility for o in hidden)  # the inputs of the booleans
+    state["design2"] = groups[0]
+
+
+def exports_since(n):
+    return [call for call in log_calls(LOG)[n:] if call[0] == "export"]
+
+
+def test_screenshot_after_insertion_shows_the_gripper():
+    doc, group = state["doc"], state["design2"]
+    view = Gui.activeDocument().activeView()
+    for obj in doc.Objects:  # only the inserted design in view
+        if obj.ViewObject is not None and not obj.Name.startswith(("GripDesign", "Cyl")):
+            obj.ViewObject.Visibility = False
+    view.viewIsometric()
+    Gui.SendMsgToActiveView("ViewFit")
+    pump(0.5)
+    path = os.path.join(WORK, "gui_insert.png")
+    view.saveImage(path, 800, 600, "White")
+    image = QtGui.QImage(path)
+    assert not image.isNull() and (image.width(), image.height()) == (800, 600)
+    assert QtGui.QColor(image.pixel(0, 0)).getRgb()[:3] == (255, 255, 255)  # the background
+    shown, orange = shown_pixels(path, lambda r, g, b: r > g + 30 and g > b + 30)  # finger 1, shaded
+    assert shown > 0.01 * (200 * 150), shown
+    assert orange > 0, "finger 1 (orange) is not in the picture"
+
+
+def test_file_export_of_the_group_writes_step_solids():
+    import ImportGui  # what File > Export runs for a .step file
+
+    group = state["design2"]
+    Gui.Selection.clearSelection()
+    Gui.Selection.addSelection(group)
+    path = os.path.join(WORK, "gui_design2.step")
+    ImportGui.export(Gui.Selection.getSelection(), path)
+    Gui.Selection.clearSelection()
+    solids = list(group.Group[:3]) + list(group.Group[3].Group)
+    record_step(path, [o.Shape.Volume for o in solids])  # tests/test_freecad.py reads it back with cascadio
+    back = Part.Shape()
+    back.read(path)
+    assert len(back.Solids) == len(solids) == 7, len(back.Solids)
 
 
 def test_insert_command_reuses_the_last_solve():
@@ -183,7 +241,7 @@ def test_insert_uses_the_designs_first_buildable_template():
     pump()
     (export,) = [call for call in log_calls(LOG)[n_calls:] if call[0] == "export"]
     assert export[1] == "1" and export[export.index("--template") + 1] == "palm3", export
-    group = next(o for o in doc.Objects[n_objects:] if o.TypeId == "App::DocumentObjectGroup")
+    group = next(o for o in doc.Objects[n_objects:] if o.Name.startswith("GripDesignDesign"))
     assert group.DesignId == 1 and group.Template == "palm3" and group.TemplateSize == "8"
 
 
@@ -263,6 +321,8 @@ run([
     test_project_command_creates_a_project,
     test_add_parts_command_adds_the_selection,
     test_solve_command_lists_designs_and_inserts_one,
+    test_screenshot_after_insertion_shows_the_gripper,
+    test_file_export_of_the_group_writes_step_solids,
     test_insert_command_reuses_the_last_solve,
     test_insert_uses_the_designs_first_buildable_template,
     test_panel_without_designs_explains,

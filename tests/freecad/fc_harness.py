@@ -41,6 +41,12 @@ def close(a, b, tol, what=""):
     assert worst <= tol, "%s: differ by %g > %g (%r vs %r)" % (what, worst, tol, a, b)
 
 
+def record_step(path, volumes):
+    """Note a STEP file for tests/test_freecad.py to read back with cascadio (FreeCAD volumes, mm^3)."""
+    with open(os.path.join(os.environ["FC_TEST_WORK"], "step_files.jsonl"), "a") as fh:
+        fh.write(json.dumps({"path": path, "volumes": sorted(volumes)}) + "\n")
+
+
 def log_calls(path):
     """The fake CLI's call log: a list of argv lists."""
     if not os.path.exists(path):

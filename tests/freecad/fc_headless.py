@@ -17,7 +17,7 @@ import FreeCAD  # noqa: E402
 import Part  # noqa: E402
 
 import fake_gripdesign as fake  # noqa: E402
-from fc_harness import close, log_calls, run  # noqa: E402
+from fc_harness import close, log_calls, record_step, run  # noqa: E402
 
 from GripDesign import GripDesignError, api, runner, transforms  # noqa: E402
 
@@ -209,6 +209,9 @@ def test_solve_returns_the_cli_object():
     assert [d["id"] for d in result["designs"]] == [1, 2]
     assert [p["part"] for p in result["designs"][0]["parts"]] == ["Box_1", "Cyl_2", "Cut"]
     assert result["partial"] == [] and result["cover"] == []
+    n = len(log_calls(LOG))
+    assert api.designs(project) == result  # the last solve's designs, listed
+    assert [c[:2] for c in log_calls(LOG)[n:]] == [["designs", "-p"]]
 
 
 def expected_doc_point(part_plc, rows, x_g):
@@ -224,18 +227,34 @@ def box_corners(lo, hi):
     return [(x, y, z) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
 
 
-def check_fingers(fingers, part_plc, rows):
+def closed(k, strokes):
+    """Finger k's shift (gripper frame) closing on a part with these strokes."""
+    return FreeCAD.Vector(*fake.closing_direction(k)) * strokes[k - 1]
+
+
+def check_fingers(fingers, part_plc, rows, strokes, geometry="primitives"):
+    """Each finger: one valid closed solid, the fake's box exactly (volume, corners where
+    P_part * T^-1 puts them once the finger has closed on the part by its stroke), and each
+    flat side of the box one face: the fake's CAD tree is two stacked boxes, and their fused
+    sides merge (a mesh finger's triangles merge too)."""
     for k, finger in enumerate(fingers, 1):
-        assert finger.TypeId == "Part::Feature"
+        assert finger.isDerivedFrom("Part::Feature"), finger.TypeId
+        assert finger.Geometry.startswith(geometry), finger.Geometry
         shape = finger.Shape
-        assert shape.ShapeType == "Solid" and shape.isValid(), (k, shape.ShapeType)
+        assert shape.isValid() and len(shape.Solids) == 1 and shape.Solids[0].isClosed(), (k, shape.ShapeType)
         lo, hi = fake.finger_box(k)
         close(shape.Volume, 8 * 8 * (50 + 5 * k), 1e-6, "finger %d volume" % k)
         verts = [v.Point for v in shape.Vertexes]
+        assert len(verts) == 8 and len(shape.Edges) == 12, "finger %d: %d vertices, %d edges" % (
+            k, len(verts), len(shape.Edges))
+        close(finger.StrokeMm, strokes[k - 1], 1e-12, "finger %d stroke" % k)
         for corner in box_corners(lo, hi):
-            want = expected_doc_point(part_plc, rows, corner)
+            want = expected_doc_point(part_plc, rows, FreeCAD.Vector(*corner) + closed(k, strokes))
             gap = min((v - want).Length for v in verts)
             assert gap < 1e-6, "finger %d corner %r is %g mm off" % (k, corner, gap)
+        areas = sorted(round(f.Area, 6) for f in shape.Faces)
+        side = 8 * (50 + 5 * k)
+        assert areas == [64.0, 64.0] + [side] * 4, "finger %d faces: %r" % (k, areas)
 
 
 def test_insert_design_places_fingers_around_the_part():
@@ -249,14 +268,18 @@ def test_insert_design_places_fingers_around_the_part():
     (export,) = calls_since(n_calls, "export")
     assert export[export.index("--template") + 1] == "palm3", export  # the design's first buildable template
     assert objs[0].Template == "palm3" and objs[0].TemplateSize == "8"
-    assert len(objs) == 4 and len(doc.Objects) == n_before + 4
+    assert len(objs) == 4
     group, fingers = objs[0], objs[1:]
     assert group.TypeId == "App::DocumentObjectGroup"
-    assert list(group.Group) == fingers
+    assert list(group.Group)[:3] == fingers and len(group.Group) == 4
     rows = fake.canned_transform(1)  # Cyl_2 is the fake's second part
-    check_fingers(fingers, cyl.Placement, rows)
+    check_fingers(fingers, cyl.Placement, rows, fake.finger_strokes(1))
     grip = transforms.gripper_placement(cyl.Placement, rows)
     assert transforms.max_abs_diff(group.GripperPlacement, grip) < 1e-9
+    check_body(group.Group[3], "palm3", grip, fake.finger_strokes(1))
+    made = doc.Objects[n_before:]
+    shown = [o for o in made if o.Visibility]
+    assert set(shown) == {group, group.Group[3], *fingers, *group.Group[3].Group}, [o.Label for o in shown]
     for k, f in enumerate(fingers, 1):
         assert f.FingerIndex == k and f.DesignId == 1 and f.PartName == "Cyl_2"
         assert f.ContactId == design["parts"][1]["contacts"][k - 1]
@@ -266,6 +289,26 @@ def test_insert_design_places_fingers_around_the_part():
     for name in api.FEATURE_NAMES:
         close(getattr(group, name), design["features"][name], 1e-12, name)
     assert group.getGroupOfProperty("gamma1") == "Features"
+
+
+def check_body(body, template, grip, strokes):
+    """The gripper body group: one solid per piece of the fake's body, placed at grip * its
+    placement (a base jaw moved with its finger), with the fake's volumes."""
+    want = fake.body_trees(template)
+    assert body.TypeId == "App::DocumentObjectGroup" and "gripper" in body.Label, body.Label
+    assert [o.Piece for o in body.Group] == [kind for _, kind, _, _ in want]
+    for obj, (name, kind, tree, volume) in zip(body.Group, want):
+        shape = obj.Shape
+        assert shape.isValid() and len(shape.Solids) == 1, name
+        close(shape.Volume, volume, 1e-6 * volume, "%s volume" % name)
+        if "box" in tree:  # a box's first corner lands at grip * (its finger's stroke) * placement * (0, 0, 0)
+            shift = closed(int(name[-1]), strokes) if kind == "base jaw" else FreeCAD.Vector()
+            at = grip.multiply(transforms.placement(tree["placement"])).Base + grip.Rotation.multVec(shift)
+            assert min((v.Point - at).Length for v in shape.Vertexes) < 1e-6, name
+    if template == "palm3":
+        palm = body.Group[0].Shape
+        kinds = sorted(f.Surface.__class__.__name__ for f in palm.Faces)
+        assert kinds.count("Cylinder") == 3 and kinds.count("Plane") >= 6, kinds  # the arc, spigot, hole
 
 
 def test_insert_design_uses_the_global_placement():
@@ -284,9 +327,65 @@ def test_insert_design_uses_the_global_placement():
     assert export[:2] == ["export", "2"] and "--force" in export and "--template" not in export
     glob = holder.Placement.multiply(box.Placement)
     assert transforms.max_abs_diff(box.getGlobalPlacement(), glob) < 1e-9
-    check_fingers(objs[1:], glob, fake.canned_transform(0))
+    check_fingers(objs[1:], glob, fake.canned_transform(0), fake.finger_strokes(0))
+    check_body(objs[0].Group[3], "centric3", transforms.gripper_placement(glob, fake.canned_transform(0)),
+               fake.finger_strokes(0))
     close(objs[0].WorstQ, 0.3, 1e-12, "worst q = min verified q of design.json")
     assert "gamma1" not in objs[0].PropertiesList  # no features without the solve result
+
+
+def test_group_carries_template_checks_and_simulation():
+    project = new_project()
+    doc, box, cyl, cut = three_solids("Numbers")
+    api.add_parts(doc, [box, cyl], project)
+    design = api.solve(project)["designs"][0]
+    one = api.insert_design(doc, project, 1, "Box_1", design=design)[0]
+    assert (one.Template, one.TemplateKind, one.TemplateSize, one.Buildable) == ("palm3", "palm", "8", True)
+    assert one.Checks == ["closing_in_cone: ok (margin 12.5 deg)", "jaw_travel: ok"], one.Checks
+    assert list(one.SetForcesN) == [10.0, 11.0, 12.0] and one.ClosingMarginDeg == 12.5
+    assert one.SimulationHolds is True and "parts[any].slip_mm: 0.4" in one.SimulationResults, one.SimulationResults
+    assert one.getGroupOfProperty("Checks") == "Buildability"
+    assert one.getGroupOfProperty("SimulationHolds") == "Simulation"
+    two = api.insert_design(doc, project, 2, "Box_1", template="centric3")[0]
+    assert two.TemplateKind == "centric" and "TemplateSize" not in two.PropertiesList
+    assert "SimulationHolds" not in two.PropertiesList and "SimulationResults" not in two.PropertiesList
+    assert "SetForcesN" not in two.PropertiesList
+
+
+def test_fingers_without_a_sound_cad_tree_come_from_the_refined_stl():
+    project = new_project()
+    doc, box, cyl, cut = three_solids("MeshFingers")
+    api.add_parts(doc, [box], project)
+    with env(FAKE_GRIPDESIGN_CAD="none"):
+        objs = api.insert_design(doc, project, 1, box)
+    check_fingers(objs[1:], box.Placement, fake.canned_transform(0), fake.finger_strokes(0),
+                  "refined STL mesh (design.json has no cad")
+    assert len(objs[0].Group) == 3  # no body without a cad section
+    n = len(doc.Objects)
+    with env(FAKE_GRIPDESIGN_CAD="wrong"):
+        objs = api.insert_design(doc, project, 1, box)
+    check_fingers(objs[1:], box.Placement, fake.canned_transform(0), fake.finger_strokes(0),
+                  "refined STL mesh: the primitive rebuild failed")
+    assert "differs from the STL's" in objs[1].Geometry, objs[1].Geometry
+    left = [o.Label for o in doc.Objects[n:] if o.Label.endswith(("mount block", "riser"))]
+    assert not left, left  # the failed rebuilds' features are removed
+
+
+def test_the_group_exports_to_step_as_solids():
+    project = new_project()
+    doc, box, cyl, cut = three_solids("Step")
+    api.add_parts(doc, [box, cyl], project)
+    objs = api.insert_design(doc, project, 1, cyl)
+    path = api.export_step(objs[0], os.path.join(WORK, "design1.step"))
+    raises(lambda: api.export_step(objs[0], os.path.join(WORK, "design1.stl")), "ends in .step or .stp")
+    back = Part.Shape()
+    back.read(path)
+    solids = objs[1:] + list(objs[0].Group[3].Group)
+    want = sorted(o.Shape.Volume for o in solids)
+    got = sorted(s.Volume for s in back.Solids)
+    assert len(got) == 7, got  # 3 fingers, the palm, 3 slides: no hidden input of a boolean
+    close(got, want, 1e-6 * max(want), "STEP solid volumes")
+    record_step(path, want)
 
 
 def test_cli_errors_become_one_line():
@@ -351,6 +450,9 @@ run([
     test_solve_returns_the_cli_object,
     test_insert_design_places_fingers_around_the_part,
     test_insert_design_uses_the_global_placement,
+    test_group_carries_template_checks_and_simulation,
+    test_fingers_without_a_sound_cad_tree_come_from_the_refined_stl,
+    test_the_group_exports_to_step_as_solids,
     test_cli_errors_become_one_line,
     test_missing_executable_is_a_clear_message,
     test_transforms_must_be_rigid,

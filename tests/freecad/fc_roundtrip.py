@@ -3,10 +3,17 @@
 A document with three solids (two primitives and a boolean), added with small
 contact counts, solved; the best design is inserted around two of the
 parts and the fingers are checked against the exported design.json:
-placement = P_part * T^-1 (written out by hand here), finger volumes equal
-the STL volumes, and each contact point of design.json (points_gripper),
-carried into the document, lies on the part's surface and on its finger.  Environment: FC_TEST_DIR, FC_TEST_WORK, FC_TEST_RESULT,
-GRIPDESIGN_EXE (the real executable), FC_RT_CONTACTS (default 60).
+placement = P_part * T^-1 (written out by hand here) moved by the part's stroke
+along the finger's closing direction (closed on it), each finger rebuilt from
+its primitives (pads carved by the document's part solids), a valid closed solid
+with the STL's volume within 0.5 %, its mount block's underside one planar face
+(the block's area less its bolt holes, exact), each contact point of
+design.json (points_gripper), carried into the document, on the part's surface
+and on its finger; the gripper body group holds its solids; the group exports to
+STEP (read back by tests/test_freecad.py with cascadio).  The design is also
+inserted into a document holding only one of the parts: the other parts' carves
+then come from the export's pieces of them near the pads.  Environment: FC_TEST_DIR, FC_TEST_WORK,
+FC_TEST_RESULT, GRIPDESIGN_EXE (the real executable), FC_RT_CONTACTS (default 60).
 """
 import json
 import os
@@ -15,16 +22,14 @@ import sys
 sys.path.insert(0, os.environ["FC_TEST_DIR"])
 
 import FreeCAD  # noqa: E402
-import Mesh  # noqa: E402
-import Part  # noqa: E402
 
-from fc_harness import close, run  # noqa: E402
+from fc_design_checks import check_design  # noqa: E402
+from fc_harness import close, record_step, run  # noqa: E402
 
 from GripDesign import api  # noqa: E402
 
 WORK = os.environ["FC_TEST_WORK"]
 CONTACTS = int(os.environ.get("FC_RT_CONTACTS", "60"))
-TOUCH_MM = 0.5  # contact point to part surface / to finger surface, at most (mm)
 state = {}
 
 
@@ -82,9 +87,9 @@ def test_solve_ranks_designs():
     state["best"] = designs[0]
 
 
-def insert_and_check(index, out):
-    doc, best = state["doc"], state["best"]
-    obj, name = state["solids"][index], state["names"][index]
+def insert_and_check(index, out, doc=None):
+    doc, best = doc or state["doc"], state["best"]
+    obj, name = doc.getObject(state["solids"][index].Name), state["names"][index]
     made = api.insert_design(doc, state["project"], best["id"], name, design=best, out_dir=out)
     with open(os.path.join(out, "design.json")) as fh:
         data = json.load(fh)
@@ -92,25 +97,19 @@ def insert_and_check(index, out):
     group, fingers = made[0], made[1:]
     assert len(fingers) == len(data["fingers"]) == 3
     assert data["template"]["name"] == group.Template == api.first_buildable(best)  # Insert uses it
-    assert data["passed"]
+    assert data["passed"] and group.Buildable
     close(group.VerifiedQ, entry["verified_q"], 1e-12, "verified q")
     close(group.WorstQ, best["worst_q"], 1e-12, "worst q")
     want = expected_placement(obj.Placement, entry["transform"])
-    for k, (finger, stl) in enumerate(zip(fingers, data["fingers"]), 1):
-        stl = stl if isinstance(stl, str) else stl.get("stl") or stl.get("file")
-        close(finger.Placement.toMatrix().A, want.A, 1e-7, "finger %d placement" % k)
-        assert finger.Shape.isValid() and finger.Shape.ShapeType == "Solid"
-        mesh_volume = Mesh.Mesh(os.path.join(out, stl)).Volume
-        # 1e-5 relative: the STL stores float32 coordinates and Part.Shape.makeShapeFromMesh + sewing
-        # moves a vertex by up to ~1e-6 relative on the fingers' many small faces.
-        close(finger.Shape.Volume / mesh_volume, 1.0, 1e-5, "finger %d volume vs %s" % (k, stl))
-        # finger k's pad is on contact k: that point lies on the part and on the finger
-        point = want.multiply(FreeCAD.Vector(*entry["points_gripper"][k - 1]))
-        on_part = obj.Shape.distToShape(Part.Vertex(point))[0]
-        on_finger = finger.Shape.distToShape(Part.Vertex(point))[0]
-        assert on_part <= TOUCH_MM, "contact %d is %.3f mm off %s" % (k, on_part, name)
-        assert on_finger <= TOUCH_MM, "finger %d is %.3f mm from its contact on %s" % (k, on_finger, name)
-    return made
+    for k, finger in enumerate(fingers, 1):  # closed on this part: moved by its stroke along the closing direction
+        shift = FreeCAD.Matrix()
+        shift.move(FreeCAD.Vector(*data["jaws"][k - 1]["closing_direction"]) * entry["finger_stroke_mm"][k - 1])
+        close(finger.Placement.toMatrix().A, want.multiply(shift).A, 1e-7, "finger %d placement" % k)
+        close(finger.StrokeMm, entry["finger_stroke_mm"][k - 1], 1e-12, "finger %d stroke" % k)
+    solids = check_design(made, data, out, want, obj, name)
+    step = api.export_step(group, out + ".step")
+    record_step(step, [o.Shape.Volume for o in solids])
+    return made, data
 
 
 def test_insert_best_design_around_the_first_part():
@@ -122,9 +121,41 @@ def test_insert_best_design_around_another_part():
     state["doc"].saveAs(os.path.join(WORK, "roundtrip.FCStd"))
 
 
+def test_parts_missing_from_the_document_carve_with_the_exported_pieces():
+    doc = FreeCAD.newDocument("OnePart")
+    only = doc.copyObject(state["solids"][1], True)  # the octagonal prism (and nothing else)
+    doc.recompute()
+    made, data = insert_and_check(1, os.path.join(WORK, "export_one"), doc)
+    carvers = [o for o in doc.Objects if o.Name.startswith("GripDesignCarve")]
+    carved = {e["part"] for tree in data["cad"]["fingers"] for e in tree["fuse"][1].get("parts", []) if e["mesh"]}
+    by_mesh = {o.Label.split("carve by ", 1)[1].split(" (exported piece)")[0] for o in carvers
+               if o.TypeId == "Part::Feature"}
+    by_link = {o.LinkedObject.GripDesignPart for o in carvers if o.TypeId == "App::Link"}
+    assert by_link <= {state["names"][1]} and by_mesh == carved - {state["names"][1]}, (by_link, by_mesh, carved)
+    assert only.GripDesignPart == state["names"][1]
+
+
+def test_editing_the_part_recarves_the_pad():
+    doc, part = state["doc"], state["solids"][0]
+    group = next(o for o in doc.Objects if o.Name.startswith("GripDesignDesign"))  # inserted around it
+    carved = [f for f in group.Group[:3]
+              if any(o.TypeId == "App::Link" and o.LinkedObject == part for o in f.OutListRecursive)]
+    assert carved, "no pad is carved by the part it was inserted around"
+    before = [f.Shape.Volume for f in carved]
+    part.Radius = part.Radius.Value + 0.5
+    doc.recompute()
+    after = [f.Shape.Volume for f in carved]
+    assert all(a < b - 1e-3 for a, b in zip(after, before)), (after, before)  # a bigger part carves more
+    part.Radius = part.Radius.Value - 0.5
+    doc.recompute()
+    close([f.Shape.Volume for f in carved], before, 1e-6 * max(before), "pads carved back as they were")
+
+
 run([
     test_add_three_solids,
     test_solve_ranks_designs,
     test_insert_best_design_around_the_first_part,
     test_insert_best_design_around_another_part,
+    test_parts_missing_from_the_document_carve_with_the_exported_pieces,
+    test_editing_the_part_recarves_the_pad,
 ])
