@@ -106,4 +106,4 @@ def test_the_best_design_comes_into_freecad_around_the_handset(demo, tmp_path):
         pytest.skip("FreeCAD not installed")
     out, _ = demo
     assert len(demo_in_freecad(out / "project", tmp_path / "headless", gui=False)) == 1
-    assert len(demo_in_freecad(out / "project", tmp_path / "gui", gui=True)) == 2  # + the 3D view
+    assert len(demo_in_freecad(out / "project", tmp_path / "gui", gui=True)) == 3  # + the 3D view, the panel

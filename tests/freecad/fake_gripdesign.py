@@ -25,7 +25,8 @@ Canned behaviour:
   slide boxes, else a housing cylinder and three base-jaw boxes (body_volumes());
   design 1 also carries a "simulation" section, design 2 none;
   $FAKE_GRIPDESIGN_CAD=none leaves "cad" out (an older export), =wrong makes
-  every finger's tree 1 mm taller than its STL.
+  every finger's tree 1 mm taller than its STL, =broken gives finger 2's riser
+  no size, =broken-body gives the first body piece an unknown primitive.
 """
 import json
 import math
@@ -292,9 +293,15 @@ def cmd_export(args):
     cad = {"format": "gripdesign-csg 1", "fingers": [finger_tree(k) for k in (1, 2, 3)],
            "body": [dict({"name": n, "kind": kind, "csg": tree}, **({"finger": int(n[-1])} if kind == "base jaw" else {}))
                     for n, kind, tree, _ in body_trees(template)]}
-    if os.environ.get("FAKE_GRIPDESIGN_CAD") == "wrong":
+    mode = os.environ.get("FAKE_GRIPDESIGN_CAD")
+    if mode == "wrong":
         for tree in cad["fingers"]:
             tree["fuse"][1]["box"][2] += 1.0
+    elif mode == "broken":
+        del cad["fingers"][1]["fuse"][1]["box"]
+        cad["fingers"][1]["fuse"][1]["box"] = None
+    elif mode == "broken-body":
+        cad["body"][0]["csg"] = {"name": "palm", "sphere": [10.0]}
     checks = {"closing_in_cone": {"ok": True, "margin_deg": 12.5}, "jaw_travel": {"ok": True}}
     doc = {"design_id": did, "parts": parts, "fingers": names, "test_double": True, "cad": cad,
            "template": {"name": template, "kind": "palm" if template == "palm3" else "centric",

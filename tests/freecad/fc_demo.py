@@ -91,5 +91,39 @@ def test_the_3d_view_shows_the_gripper_around_the_handset():
     assert finger_1 > 0.02 * (200 * 190), finger_1  # finger 1 fills the picture
 
 
+def test_the_designs_panel_previews_a_picked_design():
+    import FreeCADGui as Gui
+    from PySide import QtGui
+
+    from GripDesign import commands
+
+    commands.RESULTS[PROJECT] = api.designs(PROJECT)
+    Gui.Selection.clearSelection()
+    Gui.Selection.addSelection(state["handset"])
+    panel = commands.show_panel(PROJECT)
+    assert panel.part_box.currentText() == "phone_handset"
+    row = min(1, panel.table.rowCount() - 1)
+    panel.table.selectRow(row)  # the user picks a design: exported and drawn around the handset
+    QtGui.QApplication.processEvents()
+    design, _ = panel.chosen()
+    assert panel.preview.shown() and panel.preview.triangles > 1000, panel.preview.triangles
+    assert panel.preview.files[:3] == ["finger_1.stl", "finger_2.stl", "finger_3.stl"], panel.preview.files
+    assert not panel.picture.pixmap().isNull()  # the export's picture of the grasp
+    Gui.Selection.clearSelection()  # (a selected solid is drawn green)
+    for obj in state["doc"].Objects:  # only the handset and the preview in view
+        if obj is not state["handset"] and obj.ViewObject is not None:
+            obj.ViewObject.Visibility = False
+    view = Gui.getDocument(state["doc"].Name).activeView()
+    look_at_the_grasp(view, state["group"].GripperPlacement)
+    path = os.path.join(WORK, "demo_preview.png")
+    view.saveImage(path, 900, 600, "White")
+    assert fingers_in_picture(path) >= 2, "the preview's fingers are not in the 3D view"
+    n = len(state["doc"].Objects)
+    panel.reject()
+    assert not panel.preview.shown() and len(state["doc"].Objects) == n
+    state["preview_design"] = design["id"]
+
+
 run([test_insert_the_best_design_around_the_handset]
-    + ([test_the_3d_view_shows_the_gripper_around_the_handset] if FreeCAD.GuiUp else []))
+    + ([test_the_3d_view_shows_the_gripper_around_the_handset, test_the_designs_panel_previews_a_picked_design]
+       if FreeCAD.GuiUp else []))

@@ -369,6 +369,25 @@ def test_fingers_without_a_sound_cad_tree_come_from_the_refined_stl():
     assert "differs from the STL's" in objs[1].Geometry, objs[1].Geometry
     left = [o.Label for o in doc.Objects[n:] if o.Label.endswith(("mount block", "riser"))]
     assert not left, left  # the failed rebuilds' features are removed
+    n = len(doc.Objects)
+    with env(FAKE_GRIPDESIGN_CAD="broken"):  # finger 2's tree cannot be built: that finger alone from its STL
+        objs = api.insert_design(doc, project, 1, box)
+    assert [f.Geometry.split(":")[0] for f in objs[1:]] == ["primitives (design.json cad)", "refined STL mesh",
+                                                             "primitives (design.json cad)"]
+    assert "Design 1 finger 2 cannot be built from design.json cad (TypeError" in objs[2].Geometry, objs[2].Geometry
+    assert not [o for o in doc.Objects[n:] if o.Label.startswith("Design 1 finger 2 ")]  # nothing left of its tree
+
+
+def test_a_body_piece_that_cannot_be_built_leaves_the_document_as_it_was():
+    project = new_project()
+    doc, box, cyl, cut = three_solids("BrokenBody")
+    api.add_parts(doc, [box], project)
+    names = [o.Name for o in doc.Objects]
+    with env(FAKE_GRIPDESIGN_CAD="broken-body"):
+        raises(lambda: api.insert_design(doc, project, 1, box),
+               "Design 1 housing cannot be built from design.json cad (design.json cad: a node has no known "
+               "primitive or operation (name, sphere))")
+    assert [o.Name for o in doc.Objects] == names
 
 
 def test_the_group_exports_to_step_as_solids():
@@ -452,6 +471,7 @@ run([
     test_insert_design_uses_the_global_placement,
     test_group_carries_template_checks_and_simulation,
     test_fingers_without_a_sound_cad_tree_come_from_the_refined_stl,
+    test_a_body_piece_that_cannot_be_built_leaves_the_document_as_it_was,
     test_the_group_exports_to_step_as_solids,
     test_cli_errors_become_one_line,
     test_missing_executable_is_a_clear_message,

@@ -214,7 +214,7 @@ def show_panel(project):
     doc = FreeCAD.ActiveDocument
     if doc is None:
         raise GripDesignError("open or create a document to insert designs into")
-    selected = [getattr(o, api.PART_PROPERTY, "") for o in Gui.Selection.getSelection()]
+    selected = [getattr(o, api.PART_PROPERTY, "") or api.part_name(o.Label) for o in Gui.Selection.getSelection()]
     if LAST_PANEL is not None:
         LAST_PANEL.close()  # its preview goes with it
     LAST_PANEL = DesignsPanel(doc, project, RESULTS[project], [s for s in selected if s])

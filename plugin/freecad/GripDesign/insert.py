@@ -123,12 +123,28 @@ def _colour(obj, rgb):
         view.DiffuseColor = [rgb]
 
 
+def build_errors():
+    """The exceptions a malformed or unbuildable CAD tree raises while it is built."""
+    import FreeCAD
+    import Part
+
+    return (GripDesignError, KeyError, TypeError, ValueError, IndexError, Part.OCCError, FreeCAD.Base.FreeCADError)
+
+
 class _Solid:
-    """One solid being inserted: its root feature and the objects made for it."""
+    """One solid being inserted: its root feature and the objects made for it. A tree that
+    cannot be built leaves nothing behind and raises GripDesignError naming why."""
 
     def __init__(self, builder, node, label, grip):
         start = len(builder.made)
-        self.root = builder.build(node, label)
+        try:
+            self.root = builder.build(node, label)
+        except build_errors() as exc:
+            for obj in reversed(builder.made[start:]):
+                builder.doc.removeObject(obj.Name)
+            del builder.made[start:]
+            why = exc.message if isinstance(exc, GripDesignError) else "%s: %s" % (type(exc).__name__, exc)
+            raise GripDesignError("%s cannot be built from design.json cad (%s)" % (label, why)) from None
         self.made = builder.made[start:]
         self.root.Placement = grip.multiply(self.root.Placement)
         self.root.Label = label
@@ -181,24 +197,27 @@ def _fingers(doc, data, folder, closed, tools, label):
     placement (closed_placements)."""
     trees = (data.get("cad") or {}).get("fingers") or []
     entries = _finger_entries(data, folder)
-    built = []
+    built, failed = [], {}
     for k, (path, rows) in enumerate(entries):
+        solid = None
         if k < len(trees) and rows is None:
-            builder = _csg.Builder(doc, tools)
-            built.append(_Solid(builder, trees[k], "%s finger %d" % (label, k + 1), closed[k]))
-        else:
-            built.append(None)
+            try:
+                solid = _Solid(_csg.Builder(doc, tools), trees[k], "%s finger %d" % (label, k + 1), closed[k])
+            except GripDesignError as exc:
+                failed[k] = exc.message
+        built.append(solid)
     if any(built):
         doc.recompute()
     out = []
     for k, ((path, rows), solid) in enumerate(zip(entries, built)):
         note = "primitives (design.json cad)"
+        why = failed.get(k) or (solid.problem(_stl_volume(path)) if solid is not None else None)
+        if solid is not None and why is None:
+            out.append((solid.root, note))
+            continue
         if solid is not None:
-            why = solid.problem(_stl_volume(path))
-            if why is None:
-                out.append((solid.root, note))
-                continue
             solid.remove(doc)
+        if why is not None:
             note = "refined STL mesh: the primitive rebuild failed, " + why
         elif k < len(trees):
             note = "refined STL mesh (the finger has its own transform)"
@@ -237,7 +256,19 @@ def _body(doc, data, grip, closed, tools, label):
 
 def insert_export(doc, project, design_id, obj, name, design, data, folder, find_part):
     """Build design `design_id` (design.json `data`, exported to `folder`) around part object
-    `obj` named `name`; returns [group, finger_1, finger_2, finger_3] (module docstring)."""
+    `obj` named `name`; returns [group, finger_1, finger_2, finger_3] (module docstring). On
+    any failure the objects made so far are removed again (the document is left as it was)."""
+    before = {o.Name for o in doc.Objects}
+    try:
+        return _insert(doc, project, design_id, obj, name, design, data, folder, find_part)
+    except BaseException:
+        for o in reversed(doc.Objects):
+            if o.Name not in before and doc.getObject(o.Name) is not None:
+                doc.removeObject(o.Name)
+        raise
+
+
+def _insert(doc, project, design_id, obj, name, design, data, folder, find_part):
     entry = next((p for p in data["parts"] if p.get("part") == name), None)
     if entry is None:
         known = ", ".join(str(p.get("part")) for p in data["parts"])

@@ -18,6 +18,9 @@ def _mesh_node(coin, path, rgb):
 
     points, facets = Mesh.Mesh(path).Topology
     sep = coin.SoSeparator()
+    hints = coin.SoShapeHints()  # outward, counter-clockwise triangles; sharp edges stay sharp
+    hints.vertexOrdering = coin.SoShapeHints.COUNTERCLOCKWISE
+    hints.creaseAngle = 0.5
     material = coin.SoMaterial()
     material.diffuseColor.setValue(*rgb)
     material.transparency.setValue(TRANSPARENCY)
@@ -28,7 +31,7 @@ def _mesh_node(coin, path, rgb):
     for tri in facets:
         index += [int(tri[0]), int(tri[1]), int(tri[2]), -1]
     faces.coordIndex.setValues(0, len(index), index)
-    for child in (material, coords, faces):
+    for child in (hints, material, coords, faces):
         sep.addChild(child)
     return sep, len(facets)
 
