@@ -18,9 +18,10 @@ EXPORT_HELP = (
     "directions inside the friction cones, travel, pads on the contacts, set forces that balance, fingers "
     "touch the parts only at the pads, open fingers clear the approach, fingers apart, one solid each) are "
     "the ones `gripdesign solve` runs; when no template passes nothing is written unless --force, and the "
-    "refusal names each template's failing checks and the best buildable design.\n\n"
+    "refusal names each template's failing checks and the best buildable design. --simulate then checks the "
+    "written fingers in MuJoCo (see `gripdesign simulate --help`).\n\n"
     "Example:  gripdesign export 1 --out jaws/\n\n"
-    "Example:  gripdesign export 3 --template centric3 --size 64"
+    "Example:  gripdesign export 3 --template centric3 --size 64 --simulate"
 )
 
 
@@ -70,16 +71,28 @@ def export(
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Output folder (created; must be new, empty or "
                                                                  "a previous export)."),
     force: bool = typer.Option(False, "--force", help="Write even when a check fails (design.json says which)."),
+    simulate: bool = typer.Option(False, "--simulate", help="Then check the export in MuJoCo (the sim extra)."),
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
     from gripdesign.store.demo import export_stored_design
 
+    if simulate:
+        from gripdesign.store.simulate import require_engine
+
+        require_engine()
     doc, target = export_stored_design(project, design_id, template=template, out=out, force=force, size=size)
+    if simulate:
+        from gripdesign.plugin.cli_simulate import print_phases, print_simulation, run_folder
+
+        doc["simulation"] = block = run_folder(project, target, as_json)
     if as_json:
         print_json(doc)
         return
     _summary(doc, target)
+    if simulate:
+        print_simulation(block)
+        print_phases(block)
 
 
 def templates(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.scales import RHO, TorqueScale, parse_scale
 
 TOML_NAME = "gripdesign.toml"
 MAX_CONTACTS = 5000  # C(5000, 3) = 2.1e10 triplets: beyond that nothing finishes
@@ -37,6 +38,7 @@ class GraspSettings:
     seed: int = 0
     finger_force_n: float = 100.0
     gravity: float = 9.81
+    torque_scale: TorqueScale = RHO  # engine.scales: "rho", "paper" or a length in mm
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,24 @@ class GripperLimits:
 
 
 @dataclass(frozen=True)
+class SimulateSettings:
+    """[simulate]: the physics check (docs/simulate.md). A part holds when it stays within slip_mm
+    and slip_deg of the fingers through every phase."""
+
+    slip_mm: float = 2.0
+    slip_deg: float = 5.0
+    density_kg_m3: float = 1000.0  # parts added without --mass
+    shake_accel: float = 9.81  # m/s^2, the shake of a part added without --accel
+    shake_hz: float = 4.0
+    concavity_mm: float = 0.25  # convex pieces reach at most this far beyond a part's or finger's surface
+    max_pieces: int = 64  # per mesh
+    decomposer: str = "cuts"  # "cuts" (exact plane cuts) or "coacd"
+
+
+DECOMPOSERS = ("cuts", "coacd")
+
+
+@dataclass(frozen=True)
 class Settings:
     grasp: GraspSettings = field(default_factory=GraspSettings)
     tolerances: Tolerances = field(
@@ -69,6 +89,7 @@ class Settings:
     label_margin: float = 0.10  # labelings admissible within this relative edge tolerance are stored
     gripper: GripperLimits = field(default_factory=GripperLimits)
     template_overrides: dict = field(default_factory=dict)  # {template name: {param: value}}
+    simulate: SimulateSettings = field(default_factory=SimulateSettings)
 
     def fcgs_shaping(self) -> dict:
         """The settings that shape a part's FCGS (its stored grasps and keys)."""
@@ -79,11 +100,13 @@ class Settings:
             "tolerances": self.tolerances.as_dict(), "label_margin": self.label_margin,
             "max_span_mm": self.gripper.max_span_mm,
             "min_finger_spacing_mm": self.gripper.min_finger_spacing_mm,
+            # only when not "rho", so that the digests of parts stored before the setting existed stay valid
+            **({} if g.torque_scale == RHO else {"torque_scale": g.torque_scale.setting}),
         }
 
 
 DEFAULT_TOML = """\
-# gripdesign project settings (DESIGN.md). Lengths in mm, angles in degrees,
+# gripdesign project settings (the README's Settings table). Lengths in mm, angles in degrees,
 # mass in kg, force in N. Every key is optional; these are the defaults.
 
 [grasp]
@@ -94,6 +117,8 @@ contacts_per_part = 400   # contact candidates sampled per part (paper: 400)
 seed = 0                  # seed of the contact sampling (same seed, same contacts)
 finger_force_n = 100.0    # total finger force F: q_part = max(q_min, m a / F)
 gravity = 9.81            # m/s^2, added to add-part --accel when --mass is given
+torque_scale = "rho"      # Q's torques: "rho" (/ the part's largest com-to-vertex distance, scale-free),
+                          # "paper" (the paper's N and N mm, edges n + mu t), or a length in mm (torque / L)
 
 [tolerances]
 # A configuration covers a part when some grasp of it is within these of it.
@@ -109,6 +134,18 @@ templates = ["centric3", "palm3"]  # allowed templates, preferred first (see `gr
 max_span_mm = 0.0         # longest contact-triangle edge the gripper reaches; 0 = off
 min_finger_spacing_mm = 0.0  # shortest edge the fingers' width allows; 0 = off
 
+[simulate]
+# The physics check (`gripdesign simulate`, docs/simulate.md): a part holds when it stays within
+# slip_mm and slip_deg of the fingers through every phase.
+slip_mm = 2.0             # largest slip of a contact point relative to its finger
+slip_deg = 5.0            # largest rotation of the part
+density_kg_m3 = 1000.0    # mass of parts added without --mass (water; PLA 1240, aluminium 2700)
+shake_accel = 9.81        # m/s^2, the shake of parts added without --accel (1 g)
+shake_hz = 4.0            # shake frequency, two cycles per axis
+concavity_mm = 0.25       # convex pieces reach at most this far beyond a surface
+max_pieces = 64           # convex pieces per mesh at most
+decomposer = "cuts"       # "cuts" (exact plane cuts) or "coacd"
+
 # Template parameters can be overridden per template, and a size pinned, e.g.
 # [template.centric3]
 # size = "64"             # else solve and export take the smallest size that builds
@@ -119,7 +156,7 @@ _SCHEMA = {
     "grasp": {
         "mu": (float, MIN_MU, 5.0), "cone_sides": (int, 3, 64), "q_min": (float, 0.0, 10.0),
         "contacts_per_part": (int, MIN_CONTACTS, MAX_CONTACTS), "seed": (int, 0, 2**63 - 1),
-        "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4),
+        "finger_force_n": (float, 1e-9, 1e9), "gravity": (float, 0.0, 1e4), "torque_scale": (TorqueScale, None, None),
     },
     "tolerances": {
         "eps_d_pct": (float, MIN_TOL, 100.0), "eps_gamma_deg": (float, MIN_TOL, 90.0),
@@ -130,11 +167,21 @@ _SCHEMA = {
         "templates": (list, None, None), "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
         "min_finger_spacing_mm": (float, 0.0, 1e7),
     },
+    "simulate": {
+        "slip_mm": (float, 1e-6, 1e4), "slip_deg": (float, 1e-6, 180.0), "density_kg_m3": (float, 1e-3, 1e5),
+        "shake_accel": (float, 0.0, 1e4), "shake_hz": (float, 0.1, 100.0), "concavity_mm": (float, 1e-3, 1e3),
+        "max_pieces": (int, 1, 1024), "decomposer": (str, None, None),
+    },
 }
 
 
 def _check_value(path: Path, key: str, value, spec):
     kind, lo, hi = spec
+    if kind is TorqueScale:
+        try:
+            return parse_scale(value)
+        except ValueError as exc:
+            raise GripError(f"setting {key}: {exc}", path) from None
     if kind is list:
         if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value) \
                 or len(set(value)) != len(value):
@@ -179,8 +226,9 @@ def parse_settings(path: Path, text: str) -> Settings:
         if key not in _SCHEMA and key != "template":
             if not isinstance(value, dict):
                 raise GripError(f"unknown top-level setting {key!r} (settings belong in [grasp], [tolerances], "
-                                "[gripper] or [template.NAME])", path)
-            raise GripError(f"unknown section [{key}] (known: grasp, tolerances, gripper, template.NAME)", path)
+                                "[gripper], [simulate] or [template.NAME])", path)
+            raise GripError(f"unknown section [{key}] (known: grasp, tolerances, gripper, simulate, template.NAME)",
+                            path)
     grasp = GraspSettings(**_section(path, data, "grasp"))
     tol = _section(path, data, "tolerances")
     auto = default_eps_angle(grasp.mu)
@@ -204,8 +252,12 @@ def parse_settings(path: Path, text: str) -> Settings:
     overrides = data.get("template", {})
     if not isinstance(overrides, dict) or not all(isinstance(v, dict) for v in overrides.values()):
         raise GripError("[template.NAME] sections must be tables of parameters", path)
+    sim = SimulateSettings(**_section(path, data, "simulate"))
+    if sim.decomposer not in DECOMPOSERS:
+        raise GripError(f"setting simulate.decomposer must be one of {', '.join(DECOMPOSERS)}, got {sim.decomposer!r}",
+                        path)
     return Settings(grasp=grasp, tolerances=tolerances, label_margin=margin, gripper=gripper,
-                    template_overrides=overrides)
+                    template_overrides=overrides, simulate=sim)
 
 
 def load_settings(project_dir: Path) -> Settings:

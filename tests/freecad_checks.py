@@ -99,10 +99,10 @@ def check_step_files(work: Path, tmp: Path) -> int:
     return len(rows)
 
 
-def demo_in_freecad(project, tmp: Path, gui: bool, shot=None) -> list:
+def demo_in_freecad(project, tmp: Path, gui: bool, shot=None, simulated=False) -> list:
     """Run tests/freecad/fc_demo.py (the demo's best design around the handset) on a demo
     project with the real CLI, headless or in the GUI (writing the screenshot to `shot`, else
-    into tmp); returns its checks after reading its STEP export back. To write the pictures of
+    into tmp); `simulated`: the demo ran its physics check, so the group must carry it; returns its checks after reading its STEP export back. To write the pictures of
     docs/freecad.md:  python -c "import sys; sys.path.insert(0, 'tests'); import freecad_checks as f;
     f.demo_in_freecad('/tmp/demo/project', f.Path('/tmp/fc'), True, 'docs/freecad_demo.png')"
     """
@@ -110,7 +110,7 @@ def demo_in_freecad(project, tmp: Path, gui: bool, shot=None) -> list:
 
     env = freecad_env(Path(tmp))
     env.update(GRIPDESIGN_EXE=real_gripdesign(), FC_DEMO_PROJECT=str(project),
-               FC_DEMO_HANDSET=str(example_file("phone_handset.stl")))
+               FC_DEMO_HANDSET=str(example_file("phone_handset.stl")), FC_DEMO_SIMULATED="1" if simulated else "0")
     if shot is not None:
         env["FC_DEMO_SHOT"] = str(Path(shot).absolute())
     checks = run_script(gui_argv("fc_demo.py") if gui else [FREECADCMD, str(HERE / "fc_demo.py")], env)

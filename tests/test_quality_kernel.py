@@ -11,9 +11,11 @@ byte-identical enumerations for any number of workers. tests/test_quality.py hol
 """
 from __future__ import annotations
 
-import hashlib
+import importlib.machinery
 import itertools
 import math
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +35,7 @@ from gripdesign.engine.quality import (
     contact_data,
     enumerate_fcgs,
     grasp_quality,
+    kept_decisions,
     pack,
     triplet_blocks,
     triplet_decisions,
@@ -354,10 +357,108 @@ def test_reference_twins_agree_on_a_clear_grasp():
     assert q > 0.05 and lp_force_closure(w) and abs(q - qhull_quality(w)) <= Q_TOL
 
 
-def test_qscan_source_is_pinned_by_the_kernel():
-    """engine._qkernel pins engine/_qscan.py's SHA-256: numba's cache checks only a function's own
-    source file, so a change to _qscan.py must come with an edit of _qkernel.py (this pin), which
-    recompiles the kernel functions that inline _qscan's."""
-    src = Path(K.__file__).with_name("_qscan.py").read_bytes()
-    assert hashlib.sha256(src).hexdigest() == K._QSCAN_SHA256, (
-        "engine/_qscan.py changed: set _QSCAN_SHA256 in engine/_qkernel.py to its new sha256")
+# ----------------------------------------------------------------------------- the compiled module
+def test_the_kernel_is_the_compiled_extension():
+    """engine._qkernel is the C extension `pip install .` builds (no Python fallback exists), running
+    its fastest copy for this CPU with the 5-sided copy for s = 5 (engine/_qlayout.h)."""
+    assert K.__file__.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)), K.__file__
+    assert K._kernel() == K._kernels()[-1] and K._kernel().endswith("/s5")
+    assert set(K._kernels()) <= {"baseline", "baseline/s5", "avx2", "avx2/s5"}
+
+
+@pytest.fixture
+def select():
+    """Run one test on a chosen compiled copy (K._select), restoring the choice after."""
+    before = K._kernel()
+    yield K._select
+    K._select(before)
+
+
+@pytest.mark.parametrize("name,sides,count_fc", [("sphere", 5, True), ("sphere", 5, False), ("bottle", 5, True),
+                                                 ("box", 5, False), ("phone_handset", 4, False),
+                                                 ("banana", 6, True)])
+def test_every_compiled_copy_gives_the_same_bits(parts, select, name, sides, count_fc):
+    """The kernel compiled for the baseline and for AVX2, for any pyramid and for 5 sides
+    (engine/_qlayout.h): byte-identical enumerations, decisions and Q, since none contracts into
+    fused multiply-adds. Without AVX2 on this CPU the baseline copies alone are compared."""
+    mesh = parts[name].mesh
+    c = sample_contacts(mesh, 90 if name == "sphere" else 120, 1)
+    cd = contact_data(c.points, c.normals, c.tangents, mesh.com, mesh.rho, MU, sides)
+    tris = _random_triplets(len(c), 3000, seed=2)
+    runs = {}
+    for which in K._kernels():
+        select(which)
+        en = enumerate_fcgs(cd, 0.05, workers=2, count_fc=count_fc)
+        val, fc = triplet_decisions(cd, tris, 0.1)
+        runs[which] = (en.triplets.tobytes(), en.quality.tobytes(), en.n_fc, val.tobytes(), fc.tobytes(),
+                       kept_decisions(cd, tris, 0.1).tobytes())
+    first = runs[K._kernels()[0]]
+    assert len(runs) >= 2 and all(r == first for r in runs.values()), {k: r == first for k, r in runs.items()}
+    assert len(first[1]) > 0
+
+
+def test_the_kernel_releases_the_gil(parts):
+    """While one thread runs a long _decide_block, another runs Python: the main thread gets on
+    well before the kernel call ends (a kernel holding the GIL would block it to the end)."""
+    part = Part(parts["sphere"].mesh, 160)
+    packed, s = pack(part.cd), part.cd.tips.shape[1]
+    n = len(part.contacts)
+    out_tri, out_q = np.empty((n * n * n // 6, 3), dtype=np.int32), np.empty(n * n * n // 6)
+    started, times = threading.Event(), {}
+
+    def kernel():
+        started.set()
+        times["start"] = time.perf_counter()
+        K._decide_block(0, n, 1, *packed, (1.0, 0.0, 0.0), 0.0, True, out_tri, out_q, *quality._block_scratch(s))
+        times["end"] = time.perf_counter()
+
+    worker = threading.Thread(target=kernel)
+    worker.start()
+    started.wait()
+    time.sleep(0.001)  # lets the worker enter the kernel (it releases the GIL there)
+    times["main"] = time.perf_counter()
+    worker.join()
+    assert times["end"] - times["start"] > 0.05, "the call is too short to tell"
+    assert times["main"] - times["start"] < 0.5 * (times["end"] - times["start"])
+
+
+def test_bad_arguments_raise_instead_of_reading_out_of_bounds(parts):
+    """The module checks dtype, layout, shapes and indices: a clear exception, never a crash."""
+    cd = parts["box"].cd
+    ru, fv, ft, ck, cos_a, sin_a = pack(cd)
+    s3, ss, tri = quality._block_scratch(cd.tips.shape[1])
+    n = ru.shape[0]
+    with pytest.raises(ValueError, match="sorted"):
+        kept_decisions(cd, np.array([[0, 1, n]]), 0.1)
+    with pytest.raises(ValueError):
+        triplet_quality(cd, np.array([[0, 1, -1]]))
+    with pytest.raises(ValueError):
+        K._decide_many(np.zeros((2, 3), dtype=np.int64), 0.1, ru, fv, ft, ck, cos_a, sin_a, s3, ss, tri,
+                       np.zeros(3), np.zeros(2, dtype=np.bool_))  # out_vals of the wrong length
+    with pytest.raises((TypeError, ValueError)):
+        K._decide_many(np.zeros((2, 3), dtype=np.int32), 0.1, ru, fv, ft, ck, cos_a, sin_a, s3, ss, tri,
+                       np.zeros(2), np.zeros(2, dtype=np.bool_))  # int32 triplets
+    with pytest.raises((TypeError, ValueError)):
+        K._poly_poly(np.array([0, 1, 2]), np.asfortranarray(np.repeat(ru, 2, axis=2))[:, :, ::2], fv, 0)
+    with pytest.raises(ValueError):
+        K._decide_block(0, n, 1, ru, fv, ft, ck, cos_a, sin_a, (1.0, 0.0, 0.0), 0.1, False,
+                        np.empty((n - 1, 3), dtype=np.int32), np.empty(n - 1), s3, ss, tri)  # cap < n
+    with pytest.raises(ValueError):
+        K._decide_block(0, n + 1, 1, ru, fv, ft, ck, cos_a, sin_a, (1.0, 0.0, 0.0), 0.1, False,
+                        np.empty((n, 3), dtype=np.int32), np.empty(n), s3, ss, tri)  # block past n
+    with pytest.raises(ValueError):
+        K._pev_one(np.array([0, 1, 2]), ru, fv, ft, ck, cos_a, s3, 6, 0, 0)  # no role assignment 6
+    with pytest.raises((TypeError, ValueError)):
+        K.triplet_q(np.array([0, 1, 2]), ru, fv, ft, ck, cos_a, 0.1, s3, ss, True)  # tri without its scratch
+    bad = tri.copy()
+    bad[K.HINTS] = 10 ** 6
+    with pytest.raises(ValueError):
+        K.triplet_q(bad, ru, fv, ft, ck, cos_a, 0.1, s3, ss, True)  # a remembered candidate out of range
+    ro = s3.copy()
+    ro.flags.writeable = False
+    with pytest.raises((TypeError, ValueError)):
+        K._geometry(np.array([0, 1, 2]), ru, ro)  # read-only scratch
+    big = np.zeros(48 + 20 * cd.tips.shape[1])  # scratch s3 and ss overlapping in memory
+    with pytest.raises(ValueError, match="shares memory"):
+        K._e3_one(np.array([0, 1, 2]), ru, fv, ft, ck, big[:48].reshape(16, 3), big[40:40 + ss.size].reshape(ss.shape),
+                  0, 0, 0)

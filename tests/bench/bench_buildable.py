@@ -56,7 +56,7 @@ def main(argv=None) -> int:
 
     contacts = args.contacts or (400 if args.family == "demo" else 250)
     proj = _project(args.family, contacts)
-    solve(proj, SolveRequest())  # warm: imports, numba, caches
+    solve(proj, SolveRequest())  # warm: imports and caches
     wanted = buildable.BUILDABLE_WANTED
     rows = {0: [], wanted: []}
     for _ in range(args.reps):

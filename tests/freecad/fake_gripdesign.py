@@ -23,7 +23,8 @@ Canned behaviour:
   (finger_box), and the gripper body: for palm3 a palm (an outline of lines
   and an arc, extruded, with a spigot and a hole: palm_volume()) and three
   slide boxes, else a housing cylinder and three base-jaw boxes (body_volumes());
-  design 1 also carries a "simulation" section, design 2 none;
+  design 1 also carries a "simulation" section, design 2 none (its stored simulation of
+  centric3 comes with the solve result);
   $FAKE_GRIPDESIGN_CAD=none leaves "cad" out (an older export), =wrong makes
   every finger's tree 1 mm taller than its STL, =broken gives finger 2's riser
   no size, =broken-body gives the first body piece an unknown primitive.
@@ -158,7 +159,17 @@ def body_trees(template):
     return out
 
 
-SIMULATION = {"holds": True, "parts": [{"part": "any", "held": True, "slip_mm": 0.4}]}
+#: design.json "simulation" of design 1 (the shape `gripdesign simulate` writes, cut down).
+SIMULATION = {"engine": "MuJoCo 3.1.6", "design_id": 1, "template": "palm3", "holds": True,
+              "actuator": {"kind": "pneumatic", "set_forces_n": [10.0, 11.0, 12.0]},
+              "parts": [{"part": "any", "holds": True, "held": True, "slip_mm": 0.4, "slip_deg": 0.25,
+                         "min_force_ratio": 1.8, "failed_phase": None, "reason": ""}]}
+#: the stored physics check `solve --json` / `designs --json` give design 2 (templates centric3).
+STORED_SIMULATIONS = [{"template": "centric3", "actuator": "electric", "holds": False, "created_at": "2026",
+                       "parts": [{"part": "any", "holds": False, "held": True, "slip_mm": 3.5, "slip_deg": 1.0,
+                                  "min_force_ratio": 1.0, "failed_phase": "shake",
+                                  "reason": "slips 3.50 mm / 1.00 deg by the end of shake", "mass_kg": 0.2,
+                                  "image": "sim_any.png"}]}]
 
 
 def write_png(path, rgb=(200, 120, 40), size=8):
@@ -263,7 +274,8 @@ def cmd_solve(args):
                      {"template": "palm3", "size": "8", "passed": did == 1, "failed": [] if did == 1 else
                       ["fingers_apart"], "margin_deg": 10.0}]
         designs.append({"id": did, "worst_q": worst, "features": dict(FEATURES, d=FEATURES["d"] + did),
-                        "parts": rows, "buildable": buildable})
+                        "parts": rows, "buildable": buildable,
+                        "simulations": STORED_SIMULATIONS if did == 2 else []})
     print(json.dumps({"designs": designs, "partial": [], "cover": [], "templates": ["centric3", "palm3"]}))
 
 

@@ -8,7 +8,8 @@ export of the group are checked (fc_design_checks; the STEP is read back with ca
 the test).  Under the GUI (xvfb-run freecad) it also writes a screenshot of the 3D view
 to $FC_DEMO_SHOT and checks it shows the gripper.  Environment: FC_TEST_DIR, FC_TEST_WORK,
 FC_TEST_RESULT, GRIPDESIGN_EXE, FC_DEMO_PROJECT (the demo's project folder), FC_DEMO_HANDSET
-(phone_handset.stl), FC_DEMO_SHOT (optional).
+(phone_handset.stl), FC_DEMO_SHOT (optional), FC_DEMO_SIMULATED ("1": the demo ran its
+physics check, so the inserted design must carry it).
 """
 import json
 import os
@@ -31,6 +32,21 @@ SHOT = os.environ.get("FC_DEMO_SHOT")
 state = {}
 
 
+def check_simulation(made, best, data, simulated):
+    """The demo simulated its export (gripdesign simulate's stored rows): the group and every
+    finger carry that physics check's verdict and one line per part; without it, nothing."""
+    runs = [r for r in best.get("simulations") or [] if r["template"] == data["template"]["name"]]
+    assert bool(runs) == simulated, (simulated, best.get("simulations"))
+    for obj in made:
+        if not simulated:
+            assert "SimulationHolds" not in obj.PropertiesList, obj.Label
+            continue
+        assert obj.SimulationHolds is runs[-1]["holds"] and obj.SimulationTemplate == data["template"]["name"]
+        lines = list(obj.SimulationResults)
+        for part in runs[-1]["parts"]:
+            assert any(line.startswith(part["part"] + ": " + ("holds" if part["holds"] else "FAILS"))
+                       for line in lines), (part, lines)
+
 def test_insert_the_best_design_around_the_handset():
     doc = FreeCAD.newDocument("Demo")
     handset = doc.addObject("Part::Feature", "Handset")
@@ -51,6 +67,7 @@ def test_insert_the_best_design_around_the_handset():
     solids = check_design(made, data, out, group.GripperPlacement.toMatrix(), handset, "phone_handset")
     kinds = [o.Piece for o in solids[3:]]
     assert kinds in (["palm", "slide", "slide", "slide"], ["base jaw", "base jaw", "base jaw", "housing"]), kinds
+    check_simulation(made, best, data, os.environ.get("FC_DEMO_SIMULATED") == "1")
     step = api.export_step(group, os.path.join(WORK, "demo_design.step"))
     record_step(step, [o.Shape.Volume for o in solids])
     state.update(doc=doc, group=group, handset=handset, data=data)

@@ -343,13 +343,26 @@ def test_group_carries_template_checks_and_simulation():
     assert (one.Template, one.TemplateKind, one.TemplateSize, one.Buildable) == ("palm3", "palm", "8", True)
     assert one.Checks == ["closing_in_cone: ok (margin 12.5 deg)", "jaw_travel: ok"], one.Checks
     assert list(one.SetForcesN) == [10.0, 11.0, 12.0] and one.ClosingMarginDeg == 12.5
-    assert one.SimulationHolds is True and "parts[any].slip_mm: 0.4" in one.SimulationResults, one.SimulationResults
+    assert one.SimulationHolds is True and one.SimulationTemplate == "palm3"
+    assert list(one.SimulationResults) == ["any: holds (slip 0.40 mm, 0.25 deg; least force ratio 1.80)",
+                                           "actuator: pneumatic", "engine: MuJoCo 3.1.6"], one.SimulationResults
     assert one.getGroupOfProperty("Checks") == "Buildability"
     assert one.getGroupOfProperty("SimulationHolds") == "Simulation"
     two = api.insert_design(doc, project, 2, "Box_1", template="centric3")[0]
     assert two.TemplateKind == "centric" and "TemplateSize" not in two.PropertiesList
     assert "SimulationHolds" not in two.PropertiesList and "SimulationResults" not in two.PropertiesList
     assert "SetForcesN" not in two.PropertiesList
+    # the stored physics check of the inserted template, from the solve result's design
+    stored = api.solve(project)["designs"][1]
+    three = api.insert_design(doc, project, 2, "Box_1", design=stored, template="centric3")
+    for obj in (three[0], three[1]):
+        assert obj.SimulationHolds is False and obj.SimulationTemplate == "centric3"
+        assert list(obj.SimulationResults) == [
+            "any: FAILS in shake: slips 3.50 mm / 1.00 deg by the end of shake "
+            "(slip 3.50 mm, 1.00 deg; least force ratio 1.00)", "actuator: electric"], obj.SimulationResults
+    # a template that was not simulated carries no result
+    four = api.insert_design(doc, project, 2, "Box_1", design=stored, template="palm3", force=True)[0]
+    assert "SimulationHolds" not in four.PropertiesList and "SimulationResults" not in four.PropertiesList
 
 
 def test_fingers_without_a_sound_cad_tree_come_from_the_refined_stl():

@@ -3,14 +3,11 @@
 ``design_props`` reads them from the solve result's design dict and the export's
 design.json: the design's id, part and Q values, the configuration, the template with its
 kind and size, the buildability verdict and every check, and the physics check's result when
-design.json has one (key "simulation"; nothing is shown otherwise).
+the design was simulated with the inserted template (design.json "simulation", else the
+stored result the solve result's design carries; nothing is shown otherwise).
 """
-import json
-
 #: The nine feature names of a configuration (angles rad, d mm).
 FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
-#: Keys of design.json "simulation" read as its overall verdict (the first one present that is a bool).
-SIMULATION_VERDICT_KEYS = ("holds", "held", "passed", "ok")
 _SIM_LINES_MAX = 200
 
 
@@ -45,7 +42,7 @@ def design_props(design_id, name, design, data, entry, project):
             if f in feats:
                 props.append(("Features", f, "App::PropertyFloat", float(feats[f]),
                               "configuration feature %s (%s)" % (f, "mm" if f == "d" else "rad")))
-    return props + _buildable_props(data) + simulation_props(data.get("simulation"))
+    return props + _buildable_props(data) + simulation_props(simulation_of(data, design))
 
 
 def _template_props(tmpl):
@@ -89,28 +86,44 @@ def _buildable_props(data):
     ]
 
 
-def _flatten(value, prefix, out):
-    if len(out) >= _SIM_LINES_MAX:
-        return
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _flatten(v, "%s.%s" % (prefix, k) if prefix else str(k), out)
-    elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-        for i, v in enumerate(value):
-            label = v.get("part") or v.get("name") or v.get("phase") or str(i + 1)
-            _flatten(v, "%s[%s]" % (prefix, label), out)
-    else:
-        out.append("%s: %s" % (prefix, json.dumps(value) if not isinstance(value, str) else value))
+def _sim_part_line(p):
+    """One part's physics check: "handset: holds (slip 0.12 mm, 0.30 deg; least force ratio 1.85)"."""
+    figures = []
+    if isinstance(p.get("slip_mm"), (int, float)) and isinstance(p.get("slip_deg"), (int, float)):
+        figures.append("slip %.2f mm, %.2f deg" % (p["slip_mm"], p["slip_deg"]))
+    if isinstance(p.get("min_force_ratio"), (int, float)):
+        figures.append("least force ratio %.2f" % p["min_force_ratio"])
+    state = "holds" if p.get("holds") else "FAILS in %s: %s" % (p.get("failed_phase") or "?", p.get("reason") or "")
+    return "%s: %s%s" % (p.get("part", "?"), state, " (%s)" % "; ".join(figures) if figures else "")
+
+
+def simulation_of(data, design):
+    """The physics check of the inserted template: design.json "simulation" (an export folder
+    `gripdesign simulate` ran on), else the stored one in the solve result's design
+    (``design["simulations"]``, the latest for this template); None when not simulated."""
+    name = (data.get("template") or {}).get("name") if isinstance(data.get("template"), dict) else None
+    sim = data.get("simulation")
+    if isinstance(sim, dict) and isinstance(sim.get("holds"), bool) and sim.get("template", name) == name:
+        return sim
+    stored = [s for s in (design or {}).get("simulations") or []
+              if isinstance(s, dict) and s.get("template") == name and isinstance(s.get("holds"), bool)]
+    return stored[-1] if stored else None
 
 
 def simulation_props(sim):
-    """The physics check's result (design.json "simulation") as properties; [] when absent."""
-    if not isinstance(sim, dict):
+    """The physics check's result as properties (docs/freecad.md); [] when not simulated."""
+    if not isinstance(sim, dict) or not isinstance(sim.get("holds"), bool):
         return []
-    verdict = next((sim[k] for k in SIMULATION_VERDICT_KEYS if isinstance(sim.get(k), bool)), None)
-    lines = []
-    _flatten(sim, "", lines)
-    return [("Simulation", "SimulationHolds", "App::PropertyBool", verdict,
+    lines = [_sim_part_line(p) for p in sim.get("parts") or [] if isinstance(p, dict)]
+    act = sim.get("actuator")
+    kind = act.get("kind") if isinstance(act, dict) else act
+    if kind:
+        lines.append("actuator: %s" % kind)
+    if sim.get("engine"):
+        lines.append("engine: %s" % sim["engine"])
+    return [("Simulation", "SimulationHolds", "App::PropertyBool", sim["holds"],
              "the physics check: every part held through every phase"),
-            ("Simulation", "SimulationResults", "App::PropertyStringList", lines or None,
-             "the physics check's figures (design.json simulation), one per line")]
+            ("Simulation", "SimulationTemplate", "App::PropertyString", str(sim["template"]) if sim.get("template")
+             else None, "the template the physics check simulated"),
+            ("Simulation", "SimulationResults", "App::PropertyStringList", lines[:_SIM_LINES_MAX] or None,
+             "the physics check per part (slip, least force ratio, or where and why it failed)")]
