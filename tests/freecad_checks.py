@@ -102,7 +102,8 @@ def check_step_files(work: Path, tmp: Path) -> int:
 def demo_in_freecad(project, tmp: Path, gui: bool, shot=None, simulated=False) -> list:
     """Run tests/freecad/fc_demo.py (the demo's best design around the handset) on a demo
     project with the real CLI, headless or in the GUI (writing the screenshot to `shot`, else
-    into tmp); `simulated`: the demo ran its physics check, so the group must carry it; returns its checks after reading its STEP export back. To write the pictures of
+    into tmp); `simulated`: the demo ran its physics check, so the group must carry it.
+    Returns its checks after reading its STEP export back. To write the pictures of
     docs/freecad.md:  python -c "import sys; sys.path.insert(0, 'tests'); import freecad_checks as f;
     f.demo_in_freecad('/tmp/demo/project', f.Path('/tmp/fc'), True, 'docs/freecad_demo.png')"
     """
