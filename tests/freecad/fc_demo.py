@@ -119,6 +119,8 @@ def test_the_designs_panel_previews_a_picked_design():
     Gui.Selection.addSelection(state["handset"])
     panel = commands.show_panel(PROJECT)
     assert panel.part_box.currentText() == "phone_handset"
+    physics = panel.table.item(0, 3).text()  # the demo's physics check of its best design
+    assert physics == api.physics_text(panel.designs[0]) and (physics != "-") == (os.environ.get("FC_DEMO_SIMULATED") == "1")
     row = min(1, panel.table.rowCount() - 1)
     panel.table.selectRow(row)  # the user picks a design: exported and drawn around the handset
     QtGui.QApplication.processEvents()

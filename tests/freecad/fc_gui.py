@@ -135,12 +135,14 @@ def test_solve_command_lists_designs_and_inserts_one():
     pump()
     panel = c.LAST_PANEL
     assert Gui.Control.activeDialog() and panel is not None
-    assert panel.table.rowCount() == 2 and panel.table.columnCount() == 7
+    assert panel.table.rowCount() == 2 and panel.table.columnCount() == 8
     assert panel.table.item(0, 0).text() == "1" and panel.table.item(0, 1).text() == "0.310"
-    heads = [panel.table.horizontalHeaderItem(i).text() for i in range(3)]
-    assert heads == ["Design", "Worst Q", "Buildable"], heads
+    heads = [panel.table.horizontalHeaderItem(i).text() for i in range(5)]
+    assert heads == ["Design", "Worst Q", "Buildable", "Physics", "d (mm)"], heads
     assert panel.table.item(0, 2).text() == "palm3 8"
     assert panel.table.item(1, 2).text() == "no: centric3 closing_in_cone; palm3 fingers_apart"
+    assert panel.table.item(0, 3).text() == "-"  # not simulated
+    assert panel.table.item(1, 3).text() == "centric3: fails any"  # the stored physics check
     assert panel.part_box.currentText() == "Cyl_2"  # the selected solid
     items = [panel.template_box.itemText(i) for i in range(panel.template_box.count())]
     assert items == [c.AUTO_TEMPLATE, "centric3", "palm3"], items

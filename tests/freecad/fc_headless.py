@@ -263,6 +263,11 @@ def test_insert_design_places_fingers_around_the_part():
     api.add_parts(doc, [box, cyl, cut], project)
     design = api.solve(project)["designs"][0]
     assert api.first_buildable(design) == "palm3" and api.buildable_text(design) == "palm3 8"
+    assert api.physics_text(design) == "-"
+    sims = [{"template": "palm3", "holds": True, "parts": [{"part": "a", "holds": True}]},
+            {"template": "centric3", "holds": False, "parts": [{"part": "a", "holds": True},
+                                                               {"part": "b", "holds": False}]}]
+    assert api.physics_text(dict(design, simulations=sims)) == "palm3: holds; centric3: fails b"
     n_before, n_calls = len(doc.Objects), len(log_calls(LOG))
     objs = api.insert_design(doc, project, design["id"], "Cyl_2", design=design)
     (export,) = calls_since(n_calls, "export")

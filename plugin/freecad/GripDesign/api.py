@@ -246,6 +246,16 @@ def buildable_text(design):
     return "no: " + "; ".join("%s %s" % (v["template"], (v.get("failed") or ["?"])[0]) for v in verdicts)
 
 
+def physics_text(design):
+    """The designs panel's physics cell: per template simulated (`gripdesign simulate`, the
+    stored results in ``design["simulations"]``), "holds" or the parts that fail; '-' when none."""
+    lines = []
+    for sim in (design or {}).get("simulations") or []:
+        failing = [p.get("part", "?") for p in sim.get("parts") or [] if not p.get("holds")]
+        lines.append("%s: %s" % (sim.get("template"), "fails " + ", ".join(failing) if failing else "holds"))
+    return "; ".join(lines) or "-"
+
+
 def export_design(project, design_id, out_dir, force=False, runner=None, template=None):
     """``gripdesign export ID -p PROJECT --out OUT [--template T] [--force]``; returns
     design.json as a dict. Without template the CLI takes the first template the project

@@ -289,7 +289,7 @@ class DesignsPanel:
                 "every part: %s." % (len(partial), ", ".join(str(c) for c in cover) or "none"))
 
     def _table(self):
-        heads = ["Design", "Worst Q", "Buildable", "d (mm)"] + ["Q " + p for p in self.parts]
+        heads = ["Design", "Worst Q", "Buildable", "Physics", "d (mm)"] + ["Q " + p for p in self.parts]
         table = QtGui.QTableWidget(len(self.designs), len(heads))
         table.setHorizontalHeaderLabels(heads)
         table.setSelectionBehavior(QtGui.QAbstractItemView.SelectRows)
@@ -298,7 +298,7 @@ class DesignsPanel:
         for row, design in enumerate(self.designs):
             verified = {p["part"]: p.get("verified_q") for p in design.get("parts", [])}
             cells = [str(design.get("id")), _fmt(design.get("worst_q")), api.buildable_text(design),
-                     _fmt(design.get("features", {}).get("d"), "%.2f")]
+                     api.physics_text(design), _fmt(design.get("features", {}).get("d"), "%.2f")]
             cells += [_fmt(verified.get(p)) for p in self.parts]
             for col, text in enumerate(cells):
                 table.setItem(row, col, QtGui.QTableWidgetItem(text))
