@@ -95,6 +95,21 @@ def test_solve_and_export_agree_on_every_design_of_the_demo(demo, tmp_path):
     assert_solve_and_export_agree(copy, tmp_path)
 
 
+def test_the_best_design_comes_into_freecad_around_the_handset(demo, tmp_path):
+    """Issue 18's "done when": in FreeCAD (headless and the GUI under Xvfb) the demo's best
+    design, inserted around the handset, brings the gripper body (palm and slides, or housing
+    and jaws) and three clean fingers, and its STEP export reads back as solids; the group
+    carries the demo's physics check when it ran one (tests/freecad/fc_demo.py)."""
+    from freecad_checks import FREECADCMD, demo_in_freecad
+
+    if FREECADCMD is None:
+        pytest.skip("FreeCAD not installed")
+    out, rep = demo
+    simulated = isinstance(rep.get("simulation"), dict) and "holds" in rep["simulation"]  # the [sim] extra
+    assert len(demo_in_freecad(out / "project", tmp_path / "headless", gui=False, simulated=simulated)) == 1
+    assert len(demo_in_freecad(out / "project", tmp_path / "gui", gui=True, simulated=simulated)) == 3  # + 3D view, panel
+
+
 PAPER_CONTACTS = 120  # the suite's reduced run of `demo --scale paper` (the demo uses 400)
 
 
