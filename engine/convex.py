@@ -37,6 +37,7 @@ from gripdesign.engine.errors import GripError
 INSTALL_HINT = "pip install 'gripdesign[sim]'"
 MIN_PIECE_MM3 = 1e-3  # a cut leaving a piece smaller than this is not taken
 _AXES = np.eye(3)
+_BLOCK_FLOATS = 1 << 15  # entries of one block of point-plane heights (256 KiB: the L2 cache)
 
 
 @dataclass(frozen=True)
@@ -60,19 +61,42 @@ def hull_equations(points: np.ndarray) -> np.ndarray:
 
 
 def _samples(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Surface points of a triangle mesh: its vertices, face centroids and edge midpoints."""
+    """(n,3) surface points of a triangle mesh, mm: its vertices, face centroids and edge
+    midpoints, each edge once (at its first occurrence in face order, edge (0,1), (1,2), (2,0))."""
     tri = vertices[faces]
-    mid = 0.5 * (tri + np.roll(tri, -1, axis=1)).reshape(-1, 3)
+    a, b = faces.reshape(-1), np.roll(faces, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b).astype(np.int64) * len(vertices) + np.maximum(a, b)
+    first = np.sort(np.unique(key, return_index=True)[1])
+    mid = 0.5 * (tri + np.roll(tri, -1, axis=1)).reshape(-1, 3)[first]
     return np.vstack([vertices, tri.mean(axis=1), mid])
 
 
-def concavity(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, np.ndarray]:
-    """(depth mm, the deepest point (3,)) of a closed mesh's surface below its hull boundary."""
-    eq = hull_equations(vertices)
+def deepest(points: np.ndarray, planes: np.ndarray, cap: float = np.inf) -> tuple[float, int]:
+    """(depth mm, its row) of the deepest of (n,3) points below (h,4) planes (n, d), n.x + d <= 0
+    inside: depth = -max_k (n_k.x + d_k), the first row of the largest depth. Computed in blocks
+    that fit the cache; it stops at the first block whose deepest point reaches ``cap`` (then the
+    depth returned is at least cap, a lower bound of the maximum)."""
+    normals, offsets = np.ascontiguousarray(planes[:, :3].T), planes[:, 3]
+    block = max(64, _BLOCK_FLOATS // max(1, len(planes)))
+    best, at = -np.inf, 0
+    for start in range(0, len(points), block):
+        height = points[start:start + block] @ normals
+        height += offsets
+        top = height.max(axis=1)
+        i = int(np.argmin(top))
+        if -top[i] > best:
+            best, at = float(-top[i]), start + i
+        if best >= cap:
+            break
+    return best, at
+
+
+def concavity(vertices: np.ndarray, faces: np.ndarray, cap: float = np.inf) -> tuple[float, np.ndarray]:
+    """(depth mm, the deepest point (3,)) of a closed mesh's surface samples below its hull
+    boundary; with ``cap``, possibly a lower bound once it reaches cap (``deepest``)."""
     pts = _samples(vertices, faces)
-    depth = -(pts @ eq[:, :3].T + eq[:, 3]).max(axis=1)
-    i = int(np.argmax(depth))
-    return max(0.0, float(depth[i])), pts[i]
+    depth, i = deepest(pts, hull_equations(vertices), cap)
+    return max(0.0, depth), pts[i]
 
 
 def _arrays(solid) -> tuple[np.ndarray, np.ndarray]:
@@ -98,18 +122,23 @@ def _bodies(solid) -> list:
 
 def _split(solid, vertices: np.ndarray, deep: np.ndarray):
     """The best cut of a piece: [(body, concavity, deepest point, vertices)] of the bodies on both
-    sides of it (a half may fall apart into several), or None when no plane cuts it."""
+    sides of it (a half may fall apart into several), or None when no plane cuts it. A plane is
+    dropped as soon as one of its bodies is at least as concave as the best plane's worst body
+    (branch and bound: the same plane wins as when every body of every plane is measured)."""
     best = None
     for n, off in _planes(vertices, deep):
         a, b = solid.split_by_plane([float(x) for x in n], off)
         if a.is_empty() or b.is_empty() or min(a.volume(), b.volume()) < MIN_PIECE_MM3:
             continue
+        bound = np.inf if best is None else best[0] - 1e-12
         bodies = []
         for s in _bodies(a) + _bodies(b):
             v, f = _arrays(s)
-            bodies.append((s, *concavity(v, f), v))
+            bodies.append((s, *concavity(v, f, bound), v))
+            if bodies[-1][1] >= bound:
+                break
         cost = max(x[1] for x in bodies)
-        if best is None or cost < best[0] - 1e-12:
+        if cost < bound:
             best = (cost, bodies)
     return None if best is None else best[1]
 
@@ -121,7 +150,8 @@ def cut_pieces(vertices: np.ndarray, faces: np.ndarray, tol_mm: float, max_piece
     heap, done, order = [], [], 0
     for solid in _bodies(to_manifold(vertices, faces)):
         v, f = _arrays(solid)
-        heap.append((-concavity(v, f)[0], order, solid, concavity(v, f)[1], v))
+        depth, deep = concavity(v, f)
+        heap.append((-depth, order, solid, deep, v))
         order += 1
     heapq.heapify(heap)
     while heap:
@@ -173,11 +203,7 @@ def surface_depth(vertices: np.ndarray, faces: np.ndarray, hulls: list[np.ndarra
     """Largest depth (mm) of a point of the mesh's surface (its samples) inside some piece's
     hull, below that hull's boundary: how far the pieces' hulls reach beyond the surface."""
     pts = _samples(np.asarray(vertices, dtype=np.float64), np.asarray(faces))
-    worst = 0.0
-    for h in hulls:
-        eq = hull_equations(h)
-        worst = max(worst, float((-(pts @ eq[:, :3].T + eq[:, 3]).max(axis=1)).max()))
-    return worst
+    return max([0.0] + [deepest(pts, hull_equations(h))[0] for h in hulls])
 
 
 def convex_pieces(vertices: np.ndarray, faces: np.ndarray, tol_mm: float, max_pieces: int = 64,
