@@ -44,6 +44,9 @@ def print_simulation(block: dict) -> None:
     for p in block["parts"]:
         if not p["holds"]:
             say(f"  {p['part']}: {p['reason']}")
+    dec = block["decomposition"]
+    say(f"  {block['seconds']:.1f} s: convex pieces {dec.get('seconds', 0):.1f} s (kept in <project>/cache/pieces), "
+        f"the sequence {sum(p['seconds'] for p in block['parts']):.1f} s")
     say("  wrote " + " ".join(x for p in block["parts"] for x in (p["image"], p["model"]))
         + f" in {block['folder']} ({block['parts'][0]['renderer'] if block['parts'] else ''})")
 

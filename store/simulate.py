@@ -151,19 +151,40 @@ def _save_pieces(path: Path, pieces) -> None:
     _atomic_write(path, buf.getvalue())
 
 
-def pieces_of(root: Path, mesh, tol: float, max_pieces: int, method: str):
-    """engine.convex.Pieces of a PartMesh, from the project's cache when computed before."""
-    from gripdesign.engine.convex import convex_pieces
-
-    path = root / CACHE_DIR / f"{_cache_key(mesh.vertices, mesh.faces, method, tol, max_pieces)}.npz"
-    found = _load_pieces(path) if path.is_file() else None
-    if found is None:
-        found = convex_pieces(mesh.vertices, mesh.faces, tol, max_pieces, method)
+def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: int | None = None, tick=None) -> list:
+    """engine.convex.Pieces of every (PartMesh, tol mm) job, in order: the cached ones read back, the
+    others (each distinct mesh once) computed by `workers` processes (default: this machine's cores),
+    the largest first, and cached. Each mesh's pieces depend on that mesh alone, so they do not
+    depend on the number of workers (tests/test_simulate.py)."""
+    keys = [_cache_key(m.vertices, m.faces, method, tol, max_pieces) for m, tol in jobs]
+    found = {k: _load_pieces(root / CACHE_DIR / f"{k}.npz") for k in dict.fromkeys(keys)}
+    todo = {k: job for k, job in zip(keys, jobs) if found[k] is None}
+    order = sorted(todo, key=lambda k: -len(todo[k][0].faces))
+    args = [(todo[k][0].vertices, todo[k][0].faces, todo[k][1], max_pieces, method) for k in order]
+    workers = min(len(args), workers or len(os.sched_getaffinity(0)))
+    for i, pieces in enumerate(_compute_pieces(args, workers)):
+        found[order[i]] = pieces
+        (tick or (lambda *a: None))("convex pieces", i + 1, len(args))
         try:
-            _save_pieces(path, found)
+            _save_pieces(root / CACHE_DIR / f"{order[i]}.npz", pieces)
         except OSError:  # a read-only project still simulates, without a cache
             pass
-    return found
+    return [found[k] for k in keys]
+
+
+def _compute_pieces(args: list, workers: int):
+    """engine.convex.convex_pieces(*a) for a in args, in order: here, or in `workers` spawned
+    processes (spawn, not fork: this process may hold DuckDB's and MuJoCo's threads)."""
+    from gripdesign.engine.convex import convex_pieces
+
+    if workers <= 1:
+        yield from (convex_pieces(*a) for a in args)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from pool.map(convex_pieces, *zip(*args))
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
@@ -180,7 +201,17 @@ def _atomic_write(path: Path, data: bytes) -> None:
 
 # ----------------------------------------------------------------------------- the scene
 
-def _scene(root: Path, exp: dict, act, mu: float, sim, tick):
+def _all_pieces(root: Path, exp: dict, sim, tick) -> tuple[list, object, list]:
+    """(pieces of the fingers, of the palm or None, of the parts) of a read-back export, computed
+    together (pieces_for: in parallel over the meshes not in the cache)."""
+    jobs = [(m, sim.concavity_mm) for m in exp["fingers"]] + [(m, sim.concavity_mm) for _, m, _ in exp["parts"]]
+    jobs += [(exp["palm"], FIXED_CONCAVITY_MM)] if exp["palm"] is not None else []
+    found = pieces_for(root, jobs, sim.max_pieces, sim.decomposer, tick=tick)
+    k = len(exp["fingers"])
+    return found[:k], (found[-1] if exp["palm"] is not None else None), found[k:k + len(exp["parts"])]
+
+
+def _scene(exp: dict, act, mu: float, finger_pieces: list, palm_pieces):
     """(SimScene, decomposition report {mesh: {...}}) of a read-back export."""
     from gripdesign.engine.simmodel import SimFinger, SimScene
 
@@ -188,19 +219,14 @@ def _scene(root: Path, exp: dict, act, mu: float, sim, tick):
     travel = doc["checks"]["jaw_travel"]
     stroke, reach = float(travel["stroke_mm"]), float(travel["travel_mm"])
     report, fingers, fixed, fixed_meshes = {}, [], [], []
-    todo = len(exp["fingers"]) + (exp["palm"] is not None) + len(exp["parts"])
-    for k, mesh in enumerate(exp["fingers"]):
-        tick("convex pieces", k, todo)
-        pieces = pieces_of(root, mesh, sim.concavity_mm, sim.max_pieces, sim.decomposer)
+    for k, (mesh, pieces) in enumerate(zip(exp["fingers"], finger_pieces)):
         report[doc["fingers"][k]] = _piece_report(pieces)
         fingers.append(SimFinger(pieces.hulls, mesh.vertices, mesh.faces,
                                  np.asarray(doc["jaws"][k]["closing_direction"], dtype=np.float64), -stroke,
                                  reach - stroke))
     if exp["palm"] is not None:
-        tick("convex pieces", len(fingers), todo)
-        pieces = pieces_of(root, exp["palm"], FIXED_CONCAVITY_MM, sim.max_pieces, sim.decomposer)
-        report[doc["palm"]] = _piece_report(pieces)
-        fixed.append(pieces.hulls)
+        report[doc["palm"]] = _piece_report(palm_pieces)
+        fixed.append(palm_pieces.hulls)
         fixed_meshes.append((exp["palm"].vertices, exp["palm"].faces))
     for v, f in exp["slides"]:  # boxes: their own hull
         fixed.append((np.asarray(v, dtype=np.float64),))
@@ -223,13 +249,12 @@ def _mass(row: dict, mesh, sim) -> tuple[float, str, float]:
     return mass, source, float(accel) if accel else sim.shake_accel
 
 
-def _sim_part(root: Path, entry: dict, mesh, transform, row: dict, sim):
+def _sim_part(entry: dict, mesh, pieces, transform, row: dict, sim):
     from gripdesign.engine.simmodel import SimPart
 
     inv = np.linalg.inv(transform)
     contacts = np.asarray(entry["points_gripper"], dtype=np.float64) @ inv[:3, :3].T + inv[:3, 3]
     mass, source, accel = _mass(row, mesh, sim)
-    pieces = pieces_of(root, mesh, sim.concavity_mm, sim.max_pieces, sim.decomposer)
     part = SimPart(entry["part"], pieces.hulls, mesh.vertices, mesh.faces, transform, mass, contacts,
                    np.asarray(entry["finger_stroke_mm"], dtype=np.float64), accel)
     return part, source, _piece_report(pieces)
@@ -356,6 +381,7 @@ class Prepared:
     scene: object
     force_source: str
     pieces: dict  # mesh name -> its convex pieces report
+    pieces_seconds: float  # wall seconds to read or compute them
     parts: list  # [(design.json part entry, engine.simmodel.SimPart, mass source)]
 
 
@@ -366,14 +392,16 @@ def prepare(project_dir, folder, progress=None, message=None) -> Prepared:
     root, settings, solve, exp, template, rows = _load(project_dir, folder, message)
     doc, sim = exp["doc"], settings.simulate
     act, force_source = actuator_of(template, doc, settings.grasp.finger_force_n)
-    scene, pieces = _scene(root, exp, act, settings.grasp.mu, sim, tick)
-    parts, gripper = [], len(exp["fingers"]) + (exp["palm"] is not None)
-    for i, (entry, mesh, transform) in enumerate(exp["parts"]):
-        tick("convex pieces", gripper + i, gripper + len(exp["parts"]))
-        part, mass_from, report = _sim_part(root, entry, mesh, transform, rows[int(entry["part_id"])], sim)
+    t0 = time.perf_counter()
+    finger_pieces, palm_pieces, part_pieces = _all_pieces(root, exp, sim, tick)
+    seconds = time.perf_counter() - t0
+    scene, pieces = _scene(exp, act, settings.grasp.mu, finger_pieces, palm_pieces)
+    parts = []
+    for (entry, mesh, transform), found in zip(exp["parts"], part_pieces):
+        part, mass_from, report = _sim_part(entry, mesh, found, transform, rows[int(entry["part_id"])], sim)
         pieces[entry["part"]] = report
         parts.append((entry, part, mass_from))
-    return Prepared(root, settings, solve, doc, folder, scene, force_source, pieces, parts)
+    return Prepared(root, settings, solve, doc, folder, scene, force_source, pieces, seconds, parts)
 
 
 def _run_parts(prep: Prepared, tick) -> list:
@@ -427,7 +455,8 @@ def simulate_folder(project_dir, folder, progress=None, message=None) -> dict:
         "parameters": {**prep.scene.params.as_dict(), "shake_hz": sim.shake_hz, "mu": prep.scene.mu,
                        "sequence": [{"phase": p.name, "seconds": p.duration} for p in sequence(sim.shake_hz)]},
         "decomposition": {"method": sim.decomposer, "concavity_mm": sim.concavity_mm, "max_pieces": sim.max_pieces,
-                          "fixed_concavity_mm": FIXED_CONCAVITY_MM, "meshes": prep.pieces},
+                          "fixed_concavity_mm": FIXED_CONCAVITY_MM, "meshes": prep.pieces,
+                          "seconds": round(prep.pieces_seconds, 3)},
         "parts": parts, "seconds": round(time.perf_counter() - t0, 3),
     }
     doc["simulation"] = block
