@@ -74,8 +74,9 @@ def _samples(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 def deepest(points: np.ndarray, planes: np.ndarray, cap: float = np.inf) -> tuple[float, int]:
     """(depth mm, its row) of the deepest of (n,3) points below (h,4) planes (n, d), n.x + d <= 0
     inside: depth = -max_k (n_k.x + d_k), the first row of the largest depth. Computed in blocks
-    that fit the cache; it stops at the first block whose deepest point reaches ``cap`` (then the
-    depth returned is at least cap, a lower bound of the maximum)."""
+    of rows that fit the cache (a matrix product per block: the same depths as one product of all
+    rows to rounding, 1e-12 mm); it stops at the first block whose deepest point reaches ``cap``
+    (then the depth returned is at least cap, a lower bound of the maximum)."""
     normals, offsets = np.ascontiguousarray(planes[:, :3].T), planes[:, 3]
     block = max(64, _BLOCK_FLOATS // max(1, len(planes)))
     best, at = -np.inf, 0

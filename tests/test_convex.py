@@ -1,8 +1,9 @@
 """Convex pieces for the physics check (engine/convex.py): exact partitions, bounded concavity.
 
-The slow twins: concavity against a per-point, per-facet loop; the pieces' union against the
-solid by volume (exact for cuts) and by point membership; mass properties against the box's
-closed form.
+The slow twins: concavity against a per-point, per-facet loop and against one full matrix of
+every sample and facet; the cuts against the exhaustive loop (tests/convex_reference.py: every
+body of every candidate plane measured); the pieces' union against the solid by volume (exact
+for cuts) and by point membership; mass properties against the box's closed form.
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ import trimesh
 from hypothesis import given, settings, strategies as st
 from scipy.spatial import ConvexHull
 
-from gripdesign.engine.convex import (concavity, convex_pieces, cut_pieces, hull_equations, mass_properties,
-                                      surface_depth)
+from convex_reference import exhaustive_cut_pieces, full_concavity, same_pieces
+from gripdesign.engine.convex import (concavity, convex_pieces, cut_pieces, deepest, hull_equations,
+                                      mass_properties, surface_depth)
 from gripdesign.engine.fingers import to_arrays
 
 
@@ -67,6 +69,39 @@ def test_concavity_matches_the_slow_loop(make):
     fast, deepest = concavity(v, f)
     assert fast == pytest.approx(_slow_concavity(v, f), abs=1e-9)
     assert fast > 0.5
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(st.integers(0, 10_000), st.integers(1, 3000), st.integers(4, 200), st.floats(-2.0, 5.0))
+def test_blocked_deepest_matches_the_full_matrix(seed, n, h, cap):
+    """Every block size and early stop: no cap gives the full matrix's depth (to rounding) at a
+    deepest row, the first of its ties; a cap gives the same below the cap, else at least the cap."""
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 3)) * 3.0
+    pts[rng.integers(0, n, size=n // 3)] = pts[0]  # ties: the first row must win
+    normals = rng.normal(size=(h, 3))
+    planes = np.column_stack([normals / np.linalg.norm(normals, axis=1, keepdims=True), -rng.uniform(1, 6, h)])
+    full = -(pts @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+    depth, row = deepest(pts, planes)
+    assert depth == pytest.approx(full.max(), abs=1e-12) and full[row] == pytest.approx(full.max(), abs=1e-12)
+    assert not np.array_equal(pts[row], pts[0]) or row == 0
+    capped = deepest(pts, planes, cap)[0]
+    assert capped == depth if depth < cap else cap <= capped <= depth
+
+
+@pytest.mark.parametrize("make", [_l_shape, _dimpled_pad])
+def test_concavity_is_the_deepest_of_all_samples(make):
+    v, f = make()
+    fast, at = concavity(v, f)
+    slow, slow_at = full_concavity(v, f)  # edge midpoints twice, no early stop
+    assert fast == slow and np.array_equal(at, slow_at)
+
+
+@pytest.mark.parametrize("make, tol, cap", [(_l_shape, 0.25, 64), (_dimpled_pad, 0.1, 64), (_dimpled_pad, 0.25, 64),
+                                            (_dimpled_pad, 0.01, 6)])
+def test_cuts_are_the_exhaustive_loops_pieces(make, tol, cap):
+    v, f = make()
+    assert same_pieces(cut_pieces(v, f, tol, cap), exhaustive_cut_pieces(v, f, tol, cap))
 
 
 def test_a_convex_mesh_is_its_own_single_piece(box_mesh, cylinder_mesh):
@@ -136,6 +171,7 @@ def test_random_box_unions_are_partitioned_exactly(boxes):
         v, f = _solid_arrays(piece)
         p = cut_pieces(v, f, 0.25, 64)
         _check_partition(v, f, p, 0.25)
+        assert same_pieces(p, exhaustive_cut_pieces(v, f, 0.25, 64))
 
 
 def test_mass_properties_of_a_box_match_the_closed_form():

@@ -121,6 +121,29 @@ def test_the_simulated_geometry_is_the_exported_geometry(simulated, twins, tmp_p
         simulate_folder(twins, bad)
 
 
+def test_the_pieces_do_not_depend_on_the_workers_or_the_cache(simulated, tmp_path):
+    """Every exported mesh's pieces: computed by 1 worker, by 2 spawned processes, read back from
+    the cache, and the exhaustive loop's (tests/convex_reference.py) are the same; a mesh given
+    twice is computed once. The exported fingers' pieces keep within the bound."""
+    from convex_reference import exhaustive_cut_pieces, same_pieces
+
+    from gripdesign.engine.convex import surface_depth
+    from gripdesign.store.simulate import CACHE_DIR, pieces_for
+
+    out, block = simulated
+    exp = read_export(out)
+    jobs = [(m, 0.25) for m in exp["fingers"]] + [(m, 0.25) for _, m, _ in exp["parts"]] + [(exp["fingers"][0], 0.25)]
+    one = pieces_for(tmp_path / "a", jobs, 64, "cuts", workers=1)
+    two = pieces_for(tmp_path / "b", jobs, 64, "cuts", workers=2)
+    cached = pieces_for(tmp_path / "b", jobs, 64, "cuts", workers=2)
+    assert len(list((tmp_path / "b" / CACHE_DIR).glob("*.npz"))) == len(jobs) - 1
+    for (mesh, tol), a, b, c in zip(jobs, one, two, cached):
+        assert same_pieces(a, b) and same_pieces(a, c)
+        assert a.concavity <= tol and surface_depth(mesh.vertices, mesh.faces, list(a.hulls)) <= tol
+    finger = exp["fingers"][0]
+    assert same_pieces(one[0], exhaustive_cut_pieces(finger.vertices, finger.faces, 0.25, 64))
+
+
 def test_simulating_again_gives_the_same_result(simulated, twins):
     out, block = simulated
     again = simulate_folder(twins, out)
