@@ -29,7 +29,7 @@ from gripdesign.engine.errors import GripError
 
 GENERATOR = "gripdesign simulate 1"
 CACHE_DIR = Path("cache") / "pieces"
-CUTS_VERSION = "2"  # bump when engine.convex's decomposition changes (invalidates the cache)
+CUTS_VERSION = "3"  # bump when engine.convex's decomposition or the cache format changes (invalidates the cache)
 FIXED_CONCAVITY_MM = 5.0  # palm and slide bodies: a part touches them only once it has failed
 IMBALANCE_NOTE = 0.05  # a net set force above this fraction of their sum is named in a failing part's reason
 
@@ -137,7 +137,7 @@ def _load_pieces(path: Path):
             n = int(z["n"])
             meta = json.loads(str(z["meta"]))
             return Pieces(tuple(z[f"p{i}"] for i in range(n)), float(meta["concavity"]), meta["method"],
-                          bool(meta["exact"]))
+                          bool(meta["exact"]), float(meta["depth"]))
     except (OSError, ValueError, KeyError, zipfile.BadZipFile):
         return None
 
@@ -145,7 +145,8 @@ def _load_pieces(path: Path):
 def _save_pieces(path: Path, pieces) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
-    meta = json.dumps({"concavity": pieces.concavity, "method": pieces.method, "exact": pieces.exact})
+    meta = json.dumps({"concavity": pieces.concavity, "method": pieces.method, "exact": pieces.exact,
+                       "depth": pieces.depth})
     arrays = {f"p{i}": h for i, h in enumerate(pieces.hulls)}
     np.savez(buf, n=np.array(len(pieces.hulls)), meta=np.array(meta), **arrays)
     _atomic_write(path, buf.getvalue())
@@ -235,8 +236,8 @@ def _scene(exp: dict, act, mu: float, finger_pieces: list, palm_pieces):
 
 
 def _piece_report(pieces) -> dict:
-    return {"pieces": len(pieces.hulls), "concavity_mm": round(pieces.concavity, 4), "method": pieces.method,
-            "exact_partition": pieces.exact}
+    return {"pieces": len(pieces.hulls), "concavity_mm": round(pieces.concavity, 4), "depth_mm": round(pieces.depth, 4),
+            "method": pieces.method, "exact_partition": pieces.exact}
 
 
 def _mass(row: dict, mesh, sim) -> tuple[float, str, float]:

@@ -6,8 +6,11 @@
 
 1. Convex pieces of every mesh of the demo's export (fingers, palm, parts), computed afresh:
    the mesh's own hull (what MuJoCo alone would collide), gripdesign's exact plane cuts
-   (engine.convex, simulate.concavity_mm) and CoACD at a threshold (--coacd, its default 0.05):
-   seconds, pieces, and the measured depth of the real surface inside the pieces' hulls (mm).
+   (engine.convex, simulate.concavity_mm), their slow twin (tests/convex_reference.py: every body
+   of every candidate plane measured; "same": the same pieces) and CoACD at a threshold (--coacd,
+   its default 0.05): seconds, pieces, and the measured depth of the real surface inside the
+   pieces' hulls (mm). Then the check's own decomposition (store.simulate.pieces_for, the palm at
+   its 5 mm bound) of all the meshes into an empty cache, by 1 and by 2 worker processes.
 2. Per part of the demo's design and of the cylinder twins (tests/export_cases.py, centric3):
    the sequence's wall and CPU seconds, steps and microseconds per step, with the defaults.
 3. The parameters (docs/simulate.md): each variant of engine.simmodel.SimParams against the
@@ -67,6 +70,9 @@ def twins_folder() -> tuple[Path, Path]:
 
 
 def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
+    sys.path.insert(0, str(HERE.parent))
+    from convex_reference import exhaustive_cut_pieces, same_pieces
+
     from gripdesign.engine.convex import coacd_pieces, concavity, convex_pieces, surface_depth
     from gripdesign.store.simulate import read_export
 
@@ -77,6 +83,7 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
     meshes += [(e["part"], m) for e, m, _ in exp["parts"]]
     print(f"\n1. convex pieces (concavity_mm {tol:g}; depth: the real surface inside the pieces' hulls, mm)")
     print(f"{'mesh':16s} {'faces':>6s} {'own hull depth':>15s} | {'cuts s':>7s} {'pieces':>6s} {'depth':>6s}"
+          + f" | {'twin s':>7s} {'same':>5s}"
           + (f" | {f'coacd {coacd:g} s':>12s} {'pieces':>6s} {'depth':>6s}" if coacd else ""))
     for name, m in meshes:
         own = concavity(m.vertices, m.faces)[0]
@@ -84,12 +91,31 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
         cuts = convex_pieces(m.vertices, m.faces, tol, 64, "cuts")
         t_cuts = time.perf_counter() - t0
         row = f"{name:16s} {len(m.faces):6d} {own:15.2f} | {t_cuts:7.2f} {len(cuts.hulls):6d} {cuts.depth:6.2f}"
+        t0 = time.perf_counter()
+        twin = convex_pieces(m.vertices, m.faces, tol, 64, "cuts") if cuts.method == "hull" else \
+            exhaustive_cut_pieces(m.vertices, m.faces, tol, 64)
+        row += f" | {time.perf_counter() - t0:7.2f} {str(same_pieces(cuts, twin)):>5s}"
         if coacd:
             t0 = time.perf_counter()
             co = coacd_pieces(m.vertices, m.faces, coacd, 64)
             t_co = time.perf_counter() - t0
             row += f" | {t_co:12.2f} {len(co.hulls):6d} {surface_depth(m.vertices, m.faces, list(co.hulls)):6.2f}"
         print(row, flush=True)
+    check_pieces(exp, tol)
+
+
+def check_pieces(exp: dict, tol: float) -> None:
+    """Wall seconds of the check's decomposition of every mesh into an empty cache, 1 and 2 workers."""
+    from gripdesign.store.simulate import FIXED_CONCAVITY_MM, pieces_for
+
+    jobs = [(m, tol) for m in exp["fingers"]] + [(m, tol) for _, m, _ in exp["parts"]]
+    jobs += [(exp["palm"], FIXED_CONCAVITY_MM)] if exp["palm"] is not None else []
+    for workers in (1, 2):
+        with tempfile.TemporaryDirectory() as root:
+            t0 = time.perf_counter()
+            pieces_for(Path(root), jobs, 64, "cuts", workers=workers)
+            print(f"the check's {len(jobs)} meshes, {workers} worker{'s' * (workers > 1)}: "
+                  f"{time.perf_counter() - t0:.2f} s wall (load {_load()})", flush=True)
 
 
 def _run(prep, params, label: str) -> list[dict]:
