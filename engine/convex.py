@@ -132,15 +132,16 @@ def _split(solid, vertices: np.ndarray, deep: np.ndarray):
         if a.is_empty() or b.is_empty() or min(a.volume(), b.volume()) < MIN_PIECE_MM3:
             continue
         bound = np.inf if best is None else best[0] - 1e-12
-        bodies = []
-        for s in _bodies(a) + _bodies(b):
-            v, f = _arrays(s)
-            bodies.append((s, *concavity(v, f, bound), v))
-            if bodies[-1][1] >= bound:
+        parts = _bodies(a) + _bodies(b)
+        bodies = {}
+        for i in sorted(range(len(parts)), key=lambda i: -parts[i].volume()):  # the largest first: it prunes sooner
+            v, f = _arrays(parts[i])
+            bodies[i] = (parts[i], *concavity(v, f, bound), v)
+            if bodies[i][1] >= bound:
                 break
-        cost = max(x[1] for x in bodies)
+        cost = max(x[1] for x in bodies.values())
         if cost < bound:
-            best = (cost, bodies)
+            best = (cost, [bodies[i] for i in range(len(parts))])
     return None if best is None else best[1]
 
 
