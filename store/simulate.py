@@ -183,9 +183,16 @@ def _compute_pieces(args: list, workers: int):
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        yield from pool.map(convex_pieces, *zip(*args))
+    done = 0
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for pieces in pool.map(convex_pieces, *zip(*args)):
+                done += 1
+                yield pieces
+    except BrokenProcessPool:  # no workers here (an embedding interpreter, a script without a __main__ guard)
+        yield from (convex_pieces(*a) for a in args[done:])
 
 
 def _atomic_write(path: Path, data: bytes) -> None:

@@ -24,7 +24,18 @@ def full_concavity(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray]:
     return max(0.0, depth), pts[i]
 
 
-def _split(solid, v: np.ndarray, deep: np.ndarray):
+def matrix_concavity(v: np.ndarray, f: np.ndarray) -> tuple[float, np.ndarray]:
+    """full_concavity as one matrix product of all samples and facets (the first version's measure,
+    for the benchmark: the same depths to rounding)."""
+    eq = convex.hull_equations(v)
+    tri = v[f]
+    pts = np.vstack([v, tri.mean(axis=1), 0.5 * (tri + np.roll(tri, -1, axis=1)).reshape(-1, 3)])
+    depth = -(pts @ eq[:, :3].T + eq[:, 3]).max(axis=1)
+    i = int(np.argmax(depth))
+    return max(0.0, float(depth[i])), pts[i]
+
+
+def _split(solid, v: np.ndarray, deep: np.ndarray, measure):
     best = None
     for n, off in convex._planes(v, deep):
         a, b = solid.split_by_plane([float(x) for x in n], off)
@@ -33,19 +44,21 @@ def _split(solid, v: np.ndarray, deep: np.ndarray):
         bodies = []
         for s in convex._bodies(a) + convex._bodies(b):
             sv, sf = convex._arrays(s)
-            bodies.append((s, *full_concavity(sv, sf), sv))
+            bodies.append((s, *measure(sv, sf), sv))
         cost = max(x[1] for x in bodies)
         if best is None or cost < best[0] - 1e-12:
             best = (cost, bodies)
     return None if best is None else best[1]
 
 
-def exhaustive_cut_pieces(v: np.ndarray, f: np.ndarray, tol: float, max_pieces: int) -> convex.Pieces:
-    """engine.convex.cut_pieces, the slow way (module docstring)."""
+def exhaustive_cut_pieces(v: np.ndarray, f: np.ndarray, tol: float, max_pieces: int,
+                          measure=full_concavity) -> convex.Pieces:
+    """engine.convex.cut_pieces, the slow way (module docstring), with a concavity `measure`."""
     heap, done, order = [], [], 0
     for solid in convex._bodies(to_manifold(v, f)):
         sv, sf = convex._arrays(solid)
-        heap.append((-full_concavity(sv, sf)[0], order, solid, full_concavity(sv, sf)[1], sv))
+        depth, deep = measure(sv, sf)
+        heap.append((-depth, order, solid, deep, sv))
         order += 1
     heapq.heapify(heap)
     while heap:
@@ -53,7 +66,7 @@ def exhaustive_cut_pieces(v: np.ndarray, f: np.ndarray, tol: float, max_pieces: 
         if -neg <= tol or len(done) + len(heap) + 1 >= max_pieces:
             done.append((-neg, pv))
             continue
-        halves = _split(piece, pv, deep)
+        halves = _split(piece, pv, deep, measure)
         if halves is None:
             done.append((-neg, pv))
             continue

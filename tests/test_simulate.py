@@ -144,6 +144,32 @@ def test_the_pieces_do_not_depend_on_the_workers_or_the_cache(simulated, tmp_pat
     assert same_pieces(one[0], exhaustive_cut_pieces(finger.vertices, finger.faces, 0.25, 64))
 
 
+def test_the_pieces_are_computed_here_when_no_worker_can_start(simulated, tmp_path, monkeypatch):
+    """A pool that breaks after its first mesh (an interpreter that cannot spawn workers): the rest
+    are computed in this process, the same pieces."""
+    import concurrent.futures
+    from concurrent.futures.process import BrokenProcessPool
+
+    from convex_reference import same_pieces
+
+    from gripdesign.store.simulate import pieces_for
+
+    class Breaks(concurrent.futures.ThreadPoolExecutor):
+        def __init__(self, workers, mp_context=None):
+            super().__init__(workers)
+
+        def map(self, fn, *iterables):
+            yield next(iter(super().map(fn, *iterables)))
+            raise BrokenProcessPool("no workers")
+
+    exp = read_export(simulated[0])
+    jobs = [(m, 0.25) for m in exp["fingers"]]
+    want = pieces_for(tmp_path / "a", jobs, 64, "cuts", workers=1)
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", Breaks)
+    got = pieces_for(tmp_path / "b", jobs, 64, "cuts", workers=2)
+    assert all(same_pieces(a, b) for a, b in zip(want, got))
+
+
 def test_simulating_again_gives_the_same_result(simulated, twins):
     out, block = simulated
     again = simulate_folder(twins, out)

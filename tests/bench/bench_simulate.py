@@ -6,8 +6,9 @@
 
 1. Convex pieces of every mesh of the demo's export (fingers, palm, parts), computed afresh:
    the mesh's own hull (what MuJoCo alone would collide), gripdesign's exact plane cuts
-   (engine.convex, simulate.concavity_mm), their slow twin (tests/convex_reference.py: every body
-   of every candidate plane measured; "same": the same pieces) and CoACD at a threshold (--coacd,
+   (engine.convex, simulate.concavity_mm), the first version's loop (tests/convex_reference.py:
+   every body of every candidate plane measured, one matrix of all samples and facets each;
+   "same": the same pieces) and CoACD at a threshold (--coacd,
    its default 0.05): seconds, pieces, and the measured depth of the real surface inside the
    pieces' hulls (mm). Then the check's own decomposition (store.simulate.pieces_for, the palm at
    its 5 mm bound) of all the meshes into an empty cache, by 1 and by 2 worker processes.
@@ -71,7 +72,7 @@ def twins_folder() -> tuple[Path, Path]:
 
 def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
     sys.path.insert(0, str(HERE.parent))
-    from convex_reference import exhaustive_cut_pieces, same_pieces
+    from convex_reference import exhaustive_cut_pieces, matrix_concavity, same_pieces
 
     from gripdesign.engine.convex import coacd_pieces, concavity, convex_pieces, surface_depth
     from gripdesign.store.simulate import read_export
@@ -83,7 +84,7 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
     meshes += [(e["part"], m) for e, m, _ in exp["parts"]]
     print(f"\n1. convex pieces (concavity_mm {tol:g}; depth: the real surface inside the pieces' hulls, mm)")
     print(f"{'mesh':16s} {'faces':>6s} {'own hull depth':>15s} | {'cuts s':>7s} {'pieces':>6s} {'depth':>6s}"
-          + f" | {'twin s':>7s} {'same':>5s}"
+          + f" | {'first s':>7s} {'same':>5s}"
           + (f" | {f'coacd {coacd:g} s':>12s} {'pieces':>6s} {'depth':>6s}" if coacd else ""))
     for name, m in meshes:
         own = concavity(m.vertices, m.faces)[0]
@@ -93,7 +94,7 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
         row = f"{name:16s} {len(m.faces):6d} {own:15.2f} | {t_cuts:7.2f} {len(cuts.hulls):6d} {cuts.depth:6.2f}"
         t0 = time.perf_counter()
         twin = convex_pieces(m.vertices, m.faces, tol, 64, "cuts") if cuts.method == "hull" else \
-            exhaustive_cut_pieces(m.vertices, m.faces, tol, 64)
+            exhaustive_cut_pieces(m.vertices, m.faces, tol, 64, matrix_concavity)
         row += f" | {time.perf_counter() - t0:7.2f} {str(same_pieces(cuts, twin)):>5s}"
         if coacd:
             t0 = time.perf_counter()
