@@ -10,7 +10,9 @@ given as a union of convex pieces (docs/simulate.md, "Convex pieces"). Two decom
   A piece's split plane is the best, by the larger concavity of the two halves, of the
   planes through its deepest point normal to the coordinate and principal axes and of its
   principal mid-planes (the cut-at-the-deepest-point rule of approximate convex
-  decomposition: Lien and Amato, "Approximate convex decomposition of polyhedra", 2007).
+  decomposition: Lien and Amato, "Approximate convex decomposition of polyhedra", 2007),
+  found by branch and bound (a plane is dropped once one of its bodies is as concave as the best
+  plane's worst): the same plane as measuring every body, faster (docs/simulate.md).
 - "coacd": CoACD (Wei et al., "Approximate Convex Decomposition for 3D Meshes with
   Collision-Aware Concavity and Tree Search", SIGGRAPH 2022) at a concavity threshold, with
   a fixed seed. Measured slower by 5-50x on exported fingers and without a bound in mm
