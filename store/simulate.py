@@ -162,7 +162,7 @@ def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: in
     todo = {k: job for k, job in zip(keys, jobs) if found[k] is None}
     order = sorted(todo, key=lambda k: -len(todo[k][0].faces))
     args = [(todo[k][0].vertices, todo[k][0].faces, todo[k][1], max_pieces, method) for k in order]
-    workers = min(len(args), workers or len(os.sched_getaffinity(0)))
+    workers = min(len(args), workers or _cores())
     for i, pieces in enumerate(_compute_pieces(args, workers)):
         found[order[i]] = pieces
         (tick or (lambda *a: None))("convex pieces", i + 1, len(args))
@@ -171,6 +171,11 @@ def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: in
         except OSError:  # a read-only project still simulates, without a cache
             pass
     return [found[k] for k in keys]
+
+
+def _cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS has one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _compute_pieces(args: list, workers: int):
