@@ -17,6 +17,7 @@ import io
 import json
 import math
 import os
+import sys
 import tempfile
 import time
 import zipfile
@@ -154,7 +155,7 @@ def _save_pieces(path: Path, pieces) -> None:
 
 def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: int | None = None, tick=None) -> list:
     """engine.convex.Pieces of every (PartMesh, tol mm) job, in order: the cached ones read back, the
-    others (each distinct mesh once) computed by `workers` processes (default: this machine's cores),
+    others (each distinct mesh once) computed by `workers` processes (default: ``default_workers``),
     the largest first, and cached. Each mesh's pieces depend on that mesh alone, so they do not
     depend on the number of workers (tests/test_simulate.py)."""
     keys = [_cache_key(m.vertices, m.faces, method, tol, max_pieces) for m, tol in jobs]
@@ -162,7 +163,7 @@ def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: in
     todo = {k: job for k, job in zip(keys, jobs) if found[k] is None}
     order = sorted(todo, key=lambda k: -len(todo[k][0].faces))
     args = [(todo[k][0].vertices, todo[k][0].faces, todo[k][1], max_pieces, method) for k in order]
-    workers = min(len(args), workers or _cores())
+    workers = min(len(args), workers or default_workers())
     for i, pieces in enumerate(_compute_pieces(args, workers)):
         found[order[i]] = pieces
         (tick or (lambda *a: None))("convex pieces", i + 1, len(args))
@@ -173,8 +174,12 @@ def pieces_for(root: Path, jobs: list, max_pieces: int, method: str, workers: in
     return [found[k] for k in keys]
 
 
-def _cores() -> int:
-    """The cores this process may run on (its CPU affinity where the OS has one)."""
+def default_workers() -> int:
+    """Worker processes for the convex pieces: inside the `gripdesign` command the cores this process
+    may run on; 1 (none spawned) elsewhere, since a spawned worker first re-runs the caller's main
+    module (a script without an ``if __name__ == "__main__"`` guard, an embedding interpreter)."""
+    if Path(getattr(sys.modules.get("__main__"), "__file__", None) or "").name != "gripdesign":
+        return 1
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
