@@ -170,6 +170,22 @@ def test_the_pieces_are_computed_here_when_no_worker_can_start(simulated, tmp_pa
     assert all(same_pieces(a, b) for a, b in zip(want, got))
 
 
+def test_worker_processes_only_inside_the_command(monkeypatch):
+    """The gripdesign command's main module is safe to re-run in a spawned worker; a caller's is not known to be."""
+    import os
+    import types
+
+    from gripdesign.store.simulate import default_workers
+
+    monkeypatch.setitem(sys.modules, "__main__", types.SimpleNamespace(__file__="/home/u/script.py"))
+    assert default_workers() == 1
+    monkeypatch.setitem(sys.modules, "__main__", types.SimpleNamespace())
+    assert default_workers() == 1
+    monkeypatch.setitem(sys.modules, "__main__", types.SimpleNamespace(__file__="/venv/bin/gripdesign"))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert default_workers() == cores
+
+
 def test_simulating_again_gives_the_same_result(simulated, twins):
     out, block = simulated
     again = simulate_folder(twins, out)
