@@ -36,7 +36,14 @@ Every check takes report=False to leave out (NaN) the figures that decide nothin
 (distances of what does not collide, the pads' overlaps): a solve judging many designs
 needs only the verdict, an export writes the whole report; the verdicts are the same.
 Overlaps and distances skip the boolean when the solids' bounding boxes show the answer
-(apart: no overlap; farther than GAP_SEARCH: that cap).
+(apart: no overlap; farther than GAP_SEARCH: that cap). Before any boolean, the convex
+pieces a solid is the union of (a finger's blocks, beams and pad, their sweeps, a slide's
+box) are tested against the other solid's vertices by a separating plane (``Convex``,
+``separation``): a face plane of a convex piece with every vertex of the other solid beyond
+it by delta > SEPARATED proves the two apart by at least delta (the other solid lies in the
+convex hull of its vertices), so the overlap is exactly 0 and the distance at least delta.
+That is a conservative prefilter: when no plane separates, the exact boolean decides (the
+tests compare both on random, adversarial and near-touching poses).
 """
 from __future__ import annotations
 
@@ -50,6 +57,78 @@ from gripdesign.engine.fingers import Finger, manifold_module
 VOLUME_TOL = 1e-2  # mm^3: intersection volumes below this count as touching, not colliding
 GAP_SEARCH = 10.0  # mm: min_gap searches this far; larger gaps are reported as this value
 GAP_TOL = 1e-6  # mm: a body gap this far below the clearance still keeps it (rounding)
+
+
+SEPARATED = 1e-9  # mm: a separating plane must clear the other solid by more than this to count
+
+
+class Convex:
+    """A convex Manifold with its vertices (V,3) and outward face planes (F,3) normals, (F,)
+    offsets (mm): the solid lies in n . x <= d for every face, d grown by the largest rounding
+    excess of its own vertices so that the inclusion holds in floating point too."""
+
+    __slots__ = ("solid", "verts", "normals", "offsets")
+
+    def __init__(self, solid, planes: tuple | None = None):
+        if planes is not None:  # a moved copy (Convex.moved): the arrays are given
+            self.solid, (self.verts, self.normals, self.offsets) = solid, planes
+            return
+        mesh = solid.to_mesh64()
+        verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+        tri = verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        norm = np.linalg.norm(n, axis=1)
+        keep = norm > 1e-12
+        n = n[keep] / norm[keep, None]
+        d = np.einsum("fc,fc->f", n, tri[keep, 0])
+        _, first = np.unique(np.round(np.column_stack([n, d]), 9), axis=0, return_index=True)
+        n, d = n[np.sort(first)], d[np.sort(first)]  # coplanar triangles: one plane
+        self.solid, self.verts, self.normals = solid, verts, n
+        self.offsets = d + np.maximum(0.0, (verts @ n.T - d).max(axis=0)) if len(verts) else d
+
+    def moved(self, shift: np.ndarray) -> "Convex":
+        """The piece translated by shift (3,) mm (its arrays moved exactly, its solid lazily)."""
+        shift = np.asarray(shift, dtype=np.float64)
+        return Convex(self.solid.translate([float(v) for v in shift]),
+                      (self.verts + shift, self.normals, self.offsets + self.normals @ shift))
+
+
+def separation(piece: Convex, verts: np.ndarray) -> float:
+    """mm: the largest clearance by which one face plane of the convex piece has every point of
+    `verts` (V,3) beyond it, a lower bound of the distance from the piece to any solid inside
+    the hull of verts when positive (<= 0 proves nothing)."""
+    if not len(verts) or not len(piece.offsets):
+        return -math.inf
+    return float(((verts @ piece.normals.T) - piece.offsets).min(axis=0).max())
+
+
+def pieces_apart(pieces: list, verts: np.ndarray) -> float:
+    """mm: a lower bound of the distance from the union of the convex pieces to any solid
+    inside the hull of verts (V,3), or -inf when some piece is not separated from it."""
+    least = math.inf
+    for piece in pieces:
+        sep = separation(piece, verts)
+        if sep <= SEPARATED:
+            return -math.inf
+        least = min(least, sep)
+    return least
+
+
+def convex_apart(a: list, b: list) -> bool:
+    """Whether two unions of convex pieces (lists of Convex) are proven apart: every pair of
+    pieces separated by a face plane of one of the two."""
+    return all(separation(p, q.verts) > SEPARATED or separation(q, p.verts) > SEPARATED for p in a for q in b)
+
+
+def vertices(solid) -> np.ndarray:
+    """(V,3) mm the vertices of a Manifold (the solid lies in their convex hull)."""
+    return np.asarray(solid.to_mesh64().vert_properties, dtype=np.float64)[:, :3]
+
+
+def union(pieces: list):
+    """The union of Convex pieces as one Manifold (lazy: evaluated on first use)."""
+    m3 = manifold_module()
+    return m3.Manifold.batch_boolean([p.solid for p in pieces], m3.OpType.Add)
 
 
 def box_distance(a, b) -> float:
@@ -83,31 +162,51 @@ def opened(solid, opening: np.ndarray, stroke: float):
 
 def swept(pieces, opening: np.ndarray, stroke: float, depth: float):
     """Union of hull(c, c - depth ez) over the convex pieces, each opened by the stroke."""
+    return union(swept_hulls(pieces, opening, stroke, depth))
+
+
+def swept_hulls(pieces, opening: np.ndarray, stroke: float, depth: float) -> list:
+    """[Convex hull(c, c - depth ez)] of the convex pieces (Manifolds), each opened by the stroke."""
     m3 = manifold_module()
     hulls = []
     for piece in pieces:
         c = opened(piece, opening, stroke)
-        hulls.append(m3.Manifold.batch_hull([c, c.translate([0.0, 0.0, -float(depth)])]))
-    return m3.Manifold.batch_boolean(hulls, m3.OpType.Add)
+        hulls.append(Convex(m3.Manifold.batch_hull([c, c.translate([0.0, 0.0, -float(depth)])])))
+    return hulls
+
+
+def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None) -> float:
+    """overlap(union of the Convex pieces, part) (verts: the part's vertices), exactly 0 without
+    a boolean when a plane separates every piece from the part; whole: that union if built."""
+    if pieces_apart(pieces, verts) > 0.0:
+        return 0.0
+    return overlap(union(pieces) if whole is None else whole, part)
 
 
 def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, travel=None,
-                 clearance: float = 0.0, report: bool = True, depth: bool = True) -> dict:
+                 clearance: float = 0.0, report: bool = True, depth: bool = True, verts: list | None = None) -> dict:
     """Closed pose: body overlaps must vanish and the body keep `clearance` mm from every
     part. parts: as the fingers see them (each finger closed onto it); travel: (m,) mm, how
     far the finger opens from there to its open pose (None: the closing path is not
     checked). Returns {ok, worst_body_overlap_mm3, body_overlap_mm3 (m,3),
     closing_path_overlap_mm3 (m,3), pad_overlap_mm3 (m,3), pad_depth_mm (m,3), body_gap_mm
     (m,3), clearance_mm} as lists. report=False leaves out (NaN) what decides nothing: the
-    pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them)."""
-    body = np.array([[overlap(f.body, p) for f in fingers] for p in parts])
+    pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them); a gap
+    a separating plane proves to keep the clearance is then that plane's lower bound. verts:
+    per part points (V,3) whose convex hull holds it (default: its vertices)."""
+    verts = verts or [vertices(p) for p in parts]
+    bodies = [[Convex(q) for q in f.pieces[:-1]] for f in fingers]
+    apart = np.array([[pieces_apart(b, v) for b in bodies] for v in verts])  # lower bounds, -inf: unknown
+    body = np.array([[0.0 if apart[i, k] > 0.0 else overlap(f.body, p) for k, f in enumerate(fingers)]
+                     for i, p in enumerate(parts)])
     pad = np.array([[overlap(f.pad, p) if report else np.nan for f in fingers] for p in parts])
     depth = np.array([[pad_depth(f, p) if report or depth else np.nan for f in fingers] for p in parts])
-    gaps = np.array([[gap(f.body, p) for f in fingers] for p in parts])
+    gaps = np.array([[min(apart[i, k], GAP_SEARCH) if not report and apart[i, k] >= clearance - GAP_TOL
+                      else gap(f.body, p) for k, f in enumerate(fingers)] for i, p in enumerate(parts)])
     path = np.zeros_like(body)
     if travel is not None:
         for i, (p, t) in enumerate(zip(parts, travel)):
-            path[i] = [overlap(closing_sweep(f, float(t)), p) for f in fingers]
+            path[i] = [pieces_overlap(closing_hulls(f, float(t)), p, verts[i]) for f in fingers]
     ok = (body <= tol).all() and (path <= tol).all() and (gaps >= clearance - GAP_TOL).all()
     return {"ok": bool(ok), "tolerance_mm3": tol, "clearance_mm": clearance,
             "worst_body_overlap_mm3": float(max(body.max(), path.max())), "body_overlap_mm3": body.tolist(),
@@ -118,9 +217,13 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
 def closing_sweep(finger: Finger, travel: float):
     """The finger's body pieces (all but the pad) swept from where it stands to `travel` mm
     back along its opening direction: what the body passes through while closing."""
+    return union(closing_hulls(finger, travel))
+
+
+def closing_hulls(finger: Finger, travel: float) -> list:
+    """[Convex] the pieces of closing_sweep."""
     m3 = manifold_module()
-    hulls = [m3.Manifold.batch_hull([p, opened(p, finger.opening, travel)]) for p in finger.pieces[:-1]]
-    return m3.Manifold.batch_boolean(hulls, m3.OpType.Add)
+    return [Convex(m3.Manifold.batch_hull([p, opened(p, finger.opening, travel)])) for p in finger.pieces[:-1]]
 
 
 def pad_depth(finger: Finger, part) -> float:
@@ -132,6 +235,8 @@ def pad_depth(finger: Finger, part) -> float:
 def depth_into(solid, part, centre: np.ndarray, normal: np.ndarray) -> float:
     """How far (mm) the part's intersection with `solid` reaches beyond the plane through
     centre (3,) along the unit normal (3,); 0 when they do not meet."""
+    if box_distance(solid, part) > 0.0:  # bounding boxes apart: they do not meet
+        return 0.0
     cut = solid ^ part
     if cut.is_empty():
         return 0.0
@@ -191,23 +296,28 @@ def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, de
 
 
 def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL,
-                   report: bool = True) -> dict:
+                   report: bool = True, verts: list | None = None) -> dict:
     """Open fingers (backed off by the stroke) clear every part along the approach.
-    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}."""
+    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}; verts as check_closed."""
     depth = _sweep_depth(parts)
-    sweeps = [swept(f.pieces, f.opening, stroke, depth) for f in fingers]
-    vol = np.array([[overlap(s, p) for s in sweeps] for p in parts])
+    hulls = [swept_hulls(f.pieces, f.opening, stroke, depth) for f in fingers]
+    sweeps = [union(h) for h in hulls]  # lazy: evaluated only where a boolean is needed
+    verts = verts or [vertices(p) for p in parts]
+    vol = np.array([[pieces_overlap(h, p, v, s) for h, s in zip(hulls, sweeps)] for p, v in zip(parts, verts)])
     gaps = np.array([[gap(s, p) if report else np.nan for s in sweeps] for p in parts])
     return {"ok": bool((vol <= tol).all()), "stroke_mm": stroke, "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "gap_mm": gaps.tolist(), "worst_overlap_mm3": float(vol.max()), "min_gap_mm": float(gaps.min())}
 
 
-def check_fixed(parts: list, fixed: list, tol: float = VOLUME_TOL) -> dict:
+def check_fixed(parts: list, fixed: list, tol: float = VOLUME_TOL, verts: list | None = None) -> dict:
     """Fixed convex solids (a palm's hull, slide bodies) clear every part along the approach
-    (each swept down like a finger piece). Returns {ok, overlap_mm3 (m, len(fixed))}."""
+    (each swept down like a finger piece). Returns {ok, overlap_mm3 (m, len(fixed))}; verts
+    as check_closed."""
     depth = _sweep_depth(parts)
-    sweeps = [swept([e], np.zeros(3), 0.0, depth) for e in fixed]
-    vol = np.array([[overlap(s, p) for s in sweeps] for p in parts]).reshape(len(parts), len(fixed))
+    hulls = [swept_hulls([e], np.zeros(3), 0.0, depth) for e in fixed]
+    verts = verts or [vertices(p) for p in parts]
+    vol = np.array([[pieces_overlap(h, p, v) for h in hulls] for p, v in zip(parts, verts)]).reshape(
+        len(parts), len(fixed))
     return {"ok": bool((vol <= tol).all()), "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "worst_overlap_mm3": float(vol.max(initial=0.0))}
 
@@ -223,14 +333,21 @@ def check_apart(fingers: list[Finger], stroke: float, tol: float = VOLUME_TOL, c
     """No two fingers overlap at the closed pose (each moved by closed_shift mm along its
     opening direction: negative = further closed) or at the open pose (backed off by the stroke)."""
     rows = []
+    pieces = [[Convex(p) for p in f.pieces] for f in fingers]  # each finger's solid lies in their union
+
+    def at(k, shift):
+        return (opened(fingers[k].solid, fingers[k].opening, shift),
+                [p.moved(shift * fingers[k].opening) for p in pieces[k]])
+
+    def apart(x, y):
+        return 0.0 if convex_apart(x[1], y[1]) else overlap(x[0], y[0])
+
     for i, j in itertools.combinations(range(len(fingers)), 2):
-        a = opened(fingers[i].solid, fingers[i].opening, closed_shift)
-        b = opened(fingers[j].solid, fingers[j].opening, closed_shift)
-        ao = opened(fingers[i].solid, fingers[i].opening, stroke)
-        bo = opened(fingers[j].solid, fingers[j].opening, stroke)
-        rows.append({"fingers": [i + 1, j + 1], "closed_overlap_mm3": overlap(a, b),
-                     "closed_gap_mm": gap(a, b) if report else math.nan,
-                     "open_overlap_mm3": overlap(ao, bo), "open_gap_mm": gap(ao, bo) if report else math.nan})
+        a, b = at(i, closed_shift), at(j, closed_shift)
+        ao, bo = at(i, stroke), at(j, stroke)
+        rows.append({"fingers": [i + 1, j + 1], "closed_overlap_mm3": apart(a, b),
+                     "closed_gap_mm": gap(a[0], b[0]) if report else math.nan,
+                     "open_overlap_mm3": apart(ao, bo), "open_gap_mm": gap(ao[0], bo[0]) if report else math.nan})
     ok = all(r["closed_overlap_mm3"] <= tol and r["open_overlap_mm3"] <= tol for r in rows)
     return {"ok": ok, "tolerance_mm3": tol, "pairs": rows,
             "worst_overlap_mm3": max(max(r["closed_overlap_mm3"], r["open_overlap_mm3"]) for r in rows),
@@ -240,10 +357,14 @@ def check_apart(fingers: list[Finger], stroke: float, tol: float = VOLUME_TOL, c
 def travel_sweep(finger: Finger, lo: float, hi: float):
     """Union over the finger's convex pieces of hull(piece at lo, piece at hi): everything the
     finger occupies while it moves between lo and hi mm along its opening direction."""
+    return union(travel_hulls(finger, lo, hi))
+
+
+def travel_hulls(finger: Finger, lo: float, hi: float) -> list:
+    """[Convex] the pieces of travel_sweep."""
     m3 = manifold_module()
-    hulls = [m3.Manifold.batch_hull([opened(p, finger.opening, lo), opened(p, finger.opening, hi)])
-             for p in finger.pieces]
-    return m3.Manifold.batch_boolean(hulls, m3.OpType.Add)
+    return [Convex(m3.Manifold.batch_hull([opened(p, finger.opening, lo), opened(p, finger.opening, hi)]))
+            for p in finger.pieces]
 
 
 def check_apart_travel(fingers: list[Finger], ranges: list[tuple[float, float]], fixed: list,
@@ -252,14 +373,21 @@ def check_apart_travel(fingers: list[Finger], ranges: list[tuple[float, float]],
     along its opening direction (lo < 0: closed past nominal, hi = the open stroke); fixed[k]
     the k-th finger's slide body (or []). Checks every pair of travel sweeps, each sweep
     against the other fingers' slide bodies, and every pair of slide bodies."""
-    sweeps = [travel_sweep(f, lo, hi) for f, (lo, hi) in zip(fingers, ranges)]
+    hulls = [travel_hulls(f, lo, hi) for f, (lo, hi) in zip(fingers, ranges)]
+    sweeps = [union(h) for h in hulls]  # lazy: evaluated only where a boolean is needed
+    boxes = [[Convex(e)] for e in fixed]
+
+    def meet(a, b, pa, pb):
+        return 0.0 if convex_apart(pa, pb) else overlap(a, b)
+
     rows = []
     for i, j in itertools.combinations(range(len(fingers)), 2):
-        row = {"fingers": [i + 1, j + 1], "travel_overlap_mm3": overlap(sweeps[i], sweeps[j]),
+        row = {"fingers": [i + 1, j + 1], "travel_overlap_mm3": meet(sweeps[i], sweeps[j], hulls[i], hulls[j]),
                "travel_gap_mm": gap(sweeps[i], sweeps[j]) if report else math.nan}
         if fixed:
-            row["slide_overlap_mm3"] = max(overlap(sweeps[i], fixed[j]), overlap(sweeps[j], fixed[i]),
-                                           overlap(fixed[i], fixed[j]))
+            row["slide_overlap_mm3"] = max(meet(sweeps[i], fixed[j], hulls[i], boxes[j]),
+                                           meet(sweeps[j], fixed[i], hulls[j], boxes[i]),
+                                           meet(fixed[i], fixed[j], boxes[i], boxes[j]))
             row["slide_gap_mm"] = (min(gap(sweeps[i], fixed[j]), gap(sweeps[j], fixed[i]), gap(fixed[i], fixed[j]))
                                    if report else math.nan)
         rows.append(row)

@@ -282,7 +282,10 @@ def _corridor_reach(spec: GripperSpec, parts_local: list, tau: float, z_top: flo
         lo, hi = np.asarray(part.bounding_box()).reshape(2, 3)
         size = (hi[0] - lo[0] + 2.0, 2 * half, z_top + spec.clearance - lo[2] + 2.0)
         centre = ((hi[0] + lo[0]) / 2, tau, (z_top + spec.clearance + lo[2] - 2.0) / 2)
-        cut = part ^ _box(m3, centre, size)
+        box = _box(m3, centre, size)
+        if not _boxes_meet(part, box):  # exact: the corridor box misses the part's bounding box
+            continue
+        cut = part ^ box
         if not cut.is_empty():
             reach = max(reach, float(np.asarray(cut.bounding_box()).reshape(2, 3)[1, 0]))
     return reach
@@ -432,6 +435,36 @@ def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: li
     hold the fingers' feet (fitted before the flange). With `slides` the plate is the convex hull
     of the flange disc and every slide footprint grown by spec.palm_rim, and the screws sit under
     the slides' bolts; otherwise (openings (3,3)) a disc with the feet at jaw_radius."""
+    m3 = manifold_module()
+    outline, cuts = palm_parts(spec, openings, slides, flange_phase)
+    holes = [m3.Manifold.cylinder(h, r, circular_segments=SEGMENTS).translate([x, y, z]) for x, y, z, h, r in cuts]
+    return outline - m3.Manifold.batch_boolean(holes, m3.OpType.Add)
+
+
+def palm_hull(spec: GripperSpec, openings: np.ndarray | None = None, slides: list | None = None,
+              flange_phase: float = math.pi / 4):
+    """The convex hull of palm_plate(...) (same arguments) without its holes' booleans.
+
+    Exact: the holes only remove material, so hull(outline - holes) lies in hull(outline);
+    and when no vertex of hull(outline) lies in a hole (each hole cylinder grown by 1e-6 mm:
+    the tessellated hole lies inside its circle), every such vertex is a vertex of the drilled
+    plate too, so both hulls are the convex hull of the same extreme points. Otherwise the
+    drilled plate is built and its hull taken."""
+    outline, cuts = palm_parts(spec, openings, slides, flange_phase)
+    hull = outline.hull()
+    verts = np.asarray(hull.to_mesh64().vert_properties)[:, :3]
+    for x, y, z, h, r in cuts:
+        inside = ((np.hypot(verts[:, 0] - x, verts[:, 1] - y) <= r + 1e-6)
+                  & (verts[:, 2] >= z - 1e-6) & (verts[:, 2] <= z + h + 1e-6))
+        if inside.any():
+            return palm_plate(spec, openings, slides, flange_phase).hull()
+    return hull
+
+
+def palm_parts(spec: GripperSpec, openings: np.ndarray | None, slides: list | None,
+               flange_phase: float) -> tuple:
+    """(outline Manifold: plate and spigot, holes: [(x, y, z0, height, radius)] vertical
+    cylinders, mm, gripper frame) of palm_plate."""
     m3, p = manifold_module(), spec.palm
     seg = SEGMENTS
     plate = m3.Manifold.cylinder(p.thickness, p.radius, circular_segments=2 * seg)
@@ -455,21 +488,17 @@ def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: li
     cuts, r = [], p.flange_pcd / 2
     for i in range(p.flange_bolts):
         a = flange_phase + 2 * math.pi * i / p.flange_bolts
-        xy = [r * math.cos(a), r * math.sin(a)]
-        cuts.append(m3.Manifold.cylinder(p.thickness + p.spigot_height + 2, p.flange_hole / 2,
-                                         circular_segments=seg).translate([*xy, -p.spigot_height - 1]))
-        cuts.append(m3.Manifold.cylinder(p.flange_counterbore_depth + 1, p.flange_counterbore / 2,
-                                         circular_segments=seg).translate([*xy, p.thickness - p.flange_counterbore_depth]))
+        x, y = r * math.cos(a), r * math.sin(a)
+        cuts.append((x, y, -p.spigot_height - 1, p.thickness + p.spigot_height + 2, p.flange_hole / 2))
+        cuts.append((x, y, p.thickness - p.flange_counterbore_depth, p.flange_counterbore_depth + 1,
+                     p.flange_counterbore / 2))
     a = flange_phase + math.pi / p.flange_bolts
-    cuts.append(m3.Manifold.cylinder(p.thickness / 2 + 1, p.pin / 2, circular_segments=seg).translate(
-        [r * math.cos(a), r * math.sin(a), -1.0]))
+    cuts.append((r * math.cos(a), r * math.sin(a), -1.0, p.thickness / 2 + 1, p.pin / 2))
     for xy in screws:
         x, y = float(xy[0]), float(xy[1])
-        cuts.append(m3.Manifold.cylinder(p.thickness + 2, p.foot_hole / 2, circular_segments=seg)
-                    .translate([x, y, -1.0]))
-        cuts.append(m3.Manifold.cylinder(p.foot_counterbore_depth + 1, p.foot_counterbore / 2,
-                                         circular_segments=seg).translate([x, y, -1.0]))
-    return plate - m3.Manifold.batch_boolean(cuts, m3.OpType.Add)
+        cuts.append((x, y, -1.0, p.thickness + 2, p.foot_hole / 2))
+        cuts.append((x, y, -1.0, p.foot_counterbore_depth + 1, p.foot_counterbore / 2))
+    return plate, [tuple(float(v) for v in c) for c in cuts]
 
 
 def flange_bolts_covered(spec: GripperSpec, slides: list, flange_phase: float = math.pi / 4) -> list[int]:

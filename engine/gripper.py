@@ -38,7 +38,7 @@ import numpy as np
 from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.fingers import (NECK_SEAT, build_finger, flange_bolts_covered, flange_phase_for, pad_disc,
-                                      palm_plate, slide_body, to_manifold)
+                                      palm_hull, palm_plate, slide_body, to_manifold)
 from gripdesign.engine.forces import balance
 from gripdesign.engine.pose import GripperPose, PoseSearch, pose_search, seat_parts
 
@@ -93,6 +93,7 @@ class DesignInputs:
     coms: np.ndarray
     loads: np.ndarray
     _solids: list | None = None
+    _hulls: list | None = None
 
     @classmethod
     def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
@@ -107,6 +108,16 @@ class DesignInputs:
                    faces=[np.asarray(meshes[n].faces) for n in names],
                    coms=np.stack([np.asarray(meshes[n].com, dtype=np.float64) for n in names]),
                    loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]))
+
+    @property
+    def hull_points(self) -> list:
+        """m (h,3) the vertices of each part's convex hull, part frames (the part lies in their
+        hull; engine.collide's separating-plane prefilter reads these instead of every vertex)."""
+        if self._hulls is None:
+            from scipy.spatial import ConvexHull
+
+            self._hulls = [v[np.sort(ConvexHull(v).vertices)] for v in self.verts]
+        return self._hulls
 
     @property
     def solids(self) -> list:
@@ -289,14 +300,16 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     thick = _pad_thickness(spec, centres, normals, radii, rel)
     fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k])
                for k in range(3)]
-    slides, palm, phase = [], None, math.pi / 4
+    slides, palm, hull, phase = [], None, None, math.pi / 4
     if spec.slide is not None:
         slides = [slide_body(spec, f, float(strokes[:, f.index].max()) + spec.grip_reserve) for f in fingers]
         phase = flange_phase_for(spec, slides)
         palm = palm_plate(spec, slides=slides, flange_phase=phase)
+        hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
-        palm = palm_plate(spec, openings)
-    solid = _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report)
+        palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
+    hull_pts = [h @ t[:3, :3].T + t[:3, 3] for h, t in zip(inputs.hull_points, pose.transforms)]
+    solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, hull_pts)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
         out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
@@ -338,19 +351,27 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
     return out
 
 
-def _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report: bool = True) -> dict:
+def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
+                  hull_pts: list | None = None) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
-    dict with "ok"; report=False leaves out the figures that decide nothing."""
+    dict with "ok"; palm_hull: the palm's convex hull (engine.fingers.palm_hull) or None;
+    hull_pts: per posed part its convex hull's vertices (m (h,3), gripper frame) for the
+    separating-plane prefilter; report=False leaves out the figures that decide nothing."""
     checks = {}
+    openings = -pose.directions
+    seen = None if hull_pts is None else [[h + s * openings[k] for h, s in zip(hull_pts, strokes[:, k])]
+                                          for k in range(3)]  # the parts as finger k closed on them sees them
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
-                                       clearance=spec.clearance, report=report, depth=not spec.carve)
+                                       clearance=spec.clearance, report=report, depth=not spec.carve,
+                                       verts=None if seen is None else seen[f.index])
                   for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
     checks["pads_on_contacts"] = collide.check_pads(fingers, _local(pose, strokes), spec.contact_tol, depth)
-    fixed = ([palm.hull()] if palm is not None else []) + [s.solid for s in slides]
-    approach = [collide.check_approach([f], parts, spec.stroke, report=report) for f in fingers]
-    checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed) if fixed else None)
+    fixed = ([palm_hull] if palm_hull is not None else []) + [s.solid for s in slides]
+    approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts) for f in fingers]
+    checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed, verts=hull_pts)
+                                                    if fixed else None)
     if spec.synchronized:
         squeeze = max(float(strokes.max()), 0.0)
         checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze, report=report)
