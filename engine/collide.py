@@ -93,6 +93,58 @@ class Convex:
                       (self.verts + shift, self.normals, self.offsets + self.normals @ shift))
 
 
+def winding(point: np.ndarray, tris: np.ndarray) -> float:
+    """Winding number of a closed, outward-wound triangle mesh (T,3,3) about a point (3,): 1
+    inside, 0 outside (Van Oosterom and Strackee's solid angle of each triangle, IEEE Trans.
+    Biomed. Eng. 30, 1983)."""
+    r = tris - point
+    a, b, c = r[:, 0], r[:, 1], r[:, 2]
+    la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
+    num = np.einsum("tc,tc->t", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("tc,tc->t", a, b) * lc + np.einsum("tc,tc->t", b, c) * la \
+        + np.einsum("tc,tc->t", c, a) * lb
+    return float(np.arctan2(num, den).sum() / (2.0 * np.pi))
+
+
+def mesh_separation(piece: Convex, tris: np.ndarray) -> float:
+    """mm: a lower bound of the distance from a convex piece to a closed part mesh, given as
+    its triangles tris (T,3,3), or -inf when not proven apart.
+
+    Every triangle must be shown apart from the piece: by their bounding boxes (their
+    distance bounds it), else by a face plane of the piece with the triangle's three vertices
+    beyond it, else by the triangle's own plane with every vertex of the piece behind it (a
+    separating plane of two convex sets; its clearance bounds the distance). The part's
+    surface then misses the piece, so the (connected) piece is wholly outside or wholly
+    inside the part; a piece vertex with winding number below 1/2 puts it outside."""
+    lo, hi = piece.verts.min(axis=0), piece.verts.max(axis=0)
+    tlo, thi = tris.min(axis=1), tris.max(axis=1)
+    box = np.linalg.norm(np.maximum(0.0, np.maximum(tlo - hi, lo - thi)), axis=1)  # (T,)
+    near = np.flatnonzero(box <= SEPARATED)
+    bound = float(box[box > SEPARATED].min(initial=math.inf))
+    if near.size:
+        t = tris[near]
+        proj = np.einsum("tvc,fc->tvf", t, piece.normals) - piece.offsets  # (t,3,F)
+        by_piece = proj.min(axis=1).max(axis=1)  # (t,)
+        rest = by_piece <= SEPARATED
+        if rest.any():
+            r = t[rest]
+            n = np.cross(r[:, 1] - r[:, 0], r[:, 2] - r[:, 0])
+            norm = np.linalg.norm(n, axis=1)
+            if (norm <= 1e-12).any():
+                return -math.inf
+            n /= norm[:, None]
+            own = np.einsum("tc,tc->t", n, r[:, 0])
+            reach = piece.verts @ n.T - own  # (V,t): signed height of each piece vertex over the triangle
+            gap = np.maximum(-reach.max(axis=0), reach.min(axis=0))  # all behind, or all in front
+            if (gap <= SEPARATED).any():
+                return -math.inf
+            by_piece[rest] = gap
+        bound = min(bound, float(by_piece.min()))
+    if abs(winding(piece.verts[0], tris)) >= 0.5:
+        return -math.inf
+    return bound
+
+
 def separation(piece: Convex, verts: np.ndarray) -> float:
     """mm: the largest clearance by which one face plane of the convex piece has every point of
     `verts` (V,3) beyond it, a lower bound of the distance from the piece to any solid inside
@@ -102,12 +154,16 @@ def separation(piece: Convex, verts: np.ndarray) -> float:
     return float(((verts @ piece.normals.T) - piece.offsets).min(axis=0).max())
 
 
-def pieces_apart(pieces: list, verts: np.ndarray) -> float:
-    """mm: a lower bound of the distance from the union of the convex pieces to any solid
-    inside the hull of verts (V,3), or -inf when some piece is not separated from it."""
+def pieces_apart(pieces: list, verts: np.ndarray, tris: np.ndarray | None = None) -> float:
+    """mm: a lower bound of the distance from the union of the convex pieces to a solid
+    inside the hull of verts (V,3), or -inf when some piece is not proven apart from it.
+    tris: the solid's closed mesh (T,3,3), tried for a piece no plane separates from the hull
+    (mesh_separation: concave parts that wrap around a finger)."""
     least = math.inf
     for piece in pieces:
         sep = separation(piece, verts)
+        if sep <= SEPARATED and tris is not None:
+            sep = mesh_separation(piece, tris)
         if sep <= SEPARATED:
             return -math.inf
         least = min(least, sep)
@@ -175,16 +231,18 @@ def swept_hulls(pieces, opening: np.ndarray, stroke: float, depth: float) -> lis
     return hulls
 
 
-def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None) -> float:
-    """overlap(union of the Convex pieces, part) (verts: the part's vertices), exactly 0 without
-    a boolean when a plane separates every piece from the part; whole: that union if built."""
-    if pieces_apart(pieces, verts) > 0.0:
+def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None, tris: np.ndarray | None = None) -> float:
+    """overlap(union of the Convex pieces, part) (verts: the part's vertices or its hull's;
+    tris: its mesh (T,3,3) or None), exactly 0 without a boolean when pieces_apart proves
+    every piece apart from the part; whole: that union if built."""
+    if pieces_apart(pieces, verts, tris) > 0.0:
         return 0.0
     return overlap(union(pieces) if whole is None else whole, part)
 
 
 def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, travel=None,
-                 clearance: float = 0.0, report: bool = True, depth: bool = True, verts: list | None = None) -> dict:
+                 clearance: float = 0.0, report: bool = True, depth: bool = True, verts: list | None = None,
+                 tris: list | None = None) -> dict:
     """Closed pose: body overlaps must vanish and the body keep `clearance` mm from every
     part. parts: as the fingers see them (each finger closed onto it); travel: (m,) mm, how
     far the finger opens from there to its open pose (None: the closing path is not
@@ -193,10 +251,12 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
     (m,3), clearance_mm} as lists. report=False leaves out (NaN) what decides nothing: the
     pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them); a gap
     a separating plane proves to keep the clearance is then that plane's lower bound. verts:
-    per part points (V,3) whose convex hull holds it (default: its vertices)."""
+    per part points (V,3) whose convex hull holds it (default: its vertices); tris: per part
+    its closed mesh (T,3,3) (or None) for the pieces no plane separates from that hull."""
     verts = verts or [vertices(p) for p in parts]
+    tris = tris or [None] * len(parts)
     bodies = [[Convex(q) for q in f.pieces[:-1]] for f in fingers]
-    apart = np.array([[pieces_apart(b, v) for b in bodies] for v in verts])  # lower bounds, -inf: unknown
+    apart = np.array([[pieces_apart(b, v, t) for b in bodies] for v, t in zip(verts, tris)])  # lower bounds, -inf: unknown
     body = np.array([[0.0 if apart[i, k] > 0.0 else overlap(f.body, p) for k, f in enumerate(fingers)]
                      for i, p in enumerate(parts)])
     pad = np.array([[overlap(f.pad, p) if report else np.nan for f in fingers] for p in parts])
@@ -206,7 +266,7 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
     path = np.zeros_like(body)
     if travel is not None:
         for i, (p, t) in enumerate(zip(parts, travel)):
-            path[i] = [pieces_overlap(closing_hulls(f, float(t)), p, verts[i]) for f in fingers]
+            path[i] = [pieces_overlap(closing_hulls(f, float(t)), p, verts[i], tris=tris[i]) for f in fingers]
     ok = (body <= tol).all() and (path <= tol).all() and (gaps >= clearance - GAP_TOL).all()
     return {"ok": bool(ok), "tolerance_mm3": tol, "clearance_mm": clearance,
             "worst_body_overlap_mm3": float(max(body.max(), path.max())), "body_overlap_mm3": body.tolist(),
@@ -296,14 +356,16 @@ def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, de
 
 
 def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL,
-                   report: bool = True, verts: list | None = None) -> dict:
+                   report: bool = True, verts: list | None = None, tris: list | None = None) -> dict:
     """Open fingers (backed off by the stroke) clear every part along the approach.
     Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}; verts as check_closed."""
     depth = _sweep_depth(parts)
     hulls = [swept_hulls(f.pieces, f.opening, stroke, depth) for f in fingers]
     sweeps = [union(h) for h in hulls]  # lazy: evaluated only where a boolean is needed
     verts = verts or [vertices(p) for p in parts]
-    vol = np.array([[pieces_overlap(h, p, v, s) for h, s in zip(hulls, sweeps)] for p, v in zip(parts, verts)])
+    tris = tris or [None] * len(parts)
+    vol = np.array([[pieces_overlap(h, p, v, s, t) for h, s in zip(hulls, sweeps)]
+                    for p, v, t in zip(parts, verts, tris)])
     gaps = np.array([[gap(s, p) if report else np.nan for s in sweeps] for p in parts])
     return {"ok": bool((vol <= tol).all()), "stroke_mm": stroke, "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "gap_mm": gaps.tolist(), "worst_overlap_mm3": float(vol.max()), "min_gap_mm": float(gaps.min())}

@@ -94,6 +94,7 @@ class DesignInputs:
     loads: np.ndarray
     _solids: list | None = None
     _hulls: list | None = None
+    _tris: list | None = None
 
     @classmethod
     def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
@@ -118,6 +119,13 @@ class DesignInputs:
 
             self._hulls = [v[np.sort(ConvexHull(v).vertices)] for v in self.verts]
         return self._hulls
+
+    @property
+    def triangles(self) -> list:
+        """m (T,3,3) each part's mesh triangles, part frames, mm."""
+        if self._tris is None:
+            self._tris = [v[f] for v, f in zip(self.verts, self.faces)]
+        return self._tris
 
     @property
     def solids(self) -> list:
@@ -308,8 +316,9 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
         palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
-    hull_pts = [h @ t[:3, :3].T + t[:3, 3] for h, t in zip(inputs.hull_points, pose.transforms)]
-    solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, hull_pts)
+    moved = [(h @ t[:3, :3].T + t[:3, 3], tri @ t[:3, :3].T + t[:3, 3])
+             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
+    solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
         out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
@@ -352,24 +361,30 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
 
 
 def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
-                  hull_pts: list | None = None) -> dict:
+                  posed: list | None = None) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
     dict with "ok"; palm_hull: the palm's convex hull (engine.fingers.palm_hull) or None;
-    hull_pts: per posed part its convex hull's vertices (m (h,3), gripper frame) for the
-    separating-plane prefilter; report=False leaves out the figures that decide nothing."""
+    posed: per posed part (its convex hull's vertices (h,3), its triangles (T,3,3)), gripper
+    frame, for engine.collide's separating-plane prefilter; report=False leaves out the
+    figures that decide nothing."""
     checks = {}
     openings = -pose.directions
-    seen = None if hull_pts is None else [[h + s * openings[k] for h, s in zip(hull_pts, strokes[:, k])]
-                                          for k in range(3)]  # the parts as finger k closed on them sees them
+    posed = posed or [(None, None)] * len(parts)
+    hull_pts, tris = [h for h, _ in posed], [t for _, t in posed]
+    seen = [[(None, None) if h is None else (h + s * openings[k], t + s * openings[k])
+             for (h, t), s in zip(posed, strokes[:, k])] for k in range(3)]  # as finger k closed on them sees them
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
                                        clearance=spec.clearance, report=report, depth=not spec.carve,
-                                       verts=None if seen is None else seen[f.index])
+                                       verts=[h for h, _ in seen[f.index]] if posed[0][0] is not None else None,
+                                       tris=[t for _, t in seen[f.index]])
                   for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
     checks["pads_on_contacts"] = collide.check_pads(fingers, _local(pose, strokes), spec.contact_tol, depth)
     fixed = ([palm_hull] if palm_hull is not None else []) + [s.solid for s in slides]
-    approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts) for f in fingers]
+    hull_pts = hull_pts if hull_pts[0] is not None else None
+    approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts,
+                                       tris=tris if tris[0] is not None else None) for f in fingers]
     checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed, verts=hull_pts)
                                                     if fixed else None)
     if spec.synchronized:

@@ -74,20 +74,38 @@ def _place(piece, part, rng, gap):
 def test_a_separating_plane_never_says_apart_when_the_boolean_finds_an_overlap(name):
     part = _parts()[name]
     verts = collide.vertices(part)
+    mesh = part.to_mesh64()
+    tris = verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
     rng = np.random.default_rng(13)
-    decided = 0
+    decided = {False: 0, True: 0}
     for i in range(120):
         gap = [1.0, 1e-2, 1e-4, 1e-6, 0.0, -1e-4, -0.5][i % 7]
         piece = _place(_random_piece(rng), part, rng, gap)
-        bound = collide.pieces_apart([collide.Convex(piece)], verts)
         exact = collide.overlap(piece, part)
-        if bound > 0.0:
-            decided += 1
-            assert exact == 0.0
-            assert piece.min_gap(part, 10.0) >= min(bound, 10.0) - GAP_TOL
-        if gap < 0.0:
-            assert bound == -math.inf  # overlapping pieces are never called apart
-    assert decided >= 5  # the prefilter does decide the clear cases (the test exercises it)
+        for with_mesh in (False, True):  # the hull's planes alone, then with the triangles (mesh_separation)
+            bound = collide.pieces_apart([collide.Convex(piece)], verts, tris if with_mesh else None)
+            if bound > 0.0:
+                decided[with_mesh] += 1
+                assert exact == 0.0
+                assert piece.min_gap(part, 10.0) >= min(bound, 10.0) - GAP_TOL
+            if gap < 0.0:
+                assert bound == -math.inf  # overlapping pieces are never called apart
+    assert decided[True] >= max(10, decided[False]), decided  # the triangles decide clear cases the hull cannot
+
+
+def test_a_piece_inside_a_part_is_never_called_apart():
+    parts = _parts()
+    rng = np.random.default_rng(5)
+    for name, centre in (("sphere", [0.0, 0.0, 0.0]), ("concave", [0.0, 0.0, -8.0]), ("cylinder", [0.0, 0.0, 0.0])):
+        part = parts[name]
+        verts = collide.vertices(part)
+        tris = verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)]
+        for _ in range(5):  # wholly inside: no triangle meets it, the winding number must say so
+            piece = m3.Manifold.cube(list(rng.uniform(0.5, 3.0, 3)), center=True).translate(centre)
+            assert collide.pieces_apart([collide.Convex(piece)], verts, tris) == -math.inf
+            assert collide.overlap(piece, part) > 0.0
+        assert collide.winding(np.array([100.0, 0.0, 0.0]), tris) == pytest.approx(0.0, abs=1e-9)
+        assert collide.winding(np.array(centre), tris) == pytest.approx(1.0, abs=1e-9)
 
 
 def test_two_convex_unions_are_apart_only_when_the_boolean_agrees():
@@ -169,7 +187,7 @@ def family_designs(tmp_path_factory):
 def slow_collide(monkeypatch):
     """A switch that turns every prefilter off: each overlap is then decided by its boolean."""
     def off():
-        monkeypatch.setattr(collide, "pieces_apart", lambda pieces, verts: -math.inf)
+        monkeypatch.setattr(collide, "pieces_apart", lambda pieces, verts, tris=None: -math.inf)
         monkeypatch.setattr(collide, "convex_apart", lambda a, b: False)
         monkeypatch.setattr("gripdesign.engine.gripper.palm_hull",
                             lambda spec, openings=None, slides=None, flange_phase=math.pi / 4:
