@@ -93,6 +93,22 @@ class Convex:
                       (self.verts + shift, self.normals, self.offsets + self.normals @ shift))
 
 
+class Triangles:
+    """A closed part mesh as triangles (T,3,3) mm with each triangle's bounding box (T,3) lo,
+    hi and the whole mesh's (3,) lo, hi (computed once per posed part, moved exactly)."""
+
+    __slots__ = ("tris", "lo", "hi", "box_lo", "box_hi")
+
+    def __init__(self, tris: np.ndarray, boxes: tuple | None = None):
+        self.tris = tris
+        self.lo, self.hi = boxes if boxes is not None else (tris.min(axis=1), tris.max(axis=1))
+        self.box_lo, self.box_hi = self.lo.min(axis=0), self.hi.max(axis=0)
+
+    def moved(self, shift: np.ndarray) -> "Triangles":
+        """The mesh translated by shift (3,) mm."""
+        return Triangles(self.tris + shift, (self.lo + shift, self.hi + shift))
+
+
 def winding(point: np.ndarray, tris: np.ndarray) -> float:
     """Winding number of a closed, outward-wound triangle mesh (T,3,3) about a point (3,): 1
     inside, 0 outside (Van Oosterom and Strackee's solid angle of each triangle, IEEE Trans.
@@ -106,24 +122,25 @@ def winding(point: np.ndarray, tris: np.ndarray) -> float:
     return float(np.arctan2(num, den).sum() / (2.0 * np.pi))
 
 
-def mesh_separation(piece: Convex, tris: np.ndarray) -> float:
+def mesh_separation(piece: Convex, mesh: Triangles) -> float:
     """mm: a lower bound of the distance from a convex piece to a closed part mesh, given as
-    its triangles tris (T,3,3), or -inf when not proven apart.
+    its Triangles, or -inf when not proven apart.
 
     Every triangle must be shown apart from the piece: by their bounding boxes (their
     distance bounds it), else by a face plane of the piece with the triangle's three vertices
     beyond it, else by the triangle's own plane with every vertex of the piece behind it (a
     separating plane of two convex sets; its clearance bounds the distance). The part's
     surface then misses the piece, so the (connected) piece is wholly outside or wholly
-    inside the part; a piece vertex with winding number below 1/2 puts it outside."""
+    inside the part; a piece vertex outside the part's bounding box, or else with winding
+    number below 1/2, puts it outside."""
     lo, hi = piece.verts.min(axis=0), piece.verts.max(axis=0)
-    tlo, thi = tris.min(axis=1), tris.max(axis=1)
-    box = np.linalg.norm(np.maximum(0.0, np.maximum(tlo - hi, lo - thi)), axis=1)  # (T,)
+    tris = mesh.tris
+    box = np.linalg.norm(np.maximum(0.0, np.maximum(mesh.lo - hi, lo - mesh.hi)), axis=1)  # (T,)
     near = np.flatnonzero(box <= SEPARATED)
     bound = float(box[box > SEPARATED].min(initial=math.inf))
     if near.size:
         t = tris[near]
-        proj = np.einsum("tvc,fc->tvf", t, piece.normals) - piece.offsets  # (t,3,F)
+        proj = (t.reshape(-1, 3) @ piece.normals.T - piece.offsets).reshape(len(t), 3, -1)  # (t,3,F)
         by_piece = proj.min(axis=1).max(axis=1)  # (t,)
         rest = by_piece <= SEPARATED
         if rest.any():
@@ -140,7 +157,8 @@ def mesh_separation(piece: Convex, tris: np.ndarray) -> float:
                 return -math.inf
             by_piece[rest] = gap
         bound = min(bound, float(by_piece.min()))
-    if abs(winding(piece.verts[0], tris)) >= 0.5:
+    v0 = piece.verts[0]
+    if ((v0 >= mesh.box_lo) & (v0 <= mesh.box_hi)).all() and abs(winding(v0, tris)) >= 0.5:
         return -math.inf
     return bound
 
@@ -154,10 +172,10 @@ def separation(piece: Convex, verts: np.ndarray) -> float:
     return float(((verts @ piece.normals.T) - piece.offsets).min(axis=0).max())
 
 
-def pieces_apart(pieces: list, verts: np.ndarray, tris: np.ndarray | None = None) -> float:
+def pieces_apart(pieces: list, verts: np.ndarray, tris: Triangles | None = None) -> float:
     """mm: a lower bound of the distance from the union of the convex pieces to a solid
     inside the hull of verts (V,3), or -inf when some piece is not proven apart from it.
-    tris: the solid's closed mesh (T,3,3), tried for a piece no plane separates from the hull
+    tris: the solid's closed mesh (Triangles), tried for a piece no plane separates from the hull
     (mesh_separation: concave parts that wrap around a finger)."""
     least = math.inf
     for piece in pieces:
@@ -231,9 +249,9 @@ def swept_hulls(pieces, opening: np.ndarray, stroke: float, depth: float) -> lis
     return hulls
 
 
-def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None, tris: np.ndarray | None = None) -> float:
+def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None, tris: Triangles | None = None) -> float:
     """overlap(union of the Convex pieces, part) (verts: the part's vertices or its hull's;
-    tris: its mesh (T,3,3) or None), exactly 0 without a boolean when pieces_apart proves
+    tris: its mesh (Triangles) or None), exactly 0 without a boolean when pieces_apart proves
     every piece apart from the part; whole: that union if built."""
     if pieces_apart(pieces, verts, tris) > 0.0:
         return 0.0
@@ -252,7 +270,7 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
     pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them); a gap
     a separating plane proves to keep the clearance is then that plane's lower bound. verts:
     per part points (V,3) whose convex hull holds it (default: its vertices); tris: per part
-    its closed mesh (T,3,3) (or None) for the pieces no plane separates from that hull."""
+    its closed mesh (Triangles, or None) for the pieces no plane separates from that hull."""
     verts = verts or [vertices(p) for p in parts]
     tris = tris or [None] * len(parts)
     bodies = [[Convex(q) for q in f.pieces[:-1]] for f in fingers]

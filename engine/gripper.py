@@ -316,7 +316,7 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
         palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
-    moved = [(h @ t[:3, :3].T + t[:3, 3], tri @ t[:3, :3].T + t[:3, 3])
+    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
              for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
     solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
@@ -364,14 +364,14 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
                   posed: list | None = None) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
     dict with "ok"; palm_hull: the palm's convex hull (engine.fingers.palm_hull) or None;
-    posed: per posed part (its convex hull's vertices (h,3), its triangles (T,3,3)), gripper
+    posed: per posed part (its convex hull's vertices (h,3), its collide.Triangles), gripper
     frame, for engine.collide's separating-plane prefilter; report=False leaves out the
     figures that decide nothing."""
     checks = {}
     openings = -pose.directions
     posed = posed or [(None, None)] * len(parts)
     hull_pts, tris = [h for h, _ in posed], [t for _, t in posed]
-    seen = [[(None, None) if h is None else (h + s * openings[k], t + s * openings[k])
+    seen = [[(None, None) if h is None else (h + s * openings[k], t.moved(s * openings[k]))
              for (h, t), s in zip(posed, strokes[:, k])] for k in range(3)]  # as finger k closed on them sees them
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
                                        clearance=spec.clearance, report=report, depth=not spec.carve,

@@ -75,7 +75,7 @@ def test_a_separating_plane_never_says_apart_when_the_boolean_finds_an_overlap(n
     part = _parts()[name]
     verts = collide.vertices(part)
     mesh = part.to_mesh64()
-    tris = verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
+    tris = collide.Triangles(verts[np.asarray(mesh.tri_verts, dtype=np.int64)])
     rng = np.random.default_rng(13)
     decided = {False: 0, True: 0}
     for i in range(120):
@@ -99,10 +99,11 @@ def test_a_piece_inside_a_part_is_never_called_apart():
     for name, centre in (("sphere", [0.0, 0.0, 0.0]), ("concave", [0.0, 0.0, -8.0]), ("cylinder", [0.0, 0.0, 0.0])):
         part = parts[name]
         verts = collide.vertices(part)
-        tris = verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)]
+        mesh = collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)])
+        tris = mesh.tris
         for _ in range(5):  # wholly inside: no triangle meets it, the winding number must say so
             piece = m3.Manifold.cube(list(rng.uniform(0.5, 3.0, 3)), center=True).translate(centre)
-            assert collide.pieces_apart([collide.Convex(piece)], verts, tris) == -math.inf
+            assert collide.pieces_apart([collide.Convex(piece)], verts, mesh) == -math.inf
             assert collide.overlap(piece, part) > 0.0
         assert collide.winding(np.array([100.0, 0.0, 0.0]), tris) == pytest.approx(0.0, abs=1e-9)
         assert collide.winding(np.array(centre), tris) == pytest.approx(1.0, abs=1e-9)
