@@ -8,8 +8,10 @@ Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to war
 alternates solves without the checks (store.buildable.BUILDABLE_WANTED = 0: no design is
 judged) and with them (the defaults), and prints each solve's wall and CPU time (the
 process's user + system; DuckDB's two threads make a solve's CPU exceed its wall on an idle
-machine), the solve's own `seconds` and `buildable_seconds`, the medians and their ratios. Note the machine's load
-(`uptime`) next to the figures: the cores may be shared.
+machine), the solve's own `seconds` and `buildable_seconds`, the medians and their ratios, and the main
+thread's CPU inside the checks (store.buildable.check_designs, time.thread_time). Note the machine's load (`uptime`) next
+to the figures: the cores may be shared. To compare two versions, run this script from a checkout of
+each, alternately, on the same project.
 """
 from __future__ import annotations
 
@@ -57,6 +59,17 @@ def main(argv=None) -> int:
     contacts = args.contacts or (400 if args.family == "demo" else 250)
     proj = _project(args.family, contacts)
     solve(proj, SolveRequest())  # warm: imports and caches
+    checks_cpu, judge = [], buildable.check_designs
+
+    def timed(*a, **k):
+        t = time.thread_time()
+        try:
+            return judge(*a, **k)
+        finally:
+            if buildable.BUILDABLE_WANTED:  # the solves with checks only
+                checks_cpu.append(time.thread_time() - t)
+
+    buildable.check_designs = timed
     wanted = buildable.BUILDABLE_WANTED
     rows = {0: [], wanted: []}
     for _ in range(args.reps):
@@ -67,7 +80,7 @@ def main(argv=None) -> int:
             c1 = os.times()
             cpu = c1.user - c0.user + c1.system - c0.system
             rows[w].append((time.perf_counter() - t0, cpu, s["seconds"], s["buildable_seconds"], s["buildable_checked"]))
-    buildable.BUILDABLE_WANTED = wanted
+    buildable.BUILDABLE_WANTED, buildable.check_designs = wanted, judge
     print(f"{args.family} family, {contacts} contacts, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
     for w, label in ((0, "without checks"), (wanted, "with checks")):
         for wall, cpu, sec, bsec, n in rows[w]:
@@ -78,6 +91,7 @@ def main(argv=None) -> int:
         full = statistics.median(r[i] for r in rows[wanted])
         print(f"median {what}: without {base:.2f} s, with {full:.2f} s, ratio {full / base:.2f} "
               f"(+{100 * (full / base - 1):.0f} %)")
+    print(f"median main-thread cpu in the checks: {statistics.median(checks_cpu):.3f} s")
     return 0
 
 
