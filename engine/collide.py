@@ -1,4 +1,4 @@
-"""Collision checks of a gripper against the parts it holds (DESIGN.md "Gripper model").
+"""Collision checks of a gripper against the parts it holds (docs/gripper.md).
 
 All checks are exact manifold3d booleans and volumes (mm^3) plus manifold3d's
 min_gap distances (mm), on solids in the gripper frame:
