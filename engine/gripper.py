@@ -38,7 +38,7 @@ import numpy as np
 from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.fingers import (NECK_SEAT, build_finger, flange_bolts_covered, flange_phase_for, pad_disc,
-                                      palm_plate, slide_body, to_manifold)
+                                      palm_hull, palm_plate, slide_body, to_manifold)
 from gripdesign.engine.forces import balance
 from gripdesign.engine.pose import GripperPose, PoseSearch, pose_search, seat_parts
 
@@ -94,6 +94,8 @@ class DesignInputs:
     coms: np.ndarray
     loads: np.ndarray
     _solids: list | None = None
+    _hulls: list | None = None
+    _tris: list | None = None
 
     @classmethod
     def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
@@ -108,6 +110,23 @@ class DesignInputs:
                    faces=[np.asarray(meshes[n].faces) for n in names],
                    coms=np.stack([np.asarray(meshes[n].com, dtype=np.float64) for n in names]),
                    loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]))
+
+    @property
+    def hull_points(self) -> list:
+        """m (h,3) the vertices of each part's convex hull, part frames (the part lies in their
+        hull; engine.collide's separating-plane prefilter reads these instead of every vertex)."""
+        if self._hulls is None:
+            from scipy.spatial import ConvexHull
+
+            self._hulls = [v[np.sort(ConvexHull(v).vertices)] for v in self.verts]
+        return self._hulls
+
+    @property
+    def triangles(self) -> list:
+        """m (T,3,3) each part's mesh triangles, part frames, mm."""
+        if self._tris is None:
+            self._tris = [v[f] for v, f in zip(self.verts, self.faces)]
+        return self._tris
 
     @property
     def solids(self) -> list:
@@ -292,14 +311,17 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k],
                             _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]))
                for k in range(3)]
-    slides, palm, phase = [], None, math.pi / 4
+    slides, palm, hull, phase = [], None, None, math.pi / 4
     if spec.slide is not None:
         slides = [slide_body(spec, f, float(strokes[:, f.index].max()) + spec.grip_reserve) for f in fingers]
         phase = flange_phase_for(spec, slides)
         palm = palm_plate(spec, slides=slides, flange_phase=phase)
+        hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
-        palm = palm_plate(spec, openings)
-    solid = _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report)
+        palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
+    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
+             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
+    solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
         out["fingers_solid"]["flange_phase_deg"] = math.degrees(phase)
@@ -352,19 +374,33 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
     return out
 
 
-def _solid_checks(spec, pose, strokes, fingers, palm, slides, parts, rel, report: bool = True) -> dict:
+def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
+                  posed: list | None = None) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
-    dict with "ok"; report=False leaves out the figures that decide nothing."""
+    dict with "ok"; palm_hull: the palm's convex hull (engine.fingers.palm_hull) or None;
+    posed: per posed part (its convex hull's vertices (h,3), its collide.Triangles), gripper
+    frame, for engine.collide's separating-plane prefilter; report=False leaves out the
+    figures that decide nothing."""
     checks = {}
+    openings = -pose.directions
+    posed = posed or [(None, None)] * len(parts)
+    hull_pts, tris = [h for h, _ in posed], [t for _, t in posed]
+    seen = [[(None, None) if h is None else (h + s * openings[k], t.moved(s * openings[k]))
+             for (h, t), s in zip(posed, strokes[:, k])] for k in range(3)]  # as finger k closed on them sees them
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
-                                       clearance=spec.clearance, report=report, depth=not spec.carve)
+                                       clearance=spec.clearance, report=report, depth=not spec.carve,
+                                       verts=[h for h, _ in seen[f.index]] if posed[0][0] is not None else None,
+                                       tris=[t for _, t in seen[f.index]])
                   for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
     checks["pads_on_contacts"] = collide.check_pads(fingers, _local(pose, strokes), spec.contact_tol, depth)
-    fixed = ([palm.hull()] if palm is not None else []) + [s.solid for s in slides]
-    approach = [collide.check_approach([f], parts, spec.stroke, report=report) for f in fingers]
-    checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed) if fixed else None)
+    fixed = ([palm_hull] if palm_hull is not None else []) + [s.solid for s in slides]
+    hull_pts = hull_pts if hull_pts[0] is not None else None
+    approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts,
+                                       tris=tris if tris[0] is not None else None) for f in fingers]
+    checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed, verts=hull_pts)
+                                                    if fixed else None)
     if spec.synchronized:
         squeeze = max(float(strokes.max()), 0.0)
         checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze, report=report)
