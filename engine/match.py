@@ -1,20 +1,21 @@
-"""Matching semantics of the common-design search, and its brute-force twin.
+"""Matching semantics of the common-design search, its brute-force twin, and the designs.
 
-DESIGN.md, "Matching" and "A solution": a configuration v covers part P iff a
+docs/search.md, "Definitions": a configuration v covers part P iff a
 grasp g of P has, in some admissible labeling, |ln v_d - ln e_d| <= ln(1+eps_d),
 |v_k - e_k| <= eps_k for gamma and phi, and circular distance <= eps_theta for
 theta. A *solution* is one labeling per part whose tolerance boxes intersect:
 in every dimension max - min <= 2 eps (ln space for d; the shortest arc holding
 the values for theta); its configuration is the centre of the intersection.
 
-Feature vectors are ``(m, 9)`` float64 in DESIGN.md order ``(gamma1, gamma2, d,
+Feature vectors are ``(m, 9)`` float64 in the store's order ``(gamma1, gamma2, d,
 phi1, phi2, phi3, theta1, theta2, theta3)``: radians, d in mm, theta in
 (-pi, pi]. A running *hull* of the values chosen so far is a pair ``lo, hi`` of
 ``(m, 9)`` arrays: min / max for gamma, d and phi; for theta ``lo`` is the arc's
 start a and ``hi`` its end b (counter-clockwise, length wrap(b - a) < pi).
 
-The expressions here are the ones store/sql/solve_stage.sql evaluates, operation
-for operation, so the brute force below and the SQL search agree bit for bit.
+hull_add is the one test of the search (engine/solutions.py and engine/probe.py decide
+with it) and of the brute force below, so they agree bit for bit. Designs are the
+non-maximum suppression of the witnesses (:func:`suppress`).
 ``tol`` is any object with attributes ``eps_d`` (relative), ``eps_gamma``,
 ``eps_phi``, ``eps_theta`` (rad), e.g. ``gripdesign.store.settings.Tolerances``.
 """
@@ -97,7 +98,7 @@ def hull_centre(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 def covers(v: np.ndarray, e: np.ndarray, tol, slack: float = 0.0) -> np.ndarray:
-    """DESIGN.md's cover test of configurations ``v`` for vectors ``e`` (both ``(m, 9)``) -> ``(m,)``.
+    """The cover test (docs/search.md) of configurations ``v`` for vectors ``e`` (both ``(m, 9)``) -> ``(m,)``.
 
     ``slack`` (rad / relative) widens every tolerance, for floating-point checks.
     """
@@ -133,7 +134,7 @@ class PartLabels:
     """One part's admissible labelings (rows), for the brute force.
 
     ``grasp_id (r,) i8``, ``perm (r,) i8``, ``quality (r,) f8`` (stored Q),
-    ``features (r, 9) f8`` (DESIGN.md order, theta in (-pi, pi]); ``n_grasps``
+    ``features (r, 9) f8`` (the store's order, theta in (-pi, pi]); ``n_grasps``
     the part's FCGS row count (picks the pivot).
     """
 
@@ -157,7 +158,7 @@ class Witness:
 
 
 def pivot_index(parts: list[PartLabels]) -> int:
-    """Index of the pivot part: fewest grasps, ties lowest part_id (DESIGN.md)."""
+    """Index of the pivot part: fewest grasps, ties lowest part_id (docs/search.md)."""
     return min(range(len(parts)), key=lambda i: (parts[i].n_grasps, parts[i].part_id))
 
 
@@ -220,41 +221,116 @@ def _best_chain(feats, seq, by_q, row, tol):
     return best[0]
 
 
-def cluster(features: np.ndarray, tol) -> np.ndarray:
-    """Single-linkage clusters of vectors ``features (m, 9)`` -> labels ``(m,) i8``.
-
-    Two vectors within the tolerances of each other (:func:`within`) are in one
-    cluster; labels are numbered 0.. in order of each cluster's first row.
-    Candidate pairs come from a periodic Chebyshev cKDTree on coordinates
-    scaled by the tolerances, then are checked exactly.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
-
-    m = len(features)
-    if m == 0:
-        return np.zeros(0, dtype=np.int64)
-    f = normalize_theta(features)
+def scaled(features: np.ndarray, tol, normalized: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates ``(m, 9)`` in tolerances: gamma and phi over eps, ln d over ln(1 + eps_d), theta
+    over eps_theta wrapped into [0, P), P = 2 pi / eps_theta; and the periods ``(9,)`` (0 where not
+    periodic), as a periodic Chebyshev cKDTree takes them. Two vectors are within the tolerances
+    (:func:`within`) iff they differ by at most 1 in every coordinate, up to rounding.
+    ``normalized``: theta is already in (-pi, pi]."""
+    f = features if normalized else normalize_theta(features)
     eps = eps_vector(tol)
     u = f / eps
     u[:, D] = np.log(f[:, D]) / eps[D]
-    u[:, LIN] -= u[:, LIN].min(axis=0)
-    u[:, D] -= u[:, D].min()
     box = np.zeros(9)
     box[THETA] = TWO_PI / eps[THETA]
     u[:, THETA] = np.mod((f[:, THETA] + math.pi) / eps[THETA], box[THETA])
     u[:, THETA] = np.where(u[:, THETA] >= box[THETA], 0.0, u[:, THETA])
-    pairs = cKDTree(u, boxsize=box).query_pairs(1.0 + 1e-7, p=np.inf, output_type="ndarray")
-    if len(pairs):
-        pairs = pairs[within(f[pairs[:, 0]], f[pairs[:, 1]], tol)]
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m)) if len(pairs) else \
-        coo_matrix((m, m))
-    _, raw = connected_components(graph, directed=False)
-    first = {}
-    for i, lab in enumerate(raw):
-        first.setdefault(int(lab), len(first))
-    return np.array([first[int(lab)] for lab in raw], dtype=np.int64)
+    return u, box
+
+
+def nms_order(score: np.ndarray, key: np.ndarray) -> np.ndarray:
+    """Indices ``(m,)`` in suppression order: ``score`` descending, ties ``key`` (pivot grasp id) ascending."""
+    return np.lexsort((np.asarray(key), -np.asarray(score, dtype=np.float64)))
+
+
+def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol, pairs_budget: int = 1_000_000):
+    """Non-maximum suppression of configurations ``features (m, 9)``.
+
+    In :func:`nms_order` (``score (m,)`` descending, ties ``key (m,)`` ascending), each
+    configuration not yet suppressed starts a design and suppresses every one still free that
+    is within the tolerances of it (:func:`within`: ln d, angle differences, circular theta).
+    Returns ``owner (m,) i8``: the index of the configuration that started each one's design
+    (a starter owns itself). Memory O(m), no pair list: a starter whose design is large (a
+    dense family) tests every free configuration at once and the free list shrinks by what
+    it takes; while designs are small, a periodic Chebyshev cKDTree of the free ones
+    (:func:`scaled`) answers batched ball queries (at most ``pairs_budget`` listed
+    neighbours at a time), each neighbour checked exactly, the tree rebuilt on the free ones
+    once half of it is taken.
+    """
+    m = len(features)
+    owner = np.full(m, -1, dtype=np.int64)
+    f = normalize_theta(features)
+    u, box = scaled(f, tol)
+    box = np.concatenate([box, np.argsort(-np.ptp(u, axis=0)) if m else np.arange(9)])  # periods, then dims
+    free = nms_order(score, key)  # the free ones, in order
+    while len(free):
+        free = _suppress_dense(f, u, box, free, owner, tol)
+        free = _suppress_sparse(f, u, box, free, owner, tol, pairs_budget)
+    return owner
+
+
+def _take(f, s: int, cand: np.ndarray, owner: np.ndarray, tol, u=None, box=None) -> np.ndarray:
+    """Starter ``s`` takes the free ``cand`` within the tolerances of it; returns the taken mask.
+    With the scaled coordinates ``u`` (and periods ``box``), a dimension-by-dimension prefilter
+    (a difference above 1 + 1e-7 tolerances is far outside) leaves the exact test few rows."""
+    keep = np.arange(len(cand))
+    if u is not None:
+        for k in box[9:].astype(np.int64):  # dimensions, widest spread first
+            dk = np.abs(u[cand[keep], k] - u[s, k])
+            if box[k] > 0:
+                dk = np.minimum(dk, box[k] - dk)
+            keep = keep[dk <= 1.0 + 1e-7]
+    hit = np.zeros(len(cand), dtype=bool)
+    hit[keep] = within(np.broadcast_to(f[s], (len(keep), 9)), f[cand[keep]], tol)
+    owner[cand[hit]] = s
+    owner[s] = s
+    return hit
+
+
+def _suppress_dense(f, u, box, free: np.ndarray, owner: np.ndarray, tol) -> np.ndarray:
+    """Starters that each test every free configuration, while each takes at least 1/1000 of them."""
+    while len(free):
+        hit = _take(f, int(free[0]), free, owner, tol, u, box)
+        hit[0] = True
+        free = free[~hit]
+        if hit.sum() * 1000 < len(hit):
+            break
+    return free
+
+
+def _suppress_sparse(f, u, box, free: np.ndarray, owner: np.ndarray, tol, budget: int) -> np.ndarray:
+    """Starters answered by ball queries, while designs stay small; returns the free ones left."""
+    from scipy.spatial import cKDTree
+
+    if len(free) == 0:
+        return free
+    ids = np.sort(free)
+    box, per = box[:9], box
+    tree, taken, at, batch = cKDTree(u[ids], boxsize=box), 0, 0, 16
+    while at < len(free):
+        window = free[at:at + 4 * batch]
+        idle = np.flatnonzero(owner[window] < 0)[:batch]
+        if len(idle) == 0:
+            at += len(window)
+            continue
+        block = window[idle]  # the next free ones, in order
+        at += int(idle[-1]) + 1
+        listed = 0
+        for s, nb in zip(block, tree.query_ball_point(u[block], 1.0 + 1e-7, p=np.inf, return_sorted=False)):
+            if owner[s] >= 0:
+                continue
+            nb = ids[np.asarray(nb, dtype=np.int64)]
+            listed += len(nb)
+            nb = nb[owner[nb] < 0]
+            taken += int(_take(f, int(s), nb, owner, tol, u, per).sum()) + 1
+        if listed * 100 > len(ids) * len(block):  # large designs again: back to testing every free one
+            break
+        if taken * 2 > len(ids):
+            ids = np.sort(free[at:][owner[free[at:]] < 0])
+            tree, taken = cKDTree(u[ids] if len(ids) else u[:1], boxsize=box), 0
+        batch = int(min(4096, max(1, budget * len(block) / max(1, listed))))
+    rest = free[at:]
+    return rest[owner[rest] < 0]
 
 
 @dataclass(frozen=True)

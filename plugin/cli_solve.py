@@ -12,6 +12,14 @@ from rich.table import Table
 from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, out_console, print_json, user_errors
 
 FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
+# the solve's progress steps (store/solve.py, engine/solutions.py) as the bar names them: the search's
+# rounds count pivot grasps decided, verification its witness rounds, partial designs their subsets
+_SEARCH = "pivot grasps decided"
+STEPS = {"load": "reading and indexing the parts' labelings: parts",
+         "reduce": f"round 1/3, pairwise reduction: {_SEARCH}", "greedy": f"round 2/3, greedy chains: {_SEARCH}",
+         "exhaustive": f"round 3/3, exhaustive search: {_SEARCH}", "done": f"search done: {_SEARCH}",
+         "designs": "designs (non-maximum suppression)", "verify": "verifying: witness rounds",
+         "subsets": "partial designs: part subsets searched"}
 
 
 def register(app: typer.Typer) -> None:
@@ -45,8 +53,7 @@ def solve(
                        eps_theta_deg=eps_theta)
     with Bar("solving", quiet=as_json) as bar:
         def progress(step: str, done: int, total: int) -> None:
-            if bar.progress is not None:
-                bar.progress.update(bar.task, description=step, completed=done, total=total)
+            bar.step(STEPS.get(step, step), done, total)
 
         res = run(project, req, progress=progress, message=bar.note)
     if as_json:

@@ -93,10 +93,19 @@ class Bar:
             self.progress.update(self.task, completed=done, total=total)
         elif not self.silent and total:
             pct = int(100 * done / total)
-            if pct // 5 != self._last // 5 or done == total:
+            if pct // 5 != self._last // 5 or (done == total and self._last != pct):
                 self._last = pct
                 sys.stderr.write(f"progress: {self.label} {done}/{total} ({pct}%)\n")
                 sys.stderr.flush()
+
+    def step(self, label: str, done: int, total: int) -> None:
+        """Show ``label done/total``: a new label restarts the bar (and its ETA); quiet, a line per 5 %
+        or per new label."""
+        if label != self.label:
+            self.label, self._last = label, -1
+            if self.progress is not None:
+                self.progress.reset(self.task, total=total, completed=done, description=label)
+        self.update(done, total)
 
     def note(self, text: str) -> None:
         """A one-line note on stderr (shown even when the bar is hidden: it may say why we wait)."""

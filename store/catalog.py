@@ -399,6 +399,28 @@ class Project:
                                 f"WHERE error({_sql_str(msg)}) IS NULL")
         return " UNION ALL ".join(branches)
 
+    def snapshot_view(self, rows: list[dict], folder: Path) -> str:
+        """SELECT over the labelings of ``rows`` (parts rows) as committed now, from hard links in ``folder``.
+
+        ``folder`` lies inside the project (a solve's search folder). A link keeps a shard's
+        bytes readable after a concurrent replace or remove-part deletes its name; where the
+        file system has no hard links, the shard is copied. Missing or damaged shards become
+        _view_body's error branches.
+        """
+        import shutil
+
+        snap = []
+        for row in rows:
+            src = self.path / row["labels_file"]
+            dst = folder / f"part_id={int(row['part_id'])}-{Path(row['labels_file']).name}"
+            if src.is_file() and not dst.exists():
+                try:
+                    os.link(src, dst)
+                except OSError:
+                    shutil.copyfile(src, dst)
+            snap.append(dict(row, labels_file=str(dst.relative_to(self.path))) if dst.exists() else row)
+        return self._view_body(snap, "labels_file", schema.LABELS_SCHEMA)
+
     def _make_views(self, temp_only: bool = False) -> None:
         """(Re)create the fcgs / labelings views: TEMP ones always, the stored ones unless temp_only."""
         cur = self.con.execute("SELECT part_id, name, fcgs_file, labels_file FROM parts ORDER BY part_id")

@@ -83,11 +83,12 @@ def has_tables(con) -> bool:
     return set(TABLES) <= got
 
 
-def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int:
+def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], hook=None) -> int:
     """Replace the stored solve by this one, in ONE transaction; returns its solve_id.
 
     ``solve``, ``designs``, ``parts``: rows keyed by the column names above
-    (``solve_id`` is assigned here).
+    (``solve_id`` is assigned here). ``hook("store")``, a test-only pause point, runs
+    just before COMMIT.
     """
     con.execute("BEGIN TRANSACTION")
     try:
@@ -99,6 +100,8 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict]) -> int
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
+        if hook:
+            hook("store")
     except BaseException:
         con.execute("ROLLBACK")
         raise

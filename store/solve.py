@@ -1,12 +1,13 @@
 """`gripdesign solve`: search the designs common to the parts, verify them on every part, store them.
 
-DESIGN.md, "A solution" / "Every design is then verified". The search itself (exact,
-bounded, in DuckDB SQL on its own connection off the catalog) is store.search; this
-module clusters its witnesses into designs, verifies each on the real surfaces, ranks
-them, finds partial covers when nothing covers all parts, and stores the solve.
+docs/search.md. The search itself (exact, bounded, on a snapshot of the solved parts'
+shards read with DuckDB off the catalog) is store.search; this module turns its witnesses
+into designs (non-maximum suppression), verifies each on the real surfaces, ranks them,
+finds partial covers when nothing covers all parts, and stores the solve.
 """
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import time
@@ -19,20 +20,19 @@ from gripdesign.engine.errors import GripError
 from gripdesign.store.search import (  # noqa: F401 (also re-exported: tests and benchmarks import them here)
     LabelRow,
     MEMORY_ENV,
-    ROUNDS,
     SearchResult,
     SearchWitness,
     TMP_DIR,
     choose_pivot,
-    grid_params,
     memory_limit,
     run_sql,
     search_common,
     search_connection,
+    search_space,
     sql_text,
 )
 
-MAX_WITNESSES = 10  # witnesses of one design tried in verification (DESIGN.md)
+MAX_WITNESSES = 10  # witnesses of one design tried in verification (docs/search.md)
 MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
 PARTIAL_PER_SUBSET = 20  # designs of one subset search that are verified and kept
 
@@ -193,26 +193,24 @@ class Verifier:
 
 
 def designs_of(search: SearchResult, tol, limit: int | None = None) -> list[Design]:
-    """Designs of a search: single-linkage clusters of its taking-part pivot grasps.
+    """Designs of a search by non-maximum suppression of its witnesses (engine.match.suppress).
 
-    Members of a design are tried in descending worst-part stored Q (ties:
-    pivot grasp id); designs come in the order of their best member. ``limit``
-    keeps that many designs.
+    Witnesses in descending worst-part stored Q (ties: pivot grasp id); each one not yet
+    suppressed starts a design and suppresses every free witness whose configuration is
+    within the tolerances of its own. A design's members, tried in that order in
+    verification, are its starter and the witnesses it suppressed (at most MAX_WITNESSES);
+    designs come best first. ``limit`` keeps that many designs.
     """
-    from gripdesign.engine.match import cluster
+    from gripdesign.engine.match import nms_order, suppress
 
-    w = search.witnesses
-    if not w:
+    if len(search) == 0:
         return []
-    labels = cluster(np.stack([x.rows[search.pivot].features for x in w]), tol)
+    owner = suppress(search.configurations(), search.scores, search.grasps, tol)
     groups: dict[int, list] = {}
-    for lab, x in zip(labels, w):
-        groups.setdefault(int(lab), []).append(x)
-    out = []
-    for members in groups.values():
-        members.sort(key=lambda x: (-x.score, x.pivot_grasp))
-        out.append(Design(tuple(sorted(search.part_ids)), search.pivot, members[:MAX_WITNESSES], len(members)))
-    out.sort(key=lambda d: (-d.members[0].score, d.members[0].pivot_grasp))
+    for i in nms_order(search.scores, search.grasps):  # starters first within their group, members in order
+        groups.setdefault(int(owner[i]), []).append(int(i))
+    out = [Design(tuple(sorted(search.part_ids)), search.pivot, [search.witness(i) for i in members[:MAX_WITNESSES]],
+                  len(members)) for members in groups.values()]  # dicts keep insertion order: starters' order
     return out if limit is None else out[:limit]
 
 
@@ -234,7 +232,7 @@ def single_part_designs(con, pids: list[int]) -> list[Design]:
     return out
 
 
-def _partial_designs(con, parts, tol, verifier, have: list[Design], tick) -> tuple[list[Design], int]:
+def _partial_designs(con, parts, tol, verifier, have: list[Design], tick, loaded) -> tuple[list[Design], int]:
     """Designs of part subsets (largest first), when no design covers every part.
 
     A subset inside the coverage of a design found so far is skipped (that design
@@ -249,7 +247,7 @@ def _partial_designs(con, parts, tol, verifier, have: list[Design], tick) -> tup
             if searched >= MAX_SUBSETS or any(set(sub) <= m for m in masks):
                 continue
             searched += 1
-            res = search_common(con, [p for p in parts if int(p["part_id"]) in sub], tol)
+            res = search_common(con, [p for p in parts if int(p["part_id"]) in sub], tol, loaded=loaded)
             found = designs_of(res, tol, limit=PARTIAL_PER_SUBSET)
             verifier.verify(found)
             out += found
@@ -259,14 +257,16 @@ def _partial_designs(con, parts, tol, verifier, have: list[Design], tick) -> tup
 
 
 def _rank(designs: list[Design], n_parts: int) -> list[Design]:
-    """Complete designs (covering all ``n_parts``) by worst verified Q, then worst stored Q;
-    then partial ones by parts covered; designs covering nothing are dropped."""
+    """Complete designs (covering all ``n_parts``) by worst verified Q, then worst stored Q; when
+    there is none, the partial ones by parts covered (a design is reported as complete only
+    once it verified on every part, and partial designs only when no design covers all
+    parts); designs covering nothing are dropped."""
     full = [d for d in designs if len(d.covered) == n_parts]
     part = [d for d in designs if 0 < len(d.covered) < n_parts]
     tie = lambda d: (d.pivot, d.chosen.pivot_grasp, d.searched)  # noqa: E731
     full.sort(key=lambda d: (-d.worst_q, -d.stored_q) + tie(d))
     part.sort(key=lambda d: (-len(d.covered), -d.worst_q, -d.stored_q, -len(d.searched)) + tie(d))
-    return full + part
+    return full or part
 
 
 def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
@@ -275,8 +275,10 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
     ``progress(step, done, total)``; ``message(text)`` gets one-line notes. A
     GripError leaves the project unchanged; a solve that finds nothing is not
     an error (the summary then holds the partial designs and the cover).
+    The search reads a snapshot (hard links to the solved parts' shards, made while
+    the catalog is open for a moment): add-part and remove-part may run meanwhile.
     """
-    from gripdesign.store import designs as store_designs, schema
+    from gripdesign.store import designs as store_designs
     from gripdesign.store.catalog import Project, project_lock
     from gripdesign.store.parts import env_hook
 
@@ -284,28 +286,33 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         raise GripError(f"--top must be at least 1, got {req.top}")
     tick = progress or (lambda *a: None)
     t0 = time.perf_counter()
-    with Project.open(project_dir, read_only=True, message=message) as pr:
-        root = pr.path
-        tol = resolve_tolerances(pr.settings, req)
-        parts = select_parts(pr.parts(), req.parts)
-        pids = [int(p["part_id"]) for p in parts]
-        gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
-        view = pr._view_body(parts, "labels_file", schema.LABELS_SCHEMA)  # the committed files, as now
-        verifier = Verifier(pr, parts)
-    hook = env_hook()  # test-only pause point "search": the catalog is closed here
-    with search_connection(root, view) as con:
+    hook = env_hook()  # test-only pause points "search", "verify", "store"
+    with contextlib.ExitStack() as stack:
+        with Project.open(project_dir, read_only=True, message=message) as pr:
+            root = pr.path
+            tol = resolve_tolerances(pr.settings, req)
+            parts = select_parts(pr.parts(), req.parts)
+            pids = [int(p["part_id"]) for p in parts]
+            gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
+            space = stack.enter_context(search_space(root))
+            view = pr.snapshot_view(parts, space)  # the committed labelings files, as now
+            verifier = Verifier(pr, parts)
+        con = stack.enter_context(search_connection(root, view, folder=space))
         if hook:
-            hook("search")
+            hook("search")  # the catalog is closed here
         try:
-            full, ranked, subsets = _find_designs(con, parts, tol, verifier, tick)
-        except duckdb.OutOfMemoryException as exc:
-            raise GripError(f"the search ran out of memory ({str(exc).splitlines()[0]}); set {MEMORY_ENV} "
-                            f"(now {memory_limit()!r}) or free disk space for {TMP_DIR}", root) from None
+            full, ranked, subsets = _find_designs(con, parts, tol, verifier, tick, hook)
+        except (duckdb.OutOfMemoryException, MemoryError) as exc:
+            what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise GripError(f"the solve ran out of memory ({what}); solve fewer parts at once (--parts), or lower "
+                            f"the memory DuckDB may use ({MEMORY_ENV}, now {memory_limit()!r}) to leave more to "
+                            f"the search, or free disk space for {TMP_DIR}; the previous designs are kept",
+                            root) from None
         except duckdb.InvalidInputException as exc:  # a damaged shard's view branch names the file
             raise GripError(str(exc).splitlines()[0].removeprefix("Invalid Input Error: "), root) from None
-        except duckdb.IOException as exc:  # e.g. a shard removed by a concurrent replace, or a full disk
-            raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]}); if "
-                            "add-part or remove-part ran meanwhile, solve again", root) from None
+        except duckdb.IOException as exc:  # e.g. a full disk
+            raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]})",
+                            root) from None
     row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
     rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
     with project_lock(root, message):
@@ -313,20 +320,24 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
             if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:
                 raise GripError("the parts changed while solving (add-part or remove-part ran); solve again",
                                 pr.path)
-            store_designs.write_solve(pr.con, row, rows_d, rows_p)
+            store_designs.write_solve(pr.con, row, rows_d, rows_p, hook=hook)
             return store_designs.summary(pr.con, req.top)
 
 
-def _find_designs(con, parts, tol, verifier, tick):
+def _find_designs(con, parts, tol, verifier, tick, hook=None):
     """The full search's verified designs; when none covers every part, also partial designs
     of part subsets and single-part designs. Returns (full search, ranked designs, subsets)."""
     pids = [int(p["part_id"]) for p in parts]
-    full = search_common(con, parts, tol, progress=tick)
+    loaded: dict = {}  # each part's labelings and index, read once for every search
+    full = search_common(con, parts, tol, progress=tick, loaded=loaded)
+    tick("designs", 0, 1)
     found = designs_of(full, tol)
+    if hook:
+        hook("verify")
     verifier.verify(found, tick)
     subsets = 0
     if not any(len(d.covered) == len(pids) for d in found):
-        more, subsets = _partial_designs(con, parts, tol, verifier, found, tick)
+        more, subsets = _partial_designs(con, parts, tol, verifier, found, tick, loaded)
         found += more
         covered = {p for d in found for p in d.covered}
         singles = single_part_designs(con, [p for p in pids if p not in covered])
@@ -346,7 +357,7 @@ def _solve_row(parts, tol, full: SearchResult, ranked: list, subsets: int, secon
         "created_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "part_ids": pids,
         "parts": [p["name"] for p in parts], "pivot_part_id": full.pivot, "eps_d": tol.eps_d,
         "eps_gamma": tol.eps_gamma, "eps_phi": tol.eps_phi, "eps_theta": tol.eps_theta,
-        "n_taking": len(full.witnesses), "n_designs": len(ranked),
+        "n_taking": len(full), "n_designs": len(ranked),
         "n_complete": sum(len(d.covered) == len(pids) for d in ranked),
         "cover": [] if cover is None else [i + 1 for i in cover.chosen],
         "cover_exact": None if cover is None else cover.exact,

@@ -180,3 +180,31 @@ def test_help_shows_an_example(run_cli):
     for cmd in ("solve", "designs"):
         out = _ok(run_cli(cmd, "--help")).stdout
         assert "Example:" in out and f"gripdesign {cmd}" in out
+
+
+@pytest.mark.parametrize("where, error", [
+    ("load", "duckdb"),  # DuckDB runs out while reading a part's labelings
+    ("search", "numpy"),  # numpy cannot allocate an index or a batch of states
+])
+def test_out_of_memory_is_one_line_and_keeps_the_designs(twins, run_cli, tree_digest, monkeypatch, where, error):
+    """Whatever runs out: one line naming it and what to change, exit 2, the previous designs kept."""
+    import duckdb
+
+    from gripdesign.engine import solutions
+    from gripdesign.store import search
+
+    solved = _solve_json(run_cli, twins, "--parts", "sphere,sphere2")
+    before = tree_digest(twins)
+
+    def out_of_memory(*_a, **_k):
+        if error == "duckdb":
+            raise duckdb.OutOfMemoryException("Out of Memory Error: could not allocate block of size 256.0 KiB")
+        raise MemoryError("Unable to allocate 3.2 GiB for an array with shape (400000000,) and data type int64")
+
+    monkeypatch.setattr(search if where == "load" else solutions, "load_part" if where == "load" else "search",
+                        out_of_memory)
+    line = _error_line(run_cli("solve", "-p", twins, "--parts", "sphere,sphere2"), "ran out of memory", "--parts",
+                       "GRIPDESIGN_SOLVE_MEMORY", "the previous designs are kept")
+    assert ("Out of Memory Error" in line) if error == "duckdb" else ("Unable to allocate 3.2 GiB" in line)
+    assert tree_digest(twins) == before
+    assert json.loads(_ok(run_cli("designs", "-p", twins, "--json", "--top", "10")).stdout) == solved

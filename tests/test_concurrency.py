@@ -18,7 +18,7 @@ import json
 
 import pytest
 from bad_inputs import procs
-from bad_inputs.make_corpus import cube_triangles, stl_binary
+from bad_inputs.make_corpus import cube_files
 
 from gripdesign.store.catalog import Project
 from gripdesign.store.check import check_project
@@ -29,14 +29,8 @@ N = 40  # contacts per part: each process runs for a second or two
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory) -> dict:
-    d = tmp_path_factory.mktemp("conc-parts")
-    out = {}
-    for name, scale, squash in (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0)):
-        tris = cube_triangles(scale)
-        tris[..., 2] *= squash
-        out[name] = d / f"{name}.stl"
-        out[name].write_bytes(stl_binary(tris))
-    return out
+    specs = (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0))
+    return cube_files(tmp_path_factory.mktemp("conc-parts"), specs)
 
 
 @pytest.fixture

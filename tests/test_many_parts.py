@@ -27,7 +27,7 @@ import pyarrow.parquet as pq
 import pytest
 import trimesh
 from bad_inputs import procs
-from bad_inputs.make_corpus import cube_triangles, stl_binary
+from bad_inputs.make_corpus import cube_files
 from scipy.spatial.transform import Rotation
 from test_solve_sql import SPREAD, TOL, centres_of, check_witness, check_witnesses, part_labels, random_part
 
@@ -273,12 +273,7 @@ def test_bad_memory_limit_is_a_one_line_error(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- the catalog is free
 def test_add_part_commits_while_a_solve_searches(tmp_path):
-    files = {}
-    for name, scale, squash in (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0)):
-        tris = cube_triangles(scale)
-        tris[..., 2] *= squash
-        files[name] = tmp_path / f"{name}.stl"
-        files[name].write_bytes(stl_binary(tris))
+    files = cube_files(tmp_path, (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0)))
     pr = Project.init(tmp_path / "proj")
     pr.close()
     for name in ("cube", "brick"):  # in-process: also compiles the kernel for the children

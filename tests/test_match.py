@@ -1,4 +1,4 @@
-"""engine/match.py: solution boxes, their centre, the brute force, clustering, set cover."""
+"""engine/match.py: solution boxes, their centre, the brute force, non-maximum suppression, set cover."""
 from __future__ import annotations
 
 import math
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from gripdesign.engine.match import (
-    PartLabels, brute_force, cluster, covers, hull_add, hull_centre, normalize_theta, pivot_index,
-    shortest_arc, smallest_cover, within,
+    PartLabels, brute_force, covers, hull_add, hull_centre, normalize_theta, pivot_index, shortest_arc,
+    smallest_cover, suppress, within,
 )
 from gripdesign.store.settings import Tolerances
 
@@ -140,29 +140,84 @@ def test_pivot_is_fewest_grasps_then_lowest_id():
     assert pivot_index(ps) == 1
 
 
-def test_cluster_single_linkage_chains_and_separates():
-    step = BASE.copy()
+def suppress_brute(features, score, key, tol) -> np.ndarray:
+    """The definition, literally: in order of score descending (ties key ascending), each
+    configuration not yet suppressed starts a design and suppresses every free one within
+    the tolerances of it. O(m^2)."""
+    f = normalize_theta(features)
+    order = sorted(range(len(f)), key=lambda i: (-float(score[i]), int(key[i])))
+    owner = np.full(len(f), -1, dtype=np.int64)
+    for i in order:
+        if owner[i] >= 0:
+            continue
+        owner[i] = i
+        free = np.flatnonzero(owner < 0)
+        owner[free[within(np.repeat(f[i:i + 1], len(free), 0), f[free], tol)]] = i
+    return owner
+
+
+def family(rng, m: int, spread: float, centres: int = 3) -> np.ndarray:
+    """m configurations around a few centres, coordinates within +-spread tolerances (d in ln)."""
+    c = rng.integers(0, centres, m)
+    off = rng.uniform(-spread, spread, (m, 9)) * EPS
+    base = np.stack([BASE + np.array([0.3 * k, 0.0, 0.0, 0.0, 0.0, 0.0, 1.1 * k, 0.0, 0.0]) for k in range(centres)])
+    pts = base[c] + off
+    pts[:, 2] = base[c, 2] * np.exp(off[:, 2])
+    pts[:, 6:] = np.mod(pts[:, 6:] + math.pi, 2 * math.pi) - math.pi  # theta3 = 3.1 straddles the seam
+    return pts
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 32 - 1), m=st.integers(1, 400), spread=st.sampled_from([0.5, 2.0, 6.0, 30.0]),
+       ties=st.booleans())
+def test_suppress_matches_its_definition(seed, m, spread, ties):
+    """Random families, dense to sparse, many score ties: suppress == the literal definition."""
+    rng = np.random.default_rng(seed)
+    f = family(rng, m, spread)
+    score = np.round(rng.uniform(0.1, 0.6, m), 1 if ties else 6)
+    key = rng.permutation(m) * 3
+    assert suppress(f, score, key, TOL).tolist() == suppress_brute(f, score, key, TOL).tolist()
+
+
+@pytest.mark.parametrize("budget", [1, 50, 1_000_000])
+def test_suppress_dense_then_sparse_matches_its_definition(budget):
+    """A dense blob (testing every free one) then scattered singletons (ball queries, a rebuilt
+    tree, batches sized by the neighbour budget): the same owners as the definition."""
+    rng = np.random.default_rng(4)
+    f = np.concatenate([family(rng, 1500, 1.5, centres=1), family(rng, 1500, 400.0, centres=3)])
+    score = np.concatenate([rng.uniform(0.5, 0.6, 1500), rng.uniform(0.1, 0.5, 1500)])
+    key = np.arange(3000)
+    got = suppress(f, score, key, TOL, pairs_budget=budget)
+    assert got.tolist() == suppress_brute(f, score, key, TOL).tolist()
+    assert len(np.unique(got)) > 100  # the sparse part made many designs
+
+
+def test_suppress_is_not_single_linkage():
+    """A chain a0 - a1 - a2 (each within eps of the next, a0 and a2 not) and a far a3: single
+    linkage made one cluster of the chain; suppression keeps a2 as a design of its own, since
+    a1 was taken by a0 and cannot take anything."""
     a = np.stack([BASE, BASE, BASE, BASE])
-    a[1, 0] += 0.9 * EPS[0]  # a0-a1 within eps, a1-a2 within eps, a0-a2 not: one chain
+    a[1, 0] += 0.9 * EPS[0]
     a[2, 0] += 1.8 * EPS[0]
-    a[3, 0] += 5.0 * EPS[0]  # far: its own cluster
+    a[3, 0] += 5.0 * EPS[0]
     assert not within(a[:1], a[2:3], TOL)[0]
-    assert cluster(a, TOL).tolist() == [0, 0, 0, 1]
-    b = a[[3, 0, 1, 2]]
-    assert cluster(b, TOL).tolist() == [0, 1, 1, 1]  # numbered by first member
+    assert suppress(a, np.array([0.5, 0.4, 0.3, 0.2]), np.arange(4), TOL).tolist() == [0, 0, 2, 3]
+    # best first: the middle one, best scored, takes both ends
+    assert suppress(a, np.array([0.4, 0.5, 0.3, 0.2]), np.arange(4), TOL).tolist() == [1, 1, 1, 3]
+
+
+def test_suppress_order_ties_seam_and_tolerance_edge():
+    step = BASE.copy()
     step[6] = math.pi - 0.05
     seam = np.stack([step, step])
     seam[1, 6] = -math.pi + 0.05
-    assert cluster(seam, TOL).tolist() == [0, 0]
-    assert cluster(np.zeros((0, 9)), TOL).tolist() == []
-
-
-def test_cluster_is_exact_at_the_tolerance():
+    assert suppress(seam, np.array([0.3, 0.3]), np.array([7, 2]), TOL).tolist() == [1, 1]  # tie: lower key
     a = np.stack([BASE, BASE])
     a[1, 3] = a[0, 3] + TOL.eps_phi * (1 - 1e-9)
-    assert cluster(a, TOL).tolist() == [0, 0]
+    assert suppress(a, np.array([0.2, 0.3]), np.arange(2), TOL).tolist() == [1, 1]
     a[1, 3] = a[0, 3] + TOL.eps_phi * (1 + 1e-6)
-    assert cluster(a, TOL).tolist() == [0, 1]
+    assert suppress(a, np.array([0.2, 0.3]), np.arange(2), TOL).tolist() == [0, 1]
+    assert suppress(np.zeros((0, 9)), np.zeros(0), np.zeros(0, np.int64), TOL).tolist() == []
 
 
 def test_smallest_cover_exact_prefers_rank_order():

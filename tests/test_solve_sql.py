@@ -1,9 +1,12 @@
-"""The SQL common-design search against its brute-force twin (engine/match.py).
+"""The common-design search (store/search.py, engine/solutions.py) against its brute-force twin
+(engine/match.py).
 
 Synthetic FCGS labelings are written straight into DuckDB tables with the
 public columns of view ``labelings`` (docs/internals.md), so the search is
 tested on its own: seam (theta near +-pi), near-tie labelings, boundary cases
-exactly at 2 eps / just inside / just outside, planted common configurations.
+exactly at 2 eps / just inside / just outside, planted common configurations,
+greedy traps that only the exhaustive stage gets out of, and (with the greedy
+stage off) the exhaustive stage alone.
 """
 from __future__ import annotations
 
@@ -17,8 +20,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from gripdesign.engine.match import PartLabels, brute_force, hull_add, normalize_theta
 from gripdesign.store.settings import Tolerances
-from gripdesign.store import search
-from gripdesign.store.solve import ROUNDS, choose_pivot, search_common
+from gripdesign.store.solve import choose_pivot, search_common
 
 FEAT = ["gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3"]
 # dyadic tolerances: sums and differences of the boundary cases below are exact
@@ -101,9 +103,9 @@ SPREAD = np.array([TOL.eps_gamma, TOL.eps_gamma, 0.04, TOL.eps_phi, TOL.eps_phi,
                    TOL.eps_theta, TOL.eps_theta, TOL.eps_theta]) * 1.2
 
 
-def solve_both(tables: list[dict], tol=TOL, rounds=ROUNDS):
+def solve_both(tables: list[dict], tol=TOL, greedy: bool = True):
     con, parts = make_con(tables)
-    res = search_common(con, parts, tol, rounds=rounds)
+    res = search_common(con, parts, tol, greedy=greedy)
     counts = {p["part_id"]: p["n_grasps"] for p in parts}
     brute = brute_force([part_labels(t, counts[int(t["part_id"][0])], tol) for t in tables], tol)
     return res, brute
@@ -144,15 +146,14 @@ def check_witnesses(witnesses, tables: list[dict], tol, order: list[int]) -> Non
     np.testing.assert_array_equal(worst, [w.score for w in witnesses])
 
 
-@pytest.mark.parametrize("rounds", [ROUNDS, (1, 16, 256, None), ((search.THIN, 1), None)],
-                         ids=["default", "capped", "thin"])
-@pytest.mark.parametrize("seed, n_parts, k", [(0, 2, 6), (1, 3, 4), (2, 3, 8), (3, 4, 3)])
-def test_sql_matches_brute_force(seed, n_parts, k, rounds):
+@pytest.mark.parametrize("greedy", [True, False], ids=["greedy", "exhaustive"])
+@pytest.mark.parametrize("seed, n_parts, k", [(0, 2, 6), (1, 3, 4), (2, 3, 8), (3, 4, 3), (4, 5, 2)])
+def test_search_matches_brute_force(seed, n_parts, k, greedy):
     rng = np.random.default_rng(seed)
     centres = centres_of(rng, k)
     sizes = rng.integers(40, 90, n_parts)
     tables = [random_part(rng, pid + 1, int(n), centres, SPREAD) for pid, n in enumerate(sizes)]
-    res, brute = solve_both(tables, rounds=rounds)
+    res, brute = solve_both(tables, greedy=greedy)
     got = sorted(w.pivot_grasp for w in res.witnesses)
     assert got == sorted(brute), (len(got), len(brute))
     assert len(got) > 0
@@ -190,82 +191,40 @@ def trap_tables() -> list[dict]:
             part3]
 
 
-def test_capped_rounds_agree_with_exhaustive_search():
-    """A cap of 1 state per pivot grasp falls into the traps; later rounds restore exactness."""
+def test_greedy_traps_are_left_to_the_exhaustive_stage():
+    """Part 2's best-Q partner of each pivot grasp is a dead end on part 3; only the lower-Q
+    one completes a solution. However the greedy chain goes, the search finds every one."""
     tables = trap_tables()
-    capped, brute = solve_both(tables, rounds=(1, 2, None))
-    exhaustive, _ = solve_both(tables, rounds=(None,))
-    assert sorted(brute) == [0, 1, 2, 3]
-    assert sorted(w.pivot_grasp for w in capped.witnesses) == sorted(brute)
-    assert sorted(w.pivot_grasp for w in exhaustive.witnesses) == sorted(brute)
-    assert capped.stats.rounds[0][2:] == (0, 4)  # round 1: nothing found, all 4 undecided
-    assert capped.stats.rounds[1][2:] == (4, 0)
-    for w in capped.witnesses:
-        assert w.rows[2].q == 0.2  # the way out
-        check_witness(w, tables, TOL, capped.pivot)
+    for greedy in (True, False):
+        res, brute = solve_both(tables, greedy=greedy)
+        assert sorted(brute) == [0, 1, 2, 3]
+        assert sorted(w.pivot_grasp for w in res.witnesses) == sorted(brute)
+        for w in res.witnesses:
+            assert w.rows[2].q == 0.2  # the way out
+            check_witness(w, tables, TOL, res.pivot)
+        stages = {r[0]: r for r in res.stats.rounds}
+        assert sum(r[2] for r in res.stats.rounds) == 4  # every pivot grasp decided once
+        assert ("greedy" in stages) == greedy
 
 
-def crowded_tables(n_decoys: int) -> list[dict]:
-    """Thinning traps: per case, part 2's home cell of the pivot grasp holds n_decoys high-Q
-    labelings that do not fit it (phi1 3 eps away: phi is not gridded) and one lower-Q
-    labeling that does (Q 0.2); part 3 likewise (Q 0.5), so that the thinned first passes of
-    the reduction and of forward checking find nothing. Every pivot grasp takes part."""
-    p1, p2, q2, p3, q3 = [], [], [], [], []
-    for case in range(3):
-        base = np.array([1.0, 0.75, 32.0 * 2 ** case, 1.5, 1.5, 1.5, 0.5, -0.5, 3.0])
-        p1.append(base)
-        for pts, qs, q_fit in ((p2, q2, 0.2), (p3, q3, 0.5)):
-            for _ in range(n_decoys):
-                pts.append(base + np.array([0, 0, 0, 3 * TOL.eps_phi, 0, 0, 0, 0, 0]))
-                qs.append(0.9)
-            pts.append(base)
-            qs.append(q_fit)
-    return [labelings_table(1, np.stack(p1), np.full(3, 0.3)), labelings_table(2, np.stack(p2), np.array(q2)),
-            labelings_table(3, np.stack(p3), np.array(q3))]
+def test_exhaustive_stage_tries_lower_q_candidates_first_after_the_best():
+    """With the greedy stage off, the exhaustive stage lists part 2 in descending Q: the trap
+    (Q 0.5) dies at part 3's forward check, the way out (Q 0.2) completes."""
+    res, _ = solve_both(trap_tables(), greedy=False)
+    assert res.stats.rounds[-1][0] == "exhaustive" and res.stats.rounds[-1][2] == 4
+    assert res.stats.max_candidates >= 2  # both candidates were listed for some state
 
 
-@pytest.mark.parametrize("few", [0, 2000])
-@pytest.mark.parametrize("per_cell", [1, 4])
-def test_thinned_round_never_decides_negatively(monkeypatch, per_cell, few):
-    """The fitting labelings of part 2 are not among the thinned ones (decoys fill the cell):
-    the reduction's second pass keeps the pivot labelings, the thinned round finds nothing and
-    leaves every pivot grasp undecided, the next round finds them all (forward checking's
-    second pass keeps their states, its hash table on either side)."""
-    monkeypatch.setattr(search, "REDUCE_PER_CELL", per_cell)
-    monkeypatch.setattr(search, "FEW_STATES", few)
-    tables = crowded_tables(per_cell)
-    res, brute = solve_both(tables, rounds=((search.THIN, per_cell), 1, None))
-    assert sorted(brute) == [0, 1, 2]
-    assert res.stats.reduced == res.stats.labels  # nothing dropped by the reduction
-    assert res.stats.rounds[0] == ((search.THIN, per_cell), 3, 0, 3)
-    assert res.stats.rounds[1][2:] == (3, 0)
-    assert sorted(w.pivot_grasp for w in res.witnesses) == [0, 1, 2]
-    for w in res.witnesses:
-        assert w.rows[2].q == 0.2
-        check_witness(w, tables, TOL, res.pivot)
-
-
-def test_thinned_rounds_widen_until_the_fitting_labeling_is_in():
-    """Thinned rounds of 2, then 4 labelings per cell: 3 decoys hide the fitting labeling
-    from the first; the second decides every pivot grasp."""
-    tables = crowded_tables(3)
-    res, brute = solve_both(tables, rounds=((search.THIN, 2), (search.THIN, 4), None))
-    assert res.stats.rounds == [((search.THIN, 2), 3, 0, 3), ((search.THIN, 4), 3, 3, 0)]
-    assert sorted(w.pivot_grasp for w in res.witnesses) == sorted(brute) == [0, 1, 2]
-    for w in res.witnesses:
-        check_witness(w, tables, TOL, res.pivot)
-
-
-def test_random_capped_rounds_agree():
+def test_random_parts_agree_greedy_or_not():
     rng = np.random.default_rng(7)
     centres = centres_of(rng, 2)
     tables = [random_part(rng, pid + 1, 80, centres, SPREAD * 0.7) for pid in range(4)]
-    capped, brute = solve_both(tables, rounds=(1, 2, None))
-    exhaustive, _ = solve_both(tables, rounds=(None,))
-    assert sorted(w.pivot_grasp for w in capped.witnesses) == sorted(brute)
-    assert sorted(w.pivot_grasp for w in exhaustive.witnesses) == sorted(brute)
-    for w in exhaustive.witnesses:  # exhaustive rounds find the best witness
-        assert w.score == brute[w.pivot_grasp].score
+    with_greedy, brute = solve_both(tables)
+    without, _ = solve_both(tables, greedy=False)
+    assert sorted(w.pivot_grasp for w in with_greedy.witnesses) == sorted(brute)
+    assert sorted(w.pivot_grasp for w in without.witnesses) == sorted(brute)
+    for w in with_greedy.witnesses + without.witnesses:
+        assert w.score <= brute[w.pivot_grasp].score
 
 
 def _pair(base: np.ndarray, shift: np.ndarray):
@@ -314,18 +273,25 @@ def test_boundary_cases(delta, expect_all):
         assert got == []
 
 
-def test_exactly_at_eps_is_inside_for_dyadic_values():
+def one_case(tables: list[dict], case: int) -> list[dict]:
+    """boundary_tables restricted to one case (one pivot grasp and its only partner)."""
+    return [{k: v[case:case + 1] for k, v in t.items()} for t in tables]
+
+
+@pytest.mark.parametrize("greedy", [True, False])
+def test_exactly_at_eps_is_inside_for_dyadic_values(greedy):
     """gamma 1.0 and 1.125 with eps_gamma = 1/16: max - min == 2 eps exactly, a solution."""
-    tables = boundary_tables(0.0)
-    res, _ = solve_both(tables)
+    tables = one_case(boundary_tables(0.0), 0)
+    res, _ = solve_both(tables, greedy=greedy)
     w = {w.pivot_grasp: w for w in res.witnesses}[0]
     assert w.rows[2].features[0] - w.rows[1].features[0] == 2 * TOL.eps_gamma
     assert w.configuration[0] == 1.0625
 
 
-def test_seam_configuration_wraps():
-    tables = boundary_tables(0.0)
-    res, _ = solve_both(tables)
+@pytest.mark.parametrize("greedy", [True, False])
+def test_seam_configuration_wraps(greedy):
+    tables = one_case(boundary_tables(0.0), 9)
+    res, _ = solve_both(tables, greedy=greedy)
     w = {w.pivot_grasp: w for w in res.witnesses}[9]
     # values pi - eps and -pi + eps: the arc's midpoint is pi (or -pi), never 0
     assert abs(abs(w.configuration[6]) - math.pi) < 1e-12
@@ -385,29 +351,11 @@ def test_search_leaves_no_temp_tables():
 
 @settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 31 - 1), n_parts=st.integers(2, 4))
-def test_sql_brute_force_agreement_property(seed, n_parts):
+def test_search_brute_force_agreement_property(seed, n_parts):
     rng = np.random.default_rng(seed)
     centres = centres_of(rng, int(rng.integers(1, 5)))
     tables = [random_part(rng, pid + 1, int(rng.integers(5, 30)), centres, SPREAD)
               for pid in range(n_parts)]
-    res, brute = solve_both(tables, rounds=(1, 4, None))
-    assert sorted(w.pivot_grasp for w in res.witnesses) == sorted(brute)
-
-
-def test_sql_grid_cells_are_the_stored_keys_of_engine_grid():
-    """At the tolerances a part was added with, the search's home cells are engine/grid.py's k_ columns."""
-    from gripdesign.engine.grid import cell_indices
-    from gripdesign.store.settings import Settings
-    from gripdesign.store.solve import grid_params, run_sql, sql_text
-
-    tol = Settings().tolerances
-    rng = np.random.default_rng(2)
-    f = centres_of(rng, 500)
-    f[:, 6:] = rng.uniform(-math.pi + 1e-6, math.pi, (500, 3))
-    con, _ = make_con([labelings_table(1, f, np.full(500, 0.3))])
-    prm = grid_params(tol)
-    run_sql(con, sql_text("solve_macros"), prm)
-    run_sql(con, sql_text("solve_labels"), {**prm, "part_ids": [1]})
-    got = np.array(con.execute("SELECT hg1, hg2, hd, ht1, ht2, ht3 FROM sv_lab ORDER BY grasp_id").fetchall())
-    assert prm["nt"] >= 3
-    np.testing.assert_array_equal(got, cell_indices(f, tol)[:, [0, 1, 2, 6, 7, 8]])
+    for greedy in (True, False):
+        res, brute = solve_both(tables, greedy=greedy)
+        assert sorted(w.pivot_grasp for w in res.witnesses) == sorted(brute)

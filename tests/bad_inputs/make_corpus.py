@@ -38,6 +38,18 @@ def cube_triangles(scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> np.ndarray:
     return _CUBE_V[_CUBE_F] * scale + np.asarray(offset, dtype=np.float64)
 
 
+def cube_files(folder, specs) -> dict:
+    """Binary STL files ``folder/NAME.stl`` of the 20 mm cube scaled by ``scale`` and its z by ``squash``,
+    for ``specs`` of (NAME, scale, squash); returns {NAME: path}."""
+    out = {}
+    for name, scale, squash in specs:
+        tris = cube_triangles(scale)
+        tris[..., 2] *= squash
+        out[name] = folder / f"{name}.stl"
+        out[name].write_bytes(stl_binary(tris))
+    return out
+
+
 def stl_binary(tris: np.ndarray, declared: int | None = None, header: bytes = b"gripdesign bad-input corpus") -> bytes:
     """Binary STL of (n, 3, 3) triangles; ``declared`` overrides the triangle count field."""
     tris = np.asarray(tris, dtype=np.float64)

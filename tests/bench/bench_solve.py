@@ -1,6 +1,6 @@
-"""Benchmark: the SQL common-design search against a scipy cKDTree twin of it.
+"""Benchmark: the common-design search against a scipy cKDTree twin of the search it replaced.
 
-    python tests/bench/bench_solve.py                # 2 and 5 parts, >= 1 M FCGS rows each
+    python tests/bench/bench_solve.py                # 2 and 5 parts, 1 M FCGS rows each
     python tests/bench/bench_solve.py --grasps 200000 --parts 2
 
 Data (synthetic but realistic): each part is an ellipsoid of a family (axes
@@ -11,26 +11,13 @@ geometric sample is replicated with small feature jitter (0.3 eps) up to the
 requested FCGS size, each copy with its sample's labelings. Stored Q follows a
 skewed law on (0.1, 0.6). Files are cached under $TMPDIR/gripdesign-bench/.
 
-Both searches run on the same rows with the same semantics (DESIGN.md): the
-same pairwise reduction, the same capped rounds, the same chain order and the
-same tie-breaking, so their taking-part pivot grasps must be identical
-(asserted); witnesses agree except where the SQL's forward checking (not in the
-twin) freed cap slots, or its exhaustive round (a depth-first search) broke a
-score tie otherwise (counted). The measurements below predate both. The
-cKDTree twin: coordinates scaled by the tolerances (d in ln space, theta
-periodic), Chebyshev metric, nearest-neighbour existence tests for the
-reduction, 2-eps ball queries around each hull's centre part by part, exact
-hull intersection (engine/match.hull_add) on the candidates.
-
-Prints both times, their ratio, and the largest intermediate results (states
-stored, candidates grown by one step).
-
-Measured (2 shared cores, DuckDB 2 threads, 1 M FCGS rows per part):
-  2 parts: SQL 500 s, cKDTree 581 s (ratio 1.16); 178,339 pivot grasps take part;
-           largest: 186,935 states stored, 40.2 M grown in one step.
-  5 parts: SQL 436 s, cKDTree 587 s (ratio 1.35); 40,482 pivot grasps take part
-           (round 1 left 5,577 undecided, round 2 decided them); largest: 53,704
-           states stored, 8.6 M grown in one step.
+Each side runs in a child process of its own (its peak RSS is the child's): the
+search (store/search.py: read, index, reduce, greedy, exhaustive; then the designs
+by non-maximum suppression, store/solve.designs_of) and its twin, the search as it
+was before the index (the same pairwise reduction and capped rounds with cKDTree ball
+queries listing every match, then exact hull intersection, engine/match.hull_add). Both
+are exact, so their taking-part pivot grasps must be identical (asserted). Prints the
+table of the README (parts, rows per part, search s, designs s, peak RSS, twin s).
 """
 from __future__ import annotations
 
@@ -51,11 +38,9 @@ from scipy.spatial import cKDTree
 from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
 from gripdesign.engine.match import D, LIN, THETA, eps_vector, hull_add, normalize_theta
 from gripdesign.store.settings import Settings
-from gripdesign.store.solve import ROUNDS, choose_pivot, search_common
+from gripdesign.store.solve import choose_pivot, designs_of, search_common
 
-# the twin mirrors the capped rounds (the SQL's thinned greedy rounds decide only positively,
-# so the taking-part sets still agree)
-CAPPED = tuple(r for r in ROUNDS if not isinstance(r, tuple))
+CAPPED = (1, 16, 256, None)  # the twin's rounds: state caps per pivot grasp, then exhaustive
 
 # a family of superellipsoids |x/a|^p + |y/b|^p + |z/c|^p = 1: (a, b, c) mm, p; each one
 # SCALE x the size of the one before, so that their edge lengths overlap only in part
@@ -309,45 +294,77 @@ def _dedup_hulls(pg, score, path, lo, hi):
 
 
 # ----------------------------------------------------------------------------- main
-def bench(n_parts: int, n_grasps: int, tol) -> None:
+def run_side(side: str, n_parts: int, n_grasps: int, out: str) -> None:
+    """Child: one side on the cached data; writes its figures and taking-part pivot grasps to ``out``."""
+    import json
+    import resource
+
+    tol = Settings().tolerances
     _, parts = dataset(n_parts, n_grasps)
     con = connect(parts)
-    rows = con.execute("SELECT part_id, count(*) FROM labelings GROUP BY ALL ORDER BY 1").fetchall()
-    print(f"{n_parts} parts, {n_grasps:,} FCGS rows each; labelings per part: "
-          + ", ".join(f"{n:,}" for _, n in rows))
+    con.execute("SELECT count(*) FROM labelings").fetchall()  # warm: the parquet metadata
     t0 = time.perf_counter()
-    res = search_common(con, parts, tol)
-    t_sql = time.perf_counter() - t0
-    print(f"  SQL     {t_sql:8.2f} s (cKDTree running)", flush=True)
-    t0 = time.perf_counter()
-    kd = KdSearch(con, parts, tol)
-    got = kd.run()
-    t_kd = time.perf_counter() - t0
-    sql = {w.pivot_grasp: w for w in res.witnesses}
-    assert sorted(sql) == sorted(got), (len(sql), len(got))
-    # the same taking set; the witnesses may differ where the SQL's forward checking freed cap slots
-    # or its exhaustive round (a depth-first search) broke a tie in score otherwise
-    same = sum(sql[g].score == score and kd.chosen(path) == {p: (r.grasp_id, r.perm) for p, r in sql[g].rows.items()}
-               for g, (score, path) in got.items())
-    st = res.stats
-    print(f"  SQL     {t_sql:8.2f} s   taking-part pivot grasps {len(sql):,}; rounds (cap, tried, taking, "
-          f"undecided) {st.rounds}")
-    print(f"          largest intermediate: {st.max_states:,} states stored, {st.max_candidates:,} grown in one "
-          "step")
-    print(f"  cKDTree {t_kd:8.2f} s   largest intermediate: {kd.max_states:,} states, {kd.max_candidates:,} "
-          "grown in one step")
-    print(f"  ratio cKDTree / SQL = {t_kd / t_sql:.2f}  (the same {len(sql):,} pivot grasps; {same:,} identical "
-          "witnesses)", flush=True)
+    if side == "search":
+        res = search_common(con, parts, tol)
+        t1 = time.perf_counter()
+        designs = designs_of(res, tol)
+        fig = {"search_s": t1 - t0, "designs_s": time.perf_counter() - t1, "designs": len(designs),
+               "taking": [int(g) for g in res.grasps], "rounds": res.stats.rounds,
+               "stages": res.stats.stages, "labelings": res.stats.labels}
+    else:
+        got = KdSearch(con, parts, tol).run()
+        fig = {"twin_s": time.perf_counter() - t0, "taking": sorted(int(g) for g in got)}
+    use = resource.getrusage(resource.RUSAGE_SELF)
+    fig["rss_mb"], fig["cpu_s"] = use.ru_maxrss / 1024, use.ru_utime + use.ru_stime
+    Path(out).write_text(json.dumps(fig, default=str))
+
+
+def child(side: str, n_parts: int, n_grasps: int) -> dict:
+    import json
+    import subprocess
+
+    with tempfile.NamedTemporaryFile(suffix=".json") as f:
+        subprocess.run([sys.executable, __file__, "--side", side, "--parts", str(n_parts), "--grasps",
+                        str(n_grasps), "--out", f.name], check=True)
+        return json.loads(Path(f.name).read_text())
+
+
+def bench(n_parts: int, n_grasps: int, twin: bool) -> dict:
+    dataset(n_parts, n_grasps)  # generate (and cache) the parts first
+    s = child("search", n_parts, n_grasps)
+    print(f"  {n_parts} parts: search {s['search_s']:.1f} s, designs {s['designs_s']:.1f} s, "
+          f"{len(s['taking']):,} pivot grasps take part, {s['designs']:,} designs, peak RSS {s['rss_mb']:,.0f} MB, "
+          f"CPU {s['cpu_s']:.1f} s (whole child); "
+          f"stages {s['stages']}; rounds {s['rounds']}", flush=True)
+    row = {"parts": n_parts, "rows": n_grasps, **s}
+    if twin:
+        t = child("twin", n_parts, n_grasps)
+        assert t["taking"] == s["taking"], (len(t["taking"]), len(s["taking"]))
+        print(f"  {n_parts} parts: twin {t['twin_s']:.1f} s (the same pivot grasps), peak RSS {t['rss_mb']:,.0f} MB, "
+              f"CPU {t['cpu_s']:.1f} s; ratio {t['twin_s'] / s['search_s']:.1f} (CPU {t['cpu_s'] / s['cpu_s']:.1f})",
+              flush=True)
+        row.update(twin_s=t["twin_s"], twin_rss_mb=t["rss_mb"], twin_cpu_s=t["cpu_s"])
+    return row
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grasps", type=int, default=1_000_000, help="FCGS rows per part")
     ap.add_argument("--parts", type=int, nargs="*", default=[2, 5], help="part counts to run")
+    ap.add_argument("--no-twin", action="store_true", help="skip the cKDTree twin")
+    ap.add_argument("--side", help=argparse.SUPPRESS)
+    ap.add_argument("--out", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    tol = Settings().tolerances
-    for n in args.parts:
-        bench(n, args.grasps, tol)
+    if args.side:
+        run_side(args.side, args.parts[0], args.grasps, args.out)
+        return 0
+    rows = [bench(n, args.grasps, not args.no_twin) for n in args.parts]
+    print("| parts | rows per part | search s | designs s | verify s | peak RSS | twin s | twin / search |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for r in rows:
+        twin = f"{r['twin_s']:.1f} | {r['twin_s'] / r['search_s']:.1f}x" if "twin_s" in r else "- | -"
+        print(f"| {r['parts']} | {r['rows']:,} | {r['search_s']:.1f} | {r['designs_s']:.1f} | - | "
+              f"{r['rss_mb'] / 1024:.2f} GiB | {twin} |")
     return 0
 
 
