@@ -39,12 +39,12 @@ import math
 
 import numpy as np
 
-from gripdesign.engine.boxtree import BoxTree
+from gripdesign.engine.boxtree import BoxTree, morton
 from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, scaled, wrap
 
 GRIDS = ((2.0, 0.0), (2.0, 0.5), (1.0, 0.0))  # (cell width W in tolerances, offset in cells)
 MARGIN = 1e-6  # tolerances: a cell counts as inside the box only this far within it (far above rounding)
-KD_RATIO = 20  # point boxes go to a cKDTree (built for them) in batches of at least 1/20 of the labelings
+KD_RATIO = 20  # point boxes go to a cKDTree, built when at least 1/20 as many come as the part has labelings
 BUILD_RATIO = 20  # a grid is built for a batch of at least 1/20 as many probes as the part has labelings
 CELLS_TRIAL = 1000  # tier 1 is dropped for a part once its first grid answered under 1 % of this many probes
 _MIX = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0xD6E8FEB86659FD93,
@@ -170,10 +170,12 @@ class PartIndex:
         todo = np.flatnonzero(out < 0)
         if len(todo) == 0 or self.n == 0:
             return out
+        c, w = box_of(lo[todo], hi[todo], self.tol)
+        near = np.argsort(morton(c, self.period), kind="stable")  # nearby boxes in turn: the trees stay in cache
+        todo, c, w = todo[near], c[near], w[near]
         lt, ht = lo[todo], hi[todo]
-        c, w = box_of(lt, ht, self.tol)
         cube = np.all(w >= 2.0, axis=1)  # a point's box: the Chebyshev ball of radius 2 about it
-        if cube.sum() * KD_RATIO >= self.n:
+        if cube.any() and (self._kd is not None or cube.sum() * KD_RATIO >= self.n):
             got = self._kd_find(lt[cube], ht[cube], c[cube])
             out[todo[cube]] = got
             ask = ~cube
@@ -182,14 +184,22 @@ class PartIndex:
         out[todo] = self.tree.query(c, w, lambda qi, rows: self.fits(lt[qi], ht[qi], rows))
         return out
 
+    def expect_points(self, count: int) -> None:
+        """``count`` point boxes are coming (the reduction): build the cKDTree for them if they pay for it."""
+        if self._kd is None and self.n and count * KD_RATIO >= self.n:
+            from scipy.spatial import cKDTree
+
+            self._kd = cKDTree(self.tree.leaf_u.reshape(-1, 9)[:self.n], boxsize=self.period)
+
+    def drop_kd(self) -> None:
+        """Free the cKDTree of point boxes (built again if asked again)."""
+        self._kd = None
+
     def _kd_find(self, lo, hi, c) -> np.ndarray:
         """Point boxes by nearest neighbour (Chebyshev, periodic theta; a cKDTree built on first use): a
         row that fits, -1 when none is within radius 2 + MARGIN (so none fits), -2 when the nearest
         one does not fit though it lies that close (left to the box tree)."""
-        if self._kd is None:
-            from scipy.spatial import cKDTree
-
-            self._kd = cKDTree(self.tree.leaf_u.reshape(-1, 9)[:self.n], boxsize=self.period)
+        self.expect_points(len(c))
         dist, near = self._kd.query(c, k=1, p=np.inf, distance_upper_bound=2.0 + MARGIN, workers=-1)
         some = np.isfinite(dist)
         rows = np.where(some, self.tree.perm[np.minimum(near, self.n - 1)], -1)

@@ -155,11 +155,13 @@ def _reduce(indexes, tick, total, grasp):
     order = sorted(range(1, len(indexes)), key=lambda j: (indexes[j].n, j))  # smallest first
     first = np.zeros(0, np.int64)
     for n, j in enumerate(order):
+        indexes[j].expect_points(len(rows))
         c = np.concatenate([indexes[j].find(piv.features[rows[s]], piv.features[rows[s]])
                             for s in _chunks(len(rows))] or [np.zeros(0, np.int64)])
         keep = c >= 0
         rows = rows[keep]
         first = c[keep] if n == 0 else first[keep]
+        indexes[j].drop_kd()  # the later stages ask about hulls, not points
         tick("reduce", total - len(_distinct(grasp[rows])), total)
     return rows, order, first
 

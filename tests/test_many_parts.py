@@ -14,12 +14,17 @@ running solve does not hold the catalog.
   row (check_witnesses, vectorised), which proves its pivot grasp takes part; a pivot grasp
   without one would go to the brute force (on this family every pivot grasp takes part).
   tests/bench/bench_many_parts.py times the solve against the number of parts.
-- Spilling: the same search under a DuckDB memory limit far below its working set
-  writes temp files (seen in duckdb_temporary_files) and gets the same witnesses.
+- Spilling: DuckDB only reads in the search (each part's labelings, sorted); under a memory
+  limit below a part's size the sort writes temp files to the search folder (watched by a
+  thread) and the search gets the same witnesses.
 - The search runs on its own connection: an add-part commits while a solve is paused
   in its search (test-only hook GRIPDESIGN_TEST_PAUSE=search), without waiting.
 """
 from __future__ import annotations
+
+import contextlib
+import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -219,39 +224,53 @@ def test_fifty_parts_of_400_contacts_solve_exactly(many_full):
 
 
 # ----------------------------------------------------------------------------- spilling
-def _spill_case(tmp_path, n: int = 14000):
+def _spill_case(tmp_path, n: int = 300_000):
     rng = np.random.default_rng(3)
     centres = centres_of(rng, 40)
     files, tables = [], []
-    for pid in (1, 2, 3):
+    for pid in (1, 2):
         t = random_part(rng, pid, n, centres, SPREAD)
         tables.append(t)
         files.append(str(tmp_path / f"p{pid}.parquet"))
         pq.write_table(pa.table(t), files[-1])
-    parts = [{"part_id": pid, "n_grasps": n} for pid in (1, 2, 3)]
+    parts = [{"part_id": pid, "n_grasps": n} for pid in (1, 2)]
     return f"SELECT * FROM read_parquet({files})", parts, tables
 
 
 def _search(tmp_path, view, parts, limit, monkeypatch):
+    """The search under DuckDB memory ``limit``; returns it and the most bytes seen in its spill folder
+    (a thread watches the folder: DuckDB removes a sort's temp files when the sort ends)."""
+    import threading
+
     monkeypatch.setenv(solve_mod.MEMORY_ENV, limit)
-    spilled = [0]
+    spilled, stop = [0], threading.Event()
     with search_connection(tmp_path, view) as con:
-        assert con.execute("SELECT current_setting('temp_directory')").fetchone()[0].startswith(
-            str(tmp_path / solve_mod.TMP_DIR))
+        folder = Path(con.execute("SELECT current_setting('temp_directory')").fetchone()[0])
+        assert folder.is_relative_to(tmp_path / solve_mod.TMP_DIR)
 
-        def tick(*_):
-            got = con.execute("SELECT coalesce(sum(size), 0) FROM duckdb_temporary_files()").fetchone()[0]
-            spilled[0] = max(spilled[0], int(got))
+        def watch():
+            while not stop.is_set():
+                with contextlib.suppress(OSError):
+                    spilled[0] = max(spilled[0], sum(f.stat().st_size for f in folder.rglob("*") if f.is_file()))
+                time.sleep(0.005)
 
-        res = search_common(con, parts, TOL, progress=tick)
+        watcher = threading.Thread(target=watch)
+        watcher.start()
+        try:
+            res = search_common(con, parts, TOL)
+        finally:
+            stop.set()
+            watcher.join()
     assert not (tmp_path / solve_mod.TMP_DIR).exists()
     return res, spilled[0]
 
 
 def test_search_spills_to_disk_and_gets_the_same_result(tmp_path, monkeypatch):
+    """DuckDB only reads in the search: each part's labelings, sorted. Under a memory limit below a
+    part's size that sort spills to the search folder, and the search finds the same witnesses."""
     view, parts, tables = _spill_case(tmp_path)
     free, spilled_free = _search(tmp_path, view, parts, "4GB", monkeypatch)
-    tight, spilled = _search(tmp_path, view, parts, "36MB", monkeypatch)
+    tight, spilled = _search(tmp_path, view, parts, "80MB", monkeypatch)  # spills; under ~60MB DuckDB fails instead
     assert spilled_free == 0 and spilled > 0  # the tight limit really made it write temp files
     assert len(free.witnesses) > 10_000
     key = [(w.pivot_grasp, w.score, {p: (r.grasp_id, r.perm) for p, r in w.rows.items()}) for w in free.witnesses]
