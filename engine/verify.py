@@ -1,6 +1,6 @@
 """Verification of a design on a part: rigid fit, surface projection, exact Q.
 
-DESIGN.md, "Every design is then verified on every part": the design's contact
+docs/design.md §7, "Verification": the design's contact
 triangle (from its configuration's gamma1, gamma2, d) is placed on the part's
 matched contacts by a least-squares rigid fit (Kabsch 1976, "A solution for the
 best rotation to relate two sets of vectors"), each fingertip point is projected
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripdesign.engine.contacts import closest_surface
-from gripdesign.engine.quality import grasp_quality
+from gripdesign.engine.scales import scaled_quality
 
 
 def design_triangle(features: np.ndarray) -> np.ndarray:
@@ -85,8 +85,8 @@ class Verification:
 def verify(mesh, features: np.ndarray, contact_points: np.ndarray, mu: float, s: int) -> Verification:
     """Place, project and re-rate ``m`` designs on one part.
 
-    ``mesh`` a :class:`gripdesign.engine.mesh.PartMesh` (``com``, ``rho`` scale the
-    wrenches); ``features (m, 9)``; ``contact_points (m, 3, 3)`` mm, the matched
+    ``mesh`` a :class:`gripdesign.engine.mesh.PartMesh` (``com``, ``rho`` and ``torque_scale``
+    fix the wrenches, engine.scales); ``features (m, 9)``; ``contact_points (m, 3, 3)`` mm, the matched
     contacts in finger order; ``mu`` friction coefficient, ``s`` pyramid sides.
     """
     m = len(features)
@@ -96,5 +96,5 @@ def verify(mesh, features: np.ndarray, contact_points: np.ndarray, mu: float, s:
     tips, rms = place_fingertips(features, contact_points)
     c = closest_surface(mesh, tips.reshape(-1, 3))
     pts, nrm, tan = (np.asarray(a, dtype=np.float64).reshape(m, 3, 3) for a in (c.points, c.normals, c.tangents))
-    q = grasp_quality(pts, nrm, tan, mesh.com, mesh.rho, mu, s)
+    q = scaled_quality(pts, nrm, tan, mesh.com, mesh.rho, mu, s, mesh.torque_scale)
     return Verification(pts, nrm, tan, np.asarray(c.face_ids).reshape(m, 3), np.asarray(q, dtype=np.float64), rms)

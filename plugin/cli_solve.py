@@ -11,7 +11,6 @@ from rich.table import Table
 
 from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, out_console, print_json, user_errors
 
-FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 # the solve's progress steps (store/solve.py, engine/solutions.py) as the bar names them: the search's
 # rounds count pivot grasps decided, verification its witness rounds, partial designs their subsets
 _SEARCH = "pivot grasps decided"
@@ -38,16 +37,34 @@ def solve(
     eps_phi: Optional[float] = typer.Option(None, "--eps-phi", help="Normal-to-plane angle tolerance in degrees."),
     eps_theta: Optional[float] = typer.Option(None, "--eps-theta", help="In-plane normal angle tolerance in "
                                                                         "degrees (circular)."),
+    simulate: int = typer.Option(0, "--simulate", help="Then export and check the best K buildable designs in "
+                                                       "MuJoCo and rank them by it (the sim extra).", metavar="K"),
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
     """Find the gripper designs common to the parts, verify them on every part, rank and store them.
 
+    The best verified designs are checked against every template the project allows
+    (gripper.templates, in each template's sizes, smallest first): designs some template
+    builds rank first, and the "buildable" column says which template and size builds each
+    (or, for each template, the first check that fails). `gripdesign export ID` then uses
+    the first template that builds the design.
+
     Example:  gripdesign solve --parts bracket,housing --top 5 --eps-d 5
+
+    Ranked by physics:  gripdesign solve --simulate 3
     """
+    from gripdesign.engine.errors import GripError
+    from gripdesign.store.catalog import Project
     from gripdesign.store.solve import SolveRequest
     from gripdesign.store.solve import solve as run
 
+    if simulate:
+        from gripdesign.store.simulate import require_engine
+
+        if simulate < 0:
+            raise GripError(f"--simulate must be at least 1, got {simulate}")
+        require_engine()
     names = None if parts is None else tuple(n for n in parts.split(",") if n.strip())
     req = SolveRequest(parts=names, top=top, eps_d_pct=eps_d, eps_gamma_deg=eps_gamma, eps_phi_deg=eps_phi,
                        eps_theta_deg=eps_theta)
@@ -56,10 +73,21 @@ def solve(
             bar.step(STEPS.get(step, step), done, total)
 
         res = run(project, req, progress=progress, message=bar.note)
+    if simulate:
+        from gripdesign.plugin.cli_simulate import print_ranking, stage
+        from gripdesign.store.designs import summary
+        from gripdesign.store.simulate import simulate_top
+
+        with Bar("simulating", quiet=as_json) as bar:
+            ranked = simulate_top(project, simulate, progress=stage(bar), message=bar.note)
+        with Project.open(project, read_only=True) as pr:
+            res = dict(summary(pr.con, req.top), simulated=ranked)
     if as_json:
         print_json(res)
         return
     print_summary(res)
+    if simulate:
+        print_ranking(res["simulated"])
 
 
 @user_errors
@@ -68,7 +96,7 @@ def designs(
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
-    """List the designs of the last solve (the ids `export` takes).
+    """List the designs of the last solve (the ids `export` takes), with their buildability.
 
     Example:  gripdesign designs --json
     """
@@ -98,13 +126,35 @@ def _config(f: dict) -> str:
             f"theta {_deg(f['theta1'])}/{_deg(f['theta2'])}/{_deg(f['theta3'])}")
 
 
+def buildable_text(verdicts) -> str:
+    """The buildable column: each template that builds the design (with its size), else for
+    each template its first failing check; "not checked" when solve did not check it."""
+    if verdicts is None:
+        return "not checked"
+    built = [v["template"] + (f" {v['size']}" if v.get("size") is not None else "") for v in verdicts if v["passed"]]
+    if built:
+        return "yes: " + ", ".join(built)
+    return "no: " + "; ".join(f"{v['template']} {v['failed'][0] if v['failed'] else '?'}" for v in verdicts)
+
+
+def _physics(d: dict) -> str:
+    """The design's physics checks (one line per template simulated): holds, or the parts that fail."""
+    lines = []
+    for s in d.get("simulations", []):
+        bad = [p["part"] for p in s["parts"] if not p["holds"]]
+        lines.append(f"{s['template']}: " + ("holds" if not bad else "fails " + ", ".join(bad)))
+    return "\n".join(lines) or "-"
+
+
 def _table(rows: list[dict], title: str) -> Table:
-    t = Table("id", "worst Q", "configuration (deg, mm)", escape("parts: grasp [contacts] stored Q -> verified Q"),
-              title=title, title_justify="left")
+    t = Table("id", "worst Q", "buildable", "configuration (deg, mm)",
+              escape("parts: grasp [contacts] stored Q -> verified Q"), "physics (MuJoCo)", title=title,
+              title_justify="left")
     for d in rows:
         per = "\n".join(f"{p['part']}: {p['grasp_id']} {p['contacts']} {p['q']:.3f} -> {p['verified_q']:.3f}"
                         for p in d["parts"])
-        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", _config(d["features"]), escape(per))
+        t.add_row(str(d["id"]), f"{d['worst_q']:.4f}", escape(buildable_text(d.get("buildable"))),
+                  _config(d["features"]), escape(per), escape(_physics(d)))
     return t
 
 
@@ -115,6 +165,7 @@ def print_summary(res: dict) -> None:
         out_console.print(_table(res["designs"], f"designs common to all {n} parts ({', '.join(res['parts'])})"))
         out_console.print(f"{res['n_taking']:,} pivot grasps take part; best design: {res['designs'][0]['id']} "
                           "(use `gripdesign export ID`)", markup=False)
+        _buildable_note(res)
         return
     out_console.print(f"no design covers all {n} parts ({', '.join(res['parts'])}).", markup=False)
     if res["partial"]:
@@ -127,3 +178,15 @@ def print_summary(res: dict) -> None:
                           + ", ".join(str(i) for i in res["cover"]), markup=False)
     else:
         out_console.print("no set of designs covers every part: some part has no verified grasp.", markup=False)
+
+
+def _buildable_note(res: dict) -> None:
+    """One line on how many checked designs each allowed template builds."""
+    checked = res.get("buildable_checked")
+    if checked is None:
+        return
+    counts = ", ".join(f"{t} {n}" for t, n in (res.get("buildable_counts") or {}).items())
+    best = res.get("best_buildable")
+    tail = f"best buildable design: {best}" if best is not None else "no checked design is buildable"
+    out_console.print(f"buildability checked on the best {checked} designs: {counts or 'no templates'}; {tail}",
+                      markup=False)

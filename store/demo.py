@@ -4,7 +4,11 @@ Sintov & Shapiro's run: a phone handset, a bottle and a banana, 400 contacts
 each, mu = 0.6, 5-sided pyramids, Q > 0.1 -> 16 common solutions, best
 quality 0.55, 8 hours in MATLAB. The demo does the same with the example
 parts shipped in gripdesign.examples: init, add-part x 3, solve, export the
-best design, and reports the figures next to the paper's.
+best design, checks it in MuJoCo when the sim extra is installed (store/simulate.py), and
+reports the figures next to the paper's. Two scales (docs/torque-scales.md): "rho" (the
+default torque scale, on the compact example parts that keep grasps there) and "paper"
+(the paper's own wrench, on the parts at their real size: handset_real, bottle_real,
+banana_real).
 """
 from __future__ import annotations
 
@@ -19,9 +23,17 @@ from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.settings import TOML_NAME
 
 PAPER_PARTS = ("phone_handset.stl", "bottle.stl", "banana.stl")
+# the demo's scales: the torque scale, its parts, the note printed with the figures
+SCALES = {
+    "rho": (PAPER_PARTS, "Q scales differ: here unit friction-cone edges and torques divided by the part's largest "
+                         "com-to-vertex distance (torque scale \"rho\", on compact parts that keep grasps there); "
+                         "the paper's 0.55 is on its own scale (demo --scale paper)."),
+    "paper": (("handset_real.stl", "bottle_real.stl", "banana_real.stl"),
+              "Q on the paper's own scale: edges n + mu t, torques in N mm about the centre of mass, undivided "
+              "(torque scale \"paper\"), on the parts at their real size."),
+}
 PAPER = {"solutions": 16, "best_q": 0.55, "hours": 8.0, "contacts": 400}
-Q_NOTE = ("Q scales differ: ours uses unit friction-cone edges and torques divided by the part's largest "
-          "com-to-vertex distance (DESIGN.md); the paper's 0.55 is on its own, unstated scale.")
+Q_NOTE = SCALES["rho"][1]
 
 
 def example_file(name: str) -> Path:
@@ -33,62 +45,62 @@ def example_file(name: str) -> Path:
 
 
 def export_stored_design(project_dir, design_id: int, template: str | None = None, out: Path | None = None,
-                         force: bool = False) -> tuple[dict, Path]:
+                         force: bool = False, size: str | None = None) -> tuple[dict, Path]:
     """Export design ``design_id`` of a project; returns (design.json dict, output folder).
 
-    out defaults to <project>/exports/design_<id> (parents created); see store.exporter.
+    template: the template to use; default the first the project allows (gripper.templates,
+    or gripper.template) that builds the design (store.buildable.judge_templates); size: only
+    that size of each template (default: the smallest that builds). A design no template
+    builds is refused with each template's failing checks and the best buildable design's id
+    (force writes the first template's build anyway). out defaults to
+    <project>/exports/design_<id> (parents created); see store.exporter.
     """
-    from gripdesign.store.designs import load_design
-    from gripdesign.store.exporter import check_target, export_design
-    from gripdesign.store.templates import project_toml, template_for
+    from gripdesign.store.buildable import judge_templates, part_loads, refusal
+    from gripdesign.store.designs import best_buildable, load_design
+    from gripdesign.store.exporter import check_target, write_export
+    from gripdesign.store.templates import project_templates, project_toml, template_series
 
     with Project.open(project_dir, read_only=True) as pr:  # closed before the slow part
-        tmpl = template_for(pr.settings, template, origin=project_toml(pr.path))
+        origin = project_toml(pr.path)
+        names = [template] if template else None
+        for name in names or project_templates(pr.settings, origin):  # refuse a bad template or size first
+            template_series(pr.settings, name, size, origin)
         if out is not None:
             check_target(out)  # refuse a bad folder before any work
         design = load_design(pr, design_id)
         meshes = {pg.part: pr.mesh(pg.part_id) for pg in design.parts}
+        loads = part_loads(pr.settings, pr.parts())
         target = Path(out) if out is not None else pr.path / "exports" / f"design_{design_id}"
-        mu = pr.settings.grasp.mu
-    doc = export_design(design, meshes, tmpl, target, force=force, mu=mu, parents=out is None)
+        settings, mu, best = pr.settings, pr.settings.grasp.mu, best_buildable(pr.con)
+    judgements = judge_templates(design, meshes, settings, loads, origin, names, size, first_pass=True)
+    chosen = next((j for j in judgements if j.verdict.passed), None)
+    if chosen is None and template is None and not force:
+        raise GripError(refusal(design_id, judgements, best))
+    doc = write_export(design, meshes, chosen or judgements[0], target, force=force, mu=mu, parents=out is None)
     return doc, target.expanduser().absolute()
 
 
-def _export_best(proj: Path, ranked: list[int], folder: Path, say) -> dict | None:
-    """Export the best-ranked design whose export checks pass with some template.
-
-    Tries the project's template first, then the others, for the top designs in rank
-    order; when none passes, writes the best design with the project's template and
-    --force, and the report lists the failed checks.
-    """
-    from gripdesign.store.templates import template_names
-
-    if not ranked:
+def _export_best(proj: Path, summary: dict, folder: Path, say) -> dict | None:
+    """Export the best design some allowed template builds (the solve ranks those first and
+    stores which template builds each: export takes the first that does); when the solve
+    marked none buildable, the best design with --force, and the report lists why."""
+    designs = summary["designs"]
+    if not designs:
         return None
-    with Project.open(proj, read_only=True) as pr:
-        first = pr.settings.gripper.template
-    templates = [first] + [t for t in template_names() if t != first]
-    refused = []
-    for design_id in ranked[:5]:
-        for tmpl in templates:
-            say(f"exporting design {design_id} with template {tmpl} ...")
-            try:
-                doc, where = export_stored_design(proj, design_id, template=tmpl, out=folder)
-            except GripError as exc:
-                refused.append(str(exc))
-                continue
-            return _export_info(design_id, tmpl, doc, where, refused)
-    doc, where = export_stored_design(proj, ranked[0], template=first, out=folder, force=True)
-    return _export_info(ranked[0], first, doc, where, refused)
+    best = next((d for d in designs if d.get("builds_with")), None)
+    target = best or designs[0]
+    say(f"exporting design {target['id']} ...")
+    doc, where = export_stored_design(proj, target["id"], out=folder, force=best is None)
+    refused = [] if best is not None else [f"{v['template']}: {'; '.join(v['reasons'])}"
+                                           for v in target.get("buildable") or []]
+    return {"design_id": target["id"], "template": doc["template"]["name"], "size": doc["template"]["size"],
+            "folder": str(where), "failed_checks": doc["failed"], "refused": refused,
+            "files": sorted(p.name for p in where.iterdir())}
 
 
-def _export_info(design_id: int, template: str, doc: dict, where: Path, refused: list[str]) -> dict:
-    return {"design_id": design_id, "template": template, "folder": str(where), "failed_checks": doc["failed"],
-            "refused": refused, "files": sorted(p.name for p in where.iterdir())}
-
-
-def _fresh_project(out: Path) -> Path:
-    """out/project, created anew; a previous demo project there is replaced, anything else refused."""
+def _fresh_project(out: Path, scale: str = "rho") -> Path:
+    """out/project, created anew with grasp.torque_scale = scale; a previous demo project there is
+    replaced, anything else refused."""
     out = Path(out).expanduser().absolute()
     if out.exists() and not out.is_dir():
         raise GripError("exists and is not a folder", out)
@@ -99,39 +111,55 @@ def _fresh_project(out: Path) -> Path:
         shutil.rmtree(proj)
     out.mkdir(parents=True, exist_ok=True)
     Project.init(proj).close()
+    if scale != "rho":
+        toml = proj / TOML_NAME
+        toml.write_text(toml.read_text(encoding="utf-8").replace('torque_scale = "rho"', f'torque_scale = "{scale}"',
+                                                                 1), encoding="utf-8")
     return proj
 
 
-def run_demo(out: Path, contacts: int = 400, progress=None, message=None) -> dict:
+def run_demo(out: Path, contacts: int = 400, progress=None, message=None, scale: str = "rho") -> dict:
     """Run the paper's experiment into ``out`` (project/ and export/); returns the report dict.
 
-    progress(stage, done, total); message(text) for one-line notes.
+    scale: "rho" (the default torque scale, compact parts) or "paper" (the paper's wrench, real-size
+    parts); progress(stage, done, total); message(text) for one-line notes.
     """
     from gripdesign.store.solve import SolveRequest, solve
 
+    if scale not in SCALES:
+        raise GripError(f"unknown demo scale {scale!r} (use one of {', '.join(SCALES)})")
     t0 = time.perf_counter()
-    proj = _fresh_project(out)
+    proj = _fresh_project(out, scale)
     say = message or (lambda text: None)
     parts = []
-    for name in PAPER_PARTS:
+    for name in SCALES[scale][0]:
         say(f"adding {name} ({contacts} contacts) ...")
         tick = (lambda d, t, n=name: progress(f"add-part {n}", d, t)) if progress else None
         parts.append(add_part(proj, AddRequest(file=example_file(name), contacts=contacts, count_fc=True),
                               progress=tick))
     say("solving ...")
+    t1 = time.perf_counter()
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
-    export = _export_best(proj, [d["id"] for d in sol["designs"]], Path(out).expanduser().absolute() / "export", say)
+    export = _export_best(proj, sol, Path(out).expanduser().absolute() / "export", say)
+    from gripdesign.store.simulate import demo_simulation  # the physics check of the export (the sim extra)
+
+    simulation = demo_simulation(proj, export["folder"], say) if export else None
     return {
         "project": str(proj),
+        "torque_scale": scale,
         "parts": [{k: p[k] for k in ("name", "n_contacts", "n_triplets", "n_fc", "n_grasps", "best_q", "seconds")}
                   for p in parts],
+        "add_seconds": round(t1 - t0, 2),
         "designs": len(sol["designs"]),
         "best_worst_q": sol["designs"][0]["worst_q"] if sol["designs"] else None,
         "partial": len(sol.get("partial", [])),
         "cover": sol.get("cover"),
         "solve_seconds": sol.get("seconds"),
+        "buildable": {"checked": sol.get("buildable_checked"), "counts": sol.get("buildable_counts"),
+                      "seconds": sol.get("buildable_seconds")},
         "export": export,
+        "simulation": simulation,
         "paper": PAPER,
-        "q_note": Q_NOTE,
+        "q_note": SCALES[scale][1],
         "seconds": round(time.perf_counter() - t0, 2),
     }

@@ -13,16 +13,31 @@ Columns (public; users query them with DuckDB):
 - ``design_parts``: one row per (design, part searched): matched grasp, its
   contacts in finger order, stored and verified Q, the verified fingertip
   points and outward normals (part frame, mm), and whether it covers the part.
+- ``design_buildable``: one row per (checked design, allowed template): the
+  buildability verdict (engine.buildable.judge, docs/gripper.md): the size that
+  builds it or whose failure is reported, passed, the failing checks, the
+  closing margin (deg) and the chosen set forces of a pneumatic template (N).
+  ``designs.buildable`` is true when some template builds the design, false when
+  none does, NULL when solve did not check it (only the first few complete
+  designs are checked; export checks any design).
+Design ids rank the checked designs some template builds first (docs/gripper.md).
+- ``simulations``: one row per (design, template, part) simulated (store/simulate.py,
+  docs/simulate.md): whether the part holds, its worst slip (mm, deg) and least contact
+  force ratio over the phases, the phase where it failed and why, its mass and shake.
+- ``simulation_phases``: one row per (design, template, part, phase) of those.
+The simulation rows belong to the solve whose designs they simulated (``solve_id``); a new
+solve clears them, and simulating a design again with a template replaces its rows.
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.features import FEATURE_NAMES
 
-FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 
 SOLVE_COLUMNS = (
     ("solve_id", "BIGINT"), ("created_at", "VARCHAR"), ("part_ids", "BIGINT[]"), ("parts", "VARCHAR[]"),
@@ -30,13 +45,14 @@ SOLVE_COLUMNS = (
     ("eps_theta", "DOUBLE"), ("n_taking", "BIGINT"), ("n_designs", "BIGINT"), ("n_complete", "BIGINT"),
     ("cover", "BIGINT[]"), ("cover_exact", "BOOLEAN"), ("cover_lower_bound", "BIGINT"),
     ("cover_ratio_bound", "DOUBLE"), ("subsets_searched", "BIGINT"), ("max_states", "BIGINT"),
-    ("max_candidates", "BIGINT"), ("seconds", "DOUBLE"),
+    ("max_candidates", "BIGINT"), ("seconds", "DOUBLE"), ("templates", "VARCHAR[]"), ("buildable_checked", "BIGINT"),
+    ("buildable_seconds", "DOUBLE"), ("search_rule", "VARCHAR"),
 )
 DESIGN_COLUMNS = (
     ("design_id", "BIGINT"), ("complete", "BOOLEAN"), ("n_covered", "BIGINT"), ("worst_q", "DOUBLE"),
     ("stored_q", "DOUBLE"), ("pivot_part_id", "BIGINT"), ("pivot_grasp_id", "BIGINT"),
     ("n_pivot_grasps", "BIGINT"), ("witnesses_tried", "BIGINT"), ("searched", "BIGINT[]"),
-) + tuple((f, "DOUBLE") for f in FEATURES)
+) + tuple((f, "DOUBLE") for f in FEATURE_NAMES) + (("buildable", "BOOLEAN"),)
 _XYZ = tuple(f"{a}{k}" for k in (1, 2, 3) for a in ("x", "y", "z"))
 _NXYZ = tuple(f"n{a}" for a in _XYZ)
 PART_COLUMNS = (
@@ -44,7 +60,28 @@ PART_COLUMNS = (
     ("perm", "INTEGER"), ("c1", "INTEGER"), ("c2", "INTEGER"), ("c3", "INTEGER"), ("q", "DOUBLE"),
     ("verified_q", "DOUBLE"), ("q_part", "DOUBLE"), ("covered", "BOOLEAN"), ("fit_rms", "DOUBLE"),
 ) + tuple((c, "DOUBLE") for c in _XYZ + _NXYZ)
-TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS}
+BUILDABLE_COLUMNS = (
+    ("design_id", "BIGINT"), ("template", "VARCHAR"), ("template_rank", "INTEGER"), ("size", "VARCHAR"),
+    ("passed", "BOOLEAN"), ("failed", "VARCHAR[]"), ("reasons", "VARCHAR[]"), ("margin_deg", "DOUBLE"),
+    ("forces_n", "DOUBLE[]"), ("sizes_tried", "VARCHAR[]"),
+)
+TABLES = {"solves": SOLVE_COLUMNS, "designs": DESIGN_COLUMNS, "design_parts": PART_COLUMNS,
+          "design_buildable": BUILDABLE_COLUMNS}
+_REQUIRED = ("solves", "designs", "design_parts")  # what a project solved before buildability has
+SIM_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("actuator", "VARCHAR"),
+    ("part_id", "BIGINT"), ("part", "VARCHAR"), ("holds", "BOOLEAN"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("failed_phase", "VARCHAR"), ("reason", "VARCHAR"),
+    ("mass_kg", "DOUBLE"), ("mass_from", "VARCHAR"), ("shake_accel", "DOUBLE"), ("set_forces_n", "DOUBLE[]"),
+    ("force_imbalance_n", "DOUBLE"), ("steps", "BIGINT"), ("seconds", "DOUBLE"), ("image", "VARCHAR"),
+    ("folder", "VARCHAR"), ("created_at", "VARCHAR"),
+)
+SIM_PHASE_COLUMNS = (
+    ("solve_id", "BIGINT"), ("design_id", "BIGINT"), ("template", "VARCHAR"), ("part_id", "BIGINT"),
+    ("part", "VARCHAR"), ("phase_index", "INTEGER"), ("phase", "VARCHAR"), ("held", "BOOLEAN"), ("slip_mm", "DOUBLE"),
+    ("slip_deg", "DOUBLE"), ("min_force_ratio", "DOUBLE"), ("simulated", "BOOLEAN"),
+)
+SIM_TABLES = {"simulations": SIM_COLUMNS, "simulation_phases": SIM_PHASE_COLUMNS}
 
 
 @dataclass(frozen=True)
@@ -73,40 +110,92 @@ class DesignRecord:
 
 
 def ensure_tables(con) -> None:
-    """Create the three tables when missing (idempotent)."""
-    for name, cols in TABLES.items():
+    """Create the tables when missing and add the columns a project solved by an older
+    gripdesign lacks (idempotent)."""
+    for name, cols in {**TABLES, **SIM_TABLES}.items():
         con.execute(f"CREATE TABLE IF NOT EXISTS {name} ({', '.join(f'{c} {t}' for c, t in cols)})")
+        for c, t in cols:
+            con.execute(f"ALTER TABLE {name} ADD COLUMN IF NOT EXISTS {c} {t}")
+
+
+def _tables(con) -> set:
+    return {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
 
 
 def has_tables(con) -> bool:
-    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
-    return set(TABLES) <= got
+    return set(_REQUIRED) <= _tables(con)
 
 
-def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], hook=None) -> int:
+def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], buildable: list[dict] = (),
+                hook=None) -> int:
     """Replace the stored solve by this one, in ONE transaction; returns its solve_id.
 
-    ``solve``, ``designs``, ``parts``: rows keyed by the column names above
-    (``solve_id`` is assigned here). ``hook("store")``, a test-only pause point, runs
-    just before COMMIT.
+    ``solve``, ``designs``, ``parts``, ``buildable``: rows keyed by the column names above
+    (``solve_id`` is assigned here; missing columns are NULL). ``hook("store")``, a test-only
+    pause point, runs just before COMMIT.
     """
-    con.execute("BEGIN TRANSACTION")
-    try:
+    with _transaction(con):
         ensure_tables(con)
         prev = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
         solve_id = 1 if prev is None else int(prev) + 1
-        for name in TABLES:
+        for name in (*TABLES, *SIM_TABLES):
             con.execute(f"DELETE FROM {name}")
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
+        _insert(con, "design_buildable", BUILDABLE_COLUMNS, list(buildable))
         if hook:
             hook("store")
+    return solve_id
+
+
+@contextlib.contextmanager
+def _transaction(con):
+    """One DuckDB transaction: committed when the block ends, rolled back when it raises."""
+    con.execute("BEGIN TRANSACTION")
+    try:
+        yield
     except BaseException:
         con.execute("ROLLBACK")
         raise
     con.execute("COMMIT")
-    return solve_id
+
+
+def write_simulation(con, solve_id: int, design_id: int, template: str, parts: list[dict],
+                     phases: list[dict]) -> None:
+    """Replace the simulation rows of (design_id, template) by these, in ONE transaction.
+
+    GripError when the stored solve is no longer ``solve_id`` (solved again meanwhile)."""
+    with _transaction(con):
+        ensure_tables(con)
+        now = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
+        if now is None or int(now) != int(solve_id):
+            raise GripError("the project was solved again while simulating: its design ids changed; "
+                            "simulate again")
+        for name in SIM_TABLES:
+            con.execute(f"DELETE FROM {name} WHERE design_id = ? AND template = ?", [int(design_id), template])
+        _insert(con, "simulations", SIM_COLUMNS, parts)
+        _insert(con, "simulation_phases", SIM_PHASE_COLUMNS, phases)
+
+
+def simulations(con) -> dict[int, list[dict]]:
+    """{design_id: [simulation summaries, one per template simulated, oldest first]} of the
+    stored solve: each {template, actuator, holds, parts: [per-part rows]}."""
+    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
+    if not set(SIM_TABLES) <= got:
+        return {}
+    out: dict[int, dict] = {}
+    for r in _rows(con, "SELECT * FROM simulations ORDER BY design_id, created_at, template, part_id"):
+        key = (int(r["design_id"]), r["template"])
+        entry = out.setdefault(key, {"template": r["template"], "actuator": r["actuator"], "holds": True,
+                                     "created_at": r["created_at"], "parts": []})
+        entry["holds"] = entry["holds"] and bool(r["holds"])
+        entry["parts"].append({k: r[k] for k in ("part", "holds", "held", "slip_mm", "slip_deg", "min_force_ratio",
+                                                  "failed_phase", "reason", "mass_kg", "image")})
+    by_design: dict[int, list[dict]] = {}
+    for (design_id, _), entry in out.items():
+        by_design.setdefault(design_id, []).append(entry)
+    return by_design
 
 
 def _insert(con, table: str, cols, rows: list[dict]) -> None:
@@ -115,7 +204,7 @@ def _insert(con, table: str, cols, rows: list[dict]) -> None:
     names = [c for c, _ in cols]
     marks = ", ".join("?" for _ in names)
     con.executemany(f"INSERT INTO {table} ({', '.join(names)}) VALUES ({marks})",
-                    [[_plain(r[c]) for c in names] for r in rows])
+                    [[_plain(r.get(c)) for c in names] for r in rows])
 
 
 def _plain(v):
@@ -151,7 +240,7 @@ def _part_grasp(r: dict) -> PartGrasp:
 def _record(d: dict, part_rows: list[dict]) -> DesignRecord:
     parts = [_part_grasp(r) for r in part_rows if r["covered"]]
     return DesignRecord(id=int(d["design_id"]), worst_q=float(d["worst_q"]),
-                        features={f: float(d[f]) for f in FEATURES}, parts=parts)
+                        features={f: float(d[f]) for f in FEATURE_NAMES}, parts=parts)
 
 
 def load_design(project, design_id: int) -> DesignRecord:
@@ -183,15 +272,24 @@ def summary(con, top: int | None = None) -> dict | None:
     by_id: dict[int, list] = {}
     for r in _rows(con, "SELECT * FROM design_parts ORDER BY design_id, part_id"):
         by_id.setdefault(int(r["design_id"]), []).append(r)
+    verdicts = buildable_verdicts(con)
     cover = [int(i) for i in (solve["cover"] or [])]
+    sims = simulations(con)
+    designs = [dict(d, simulations=sims.get(int(d["design_id"]), [])) for d in designs]
     full = [d for d in designs if d["complete"]]
     part = [d for d in designs if not d["complete"]]
     if top is not None:
         full = full[:top]
         part = [d for i, d in enumerate(part) if i < top or int(d["design_id"]) in cover]
+    templates = list(solve.get("templates") or [])
     return {
-        "designs": [_design_json(d, by_id.get(int(d["design_id"]), [])) for d in full],
-        "partial": [_design_json(d, by_id.get(int(d["design_id"]), [])) for d in part],
+        "designs": [_design_json(d, by_id.get(int(d["design_id"]), []), verdicts) for d in full],
+        "partial": [_design_json(d, by_id.get(int(d["design_id"]), []), verdicts) for d in part],
+        "templates": templates,
+        "buildable_counts": {t: sum(1 for v in verdicts.values() for x in v if x["template"] == t and x["passed"])
+                             for t in templates},
+        "buildable_checked": solve.get("buildable_checked"),
+        "best_buildable": best_buildable(con),
         "cover": cover,
         "cover_exact": solve["cover_exact"],
         "cover_lower_bound": solve["cover_lower_bound"],
@@ -203,20 +301,48 @@ def summary(con, top: int | None = None) -> dict | None:
         "n_designs": solve["n_designs"],
         "n_taking": solve["n_taking"],
         "seconds": solve["seconds"],
+        "buildable_seconds": solve.get("buildable_seconds"),
+        "search_rule": solve.get("search_rule"),
         "stats": {k: solve[k] for k in ("subsets_searched", "max_states", "max_candidates")},
     }
 
 
-def _design_json(d: dict, rows: list[dict]) -> dict:
+def buildable_verdicts(con) -> dict:
+    """{design_id: [verdict dicts, in the project's template order]} of the checked designs."""
+    if "design_buildable" not in _tables(con):
+        return {}
+    out: dict[int, list] = {}
+    for r in _rows(con, "SELECT * FROM design_buildable ORDER BY design_id, template_rank"):
+        out.setdefault(int(r["design_id"]), []).append(
+            {"template": r["template"], "size": r["size"], "passed": bool(r["passed"]), "failed": list(r["failed"]),
+             "margin_deg": r["margin_deg"], "reasons": list(r["reasons"]),
+             "forces_n": None if r["forces_n"] is None else list(r["forces_n"]),
+             "sizes_tried": list(r["sizes_tried"] or [])})
+    return out
+
+
+def best_buildable(con) -> int | None:
+    """The id of the best design some template builds (designs are ranked so), or None."""
+    if "design_buildable" not in _tables(con):
+        return None
+    row = con.execute("SELECT min(design_id) FROM design_buildable WHERE passed").fetchone()
+    return None if row[0] is None else int(row[0])
+
+
+def _design_json(d: dict, rows: list[dict], verdicts: dict) -> dict:
     covered = [r for r in rows if r["covered"]]
+    checked = int(d["design_id"]) in verdicts
     return {
         "id": int(d["design_id"]),
         "worst_q": d["worst_q"],
-        "features": {f: d[f] for f in FEATURES},
+        "features": {f: d[f] for f in FEATURE_NAMES},
         "parts": [{"part": r["part"], "grasp_id": int(r["grasp_id"]), "contacts": [int(r["c1"]), int(r["c2"]),
                    int(r["c3"])], "q": r["q"], "verified_q": r["verified_q"]} for r in covered],
         "covers": [r["part"] for r in covered],
         "failed": [{"part": r["part"], "verified_q": r["verified_q"], "q_part": r["q_part"]}
                    for r in rows if not r["covered"]],
         "stored_q": d["stored_q"],
+        "buildable": verdicts[int(d["design_id"])] if checked else None,
+        "builds_with": [v["template"] for v in verdicts.get(int(d["design_id"]), []) if v["passed"]],
+        "simulations": d.get("simulations", []),
     }

@@ -1,6 +1,6 @@
 """The common-design search: its data in DuckDB, its index and stages in numpy (engine/solutions.py).
 
-docs/search.md gives the definitions and the stages. This module reads each solved
+docs/design.md §7 gives the definitions, docs/search.md the stages. This module reads each solved
 part's admissible labelings from the view ``labelings`` of a search connection
 (store/sql/solve_labels.sql: one part at a time, admissible under this solve's eps_d),
 indexes them (engine.probe.PartIndex), runs engine.solutions.search and turns its chains
@@ -227,7 +227,7 @@ def load_part(con, part_id: int, tol) -> PartData:
 
 
 def choose_pivot(parts: list[dict]) -> int:
-    """part_id of the part with the fewest grasps, ties lowest part_id (docs/search.md)."""
+    """part_id of the part with the fewest grasps, ties lowest part_id (docs/design.md §7)."""
     return min(parts, key=lambda p: (int(p["n_grasps"]), int(p["part_id"])))["part_id"]
 
 

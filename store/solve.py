@@ -1,9 +1,12 @@
 """`gripdesign solve`: search the designs common to the parts, verify them on every part, store them.
 
-docs/search.md. The search itself (exact, bounded, on a snapshot of the solved parts'
-shards read with DuckDB off the catalog) is store.search; this module turns its witnesses
-into designs (non-maximum suppression), verifies each on the real surfaces, ranks them,
-finds partial covers when nothing covers all parts, and stores the solve.
+docs/design.md §7, "Solution" / "Verification"; docs/search.md, how the search runs. The
+search itself (exact, bounded, on a snapshot of the solved parts' shards read with DuckDB
+off the catalog) is store.search; this module turns its witnesses into designs
+(non-maximum suppression), verifies each on the real surfaces, ranks them, finds partial
+covers when nothing covers all parts, and stores the solve. Which templates build the best
+designs (and the rule that keeps the search to what some template can build) is
+store.buildable, called from solve() (docs/gripper.md).
 """
 from __future__ import annotations
 
@@ -32,7 +35,7 @@ from gripdesign.store.search import (  # noqa: F401 (also re-exported: tests and
     sql_text,
 )
 
-MAX_WITNESSES = 10  # witnesses of one design tried in verification (docs/search.md)
+MAX_WITNESSES = 10  # witnesses of one design tried in verification (docs/design.md §7)
 MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
 PARTIAL_PER_SUBSET = 20  # designs of one subset search that are verified and kept
 
@@ -92,10 +95,18 @@ def select_parts(rows: list[dict], names) -> list[dict]:
     if len(rows) < 2:
         raise GripError(f"solve needs at least 2 parts, got {len(rows)}" + ("" if names else
                         " (add parts with `gripdesign add-part FILE`)"))
+    scales = {}
+    for r in rows:
+        scales.setdefault(r["torque_scale"], []).append(r["name"])
+    if len(scales) > 1:
+        raise GripError("the parts are on different torque scales and are never matched: " + "; ".join(
+            f"{s}: {', '.join(n)}" for s, n in scales.items()) + " (add them again on one grasp.torque_scale)")
     for r in rows:
         if int(r["n_grasps"]) == 0:
-            raise GripError(f"part {r['name']!r} has an empty FCGS (no grasp with Q > {r['q_part']:g}): no design "
-                            "can hold it; leave it out with --parts or add it with more contacts")
+            best = "" if r["best_q"] is None else f"; its best Q is {r['best_q']:.4g}"
+            raise GripError(f"part {r['name']!r} has an empty FCGS (no grasp with Q > {r['q_part']:g}{best}): no "
+                            "design can hold it; leave it out with --parts, or add it again with a lower --q-min or "
+                            "on another grasp.torque_scale (`gripdesign parts --json` gives its advice)")
     return sorted(rows, key=lambda r: int(r["part_id"]))
 
 
@@ -269,7 +280,7 @@ def _rank(designs: list[Design], n_parts: int) -> list[Design]:
     return full or part
 
 
-def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
+def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None) -> dict:
     """Search, verify, rank and store the common designs; returns designs.summary().
 
     ``progress(step, done, total)``; ``message(text)`` gets one-line notes. A
@@ -278,15 +289,15 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
     The search reads a snapshot (hard links to the solved parts' shards, made while
     the catalog is open for a moment): add-part and remove-part may run meanwhile.
     """
-    from gripdesign.store import designs as store_designs
-    from gripdesign.store.catalog import Project, project_lock
-    from gripdesign.store.parts import env_hook
+    from gripdesign.store import buildable, designs as store_designs
+    from gripdesign.store.catalog import Project
+    from gripdesign.store.locks import project_lock
+    from gripdesign.store.templates import project_toml
 
     if req.top is not None and req.top < 1:
         raise GripError(f"--top must be at least 1, got {req.top}")
     tick = progress or (lambda *a: None)
     t0 = time.perf_counter()
-    hook = env_hook()  # test-only pause points "search", "verify", "store"
     with contextlib.ExitStack() as stack:
         with Project.open(project_dir, read_only=True, message=message) as pr:
             root = pr.path
@@ -296,6 +307,8 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
             gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
             space = stack.enter_context(search_space(root))
             view = pr.snapshot_view(parts, space)  # the committed labelings files, as now
+            settings, origin = pr.settings, project_toml(pr.path)
+            view = buildable.search_view(view, settings, origin)  # what some allowed template can build
             verifier = Verifier(pr, parts)
         con = stack.enter_context(search_connection(root, view, folder=space))
         if hook:
@@ -313,14 +326,16 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None) -> dict:
         except duckdb.IOException as exc:  # e.g. a full disk
             raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]})",
                             root) from None
+    ranked, verdicts, b_seconds = buildable.solve_step(ranked, parts, verifier, settings, origin, tick)
     row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
     rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
+    rows_b = buildable.stamp_rows(row, rows_d, ranked, verdicts, settings, b_seconds, origin)
     with project_lock(root, message):
         with Project.open(root) as pr:
             if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:
                 raise GripError("the parts changed while solving (add-part or remove-part ran); solve again",
                                 pr.path)
-            store_designs.write_solve(pr.con, row, rows_d, rows_p, hook=hook)
+            store_designs.write_solve(pr.con, row, rows_d, rows_p, rows_b, hook=hook)
             return store_designs.summary(pr.con, req.top)
 
 
@@ -369,7 +384,7 @@ def _solve_row(parts, tol, full: SearchResult, ranked: list, subsets: int, secon
 
 
 def _design_rows(ranked: list[Design], names: dict, verifier: Verifier, n_parts: int) -> tuple[list, list]:
-    from gripdesign.store.designs import FEATURES
+    from gripdesign.engine.features import FEATURE_NAMES as FEATURES
 
     rows_d, rows_p = [], []
     for i, d in enumerate(ranked, start=1):

@@ -18,7 +18,7 @@ running solve does not hold the catalog.
   limit below a part's size the sort writes temp files to the search folder (watched by a
   thread) and the search gets the same witnesses.
 - The search runs on its own connection: an add-part commits while a solve is paused
-  in its search (test-only hook GRIPDESIGN_TEST_PAUSE=search), without waiting.
+  in its search (a pause point injected by tests/bad_inputs/paused_cli.py), without waiting.
 """
 from __future__ import annotations
 
@@ -295,11 +295,11 @@ def test_add_part_commits_while_a_solve_searches(tmp_path):
     files = cube_files(tmp_path, (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0)))
     pr = Project.init(tmp_path / "proj")
     pr.close()
-    for name in ("cube", "brick"):  # in-process: also compiles the kernel for the children
+    for name in ("cube", "brick"):  # in-process
         add_part(pr.path, AddRequest(file=files[name], contacts=40))
     paused, resume = tmp_path / "paused", tmp_path / "resume"
-    solver = procs.start("solve", "-p", pr.path, "--json", GRIPDESIGN_TEST_PAUSE="search",
-                         GRIPDESIGN_TEST_PAUSE_FILE=paused, GRIPDESIGN_TEST_RESUME_FILE=resume)
+    solver = procs.start("solve", "-p", pr.path, "--json", TEST_PAUSE="search",
+                         TEST_PAUSE_FILE=paused, TEST_RESUME_FILE=resume)
     procs.wait_for(paused, solver)
     # the solve is inside its search: a writer needing the catalog gets it at once (a 2 s wait would fail)
     r = procs.run("add-part", files["big"], "-p", pr.path, "--contacts", 40, GRIPDESIGN_LOCK_WAIT="2")

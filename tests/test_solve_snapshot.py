@@ -1,7 +1,7 @@
 """A solve reads a snapshot and never damages the stored designs (issue 14), with real processes.
 
 - While a `gripdesign solve` is paused in its search (test-only hook
-  GRIPDESIGN_TEST_PAUSE=search; the catalog is closed there), `add-part --replace` of a
+  TEST_PAUSE=search; the catalog is closed there), `add-part --replace` of a
   part being solved commits at once (GRIPDESIGN_LOCK_WAIT=2 would refuse a wait) and
   deletes that part's old shard files; the solve still reads them (hard links in its
   search folder), finishes its search and, since a solved part changed, refuses to store
@@ -60,8 +60,8 @@ def test_replacing_a_solved_part_mid_search_neither_blocks_nor_breaks_the_solve(
     with Project.open(project, read_only=True) as pr:
         old = pr.part("cube2")
     paused, resume = tmp_path / "paused", tmp_path / "resume"
-    solver = procs.start("solve", "-p", project, "--json", GRIPDESIGN_TEST_PAUSE="search",
-                         GRIPDESIGN_TEST_PAUSE_FILE=paused, GRIPDESIGN_TEST_RESUME_FILE=resume)
+    solver = procs.start("solve", "-p", project, "--json", TEST_PAUSE="search",
+                         TEST_PAUSE_FILE=paused, TEST_RESUME_FILE=resume)
     procs.wait_for(paused, solver)
     r = procs.run("add-part", files["brick"], "-p", project, "--contacts", N, "--name", "cube2", "--replace",
                   GRIPDESIGN_LOCK_WAIT="2")
@@ -83,8 +83,8 @@ def test_replacing_a_solved_part_mid_search_neither_blocks_nor_breaks_the_solve(
 def test_a_solve_killed_in_any_phase_keeps_the_previous_designs(phase, solved, tmp_path):
     project, before = solved
     marker = tmp_path / f"paused-{phase}"
-    proc = procs.start("solve", "-p", project, "--json", "--eps-d", "3", GRIPDESIGN_TEST_PAUSE=phase,
-                       GRIPDESIGN_TEST_PAUSE_FILE=marker)
+    proc = procs.start("solve", "-p", project, "--json", "--eps-d", "3", TEST_PAUSE=phase,
+                       TEST_PAUSE_FILE=marker)
     procs.wait_for(marker, proc)
     proc.send_signal(signal.SIGKILL)
     assert proc.wait(timeout=30) == -signal.SIGKILL

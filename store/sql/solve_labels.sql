@@ -1,5 +1,5 @@
 -- One solved part's labelings for the search: the rows of view `labelings` of part $part_id
--- that are admissible under this solve's eps_d (docs/search.md "Admissible labelings"; perm 0,
+-- that are admissible under this solve's eps_d (docs/design.md §6 "Admissible labelings"; perm 0,
 -- the canonical labeling, always is), theta moved into (-pi, pi] (the feature range of
 -- engine.match.normalize_theta), in a stable order (grasp_id, perm). The search indexes the
 -- features itself (engine/probe.py).
