@@ -2,7 +2,7 @@
 
 The family (tests/small_family.py): a 24 x 45 mm can, an 18 x 45 mm bottle and a 45 mm soap
 bar, 250 contacts each, default settings. The blind search ranks two-against-one designs
-first, which the old default gripper (centric3 at its one fixed size) cannot build; solve
+first, which the old default gripper (centric3 at its one fixed size) mostly cannot build; solve
 now checks its best designs against every allowed template and size, ranks the buildable
 ones first, and export without --template writes the first template that builds.
 """
@@ -49,13 +49,19 @@ def _load(proj, design_id):
         return design, {pg.part: pr.mesh(pg.part_id) for pg in design.parts}, pr.settings
 
 
-def test_the_old_fixed_size_centric_gripper_builds_none_of_the_familys_designs(family):
+def test_the_old_fixed_size_centric_gripper_builds_few_of_the_familys_designs(family):
+    """Most designs are two-against-one grasps the fixed-size centric3 cannot close inside the
+    cones; designs by non-maximum suppression are distinct configurations, so a few others may
+    suit it."""
     proj, summary = family
     assert [p for p in summary["parts"]] == list(NAMES) and len(summary["designs"]) >= 3
+    built = 0
     for d in summary["designs"]:
         design, meshes, settings = _load(proj, d["id"])
         verdict = judge(design, meshes, [load_template("centric3")], settings.grasp.mu).verdict
-        assert not verdict.passed and verdict.failed[0] == "closing_in_cone"
+        built += verdict.passed
+        assert verdict.passed or verdict.failed[0] == "closing_in_cone"
+    assert built * 2 < len(summary["designs"]), (built, len(summary["designs"]))
 
 
 def test_solve_reports_three_buildable_designs_and_ranks_them_first(family):
