@@ -126,11 +126,13 @@ def has_tables(con) -> bool:
     return set(_REQUIRED) <= _tables(con)
 
 
-def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], buildable: list[dict] = ()) -> int:
+def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], buildable: list[dict] = (),
+                hook=None) -> int:
     """Replace the stored solve by this one, in ONE transaction; returns its solve_id.
 
     ``solve``, ``designs``, ``parts``, ``buildable``: rows keyed by the column names above
-    (``solve_id`` is assigned here; missing columns are NULL).
+    (``solve_id`` is assigned here; missing columns are NULL). ``hook("store")``, a test-only
+    pause point, runs just before COMMIT.
     """
     with _transaction(con):
         ensure_tables(con)
@@ -142,6 +144,8 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], builda
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
         _insert(con, "design_buildable", BUILDABLE_COLUMNS, list(buildable))
+        if hook:
+            hook("store")
     return solve_id
 
 

@@ -2,7 +2,7 @@
 
 Run as ``python paused_cli.py ARGS...`` with TEST_PAUSE=PHASE in the environment: the CLI runs as the
 console script would, with ``hook`` passed to the workflow, so that on first reaching PHASE
-("enumerate", "shards", "commit", "cleanup" of add-part; "search" of solve) the process writes the
+("enumerate", "shards", "commit", "cleanup" of add-part; "search", "verify", "store" of solve) the process writes the
 file TEST_PAUSE_FILE (if set) and sleeps up to TEST_PAUSE_S seconds (default 3600), or until the
 file TEST_RESUME_FILE exists (if set): a test can kill it there or let it go on. Production code
 reads none of this; it only takes the optional ``hook`` argument.
