@@ -266,6 +266,9 @@ def _visit(indexes, tol, lo, hi, score, rows, part, feats, q, idx, probe: list, 
     live = np.arange(len(mine))
     for p in probe:  # each probed part must keep a labeling in the grown box
         live = live[indexes[p].find(lo2[live], hi2[live]) >= 0]
+    if len(left) == 2 and not probe:  # one part after j: ask its index about every grown box at once
+        return _last_part(indexes, int(left[left != j][0]), lo2[live], hi2[live], score, q[mine[live]],
+                          rows[mine[live]], j, chosen)
     for i in live:
         _, _, ok = hull_add(np.repeat(lo2[i:i + 1], len(others), 0), np.repeat(hi2[i:i + 1], len(others), 0),
                             feats[others], tol)
@@ -277,6 +280,18 @@ def _visit(indexes, tol, lo, hi, score, rows, part, feats, q, idx, probe: list, 
         if got is not None:
             return got
     return None
+
+
+def _last_part(indexes, o: int, lo, hi, score: float, q, rows, j: int, chosen: dict):
+    """_visit's last level, batched: the first of the grown boxes ``lo, hi (k, 9)`` (j's candidates
+    ``rows``, Q ``q``, in the loop's order) in which part ``o`` has a labeling (the index decides
+    exactly), as (score, chosen); None when part o has a labeling in none of them."""
+    hit = indexes[o].find(lo, hi) if len(rows) else np.zeros(0, np.int64)
+    ok = np.flatnonzero(hit >= 0)
+    if len(ok) == 0:
+        return None
+    i, row = int(ok[0]), int(hit[ok[0]])
+    return min(score, float(q[i]), float(indexes[o].q[row])), {**chosen, j: int(rows[i]), o: row}
 
 
 def _in_order(path: list, order) -> np.ndarray:

@@ -101,7 +101,9 @@ def test_lemon_pair_search_is_exact_and_its_designs_are_suppressed(lemons):
     check_report(summary, 2)
 
 
-@pytest.mark.parametrize("n_parts", [2, 5])
+# 4 parts: at 20 k grasps each the bench family's fifth part (1.4^4 x the first) shares no grasp with all
+# the others (brute force: 2,318 / 983 / 117 / 0 taking pivot grasps for 2 / 3 / 4 / 5 parts)
+@pytest.mark.parametrize("n_parts", [2, 4])
 def test_superellipsoid_family_search_is_exact(n_parts, tmp_path, monkeypatch):
     import bench_solve
 

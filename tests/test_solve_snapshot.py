@@ -107,6 +107,8 @@ def test_a_solve_killed_at_a_timed_moment_keeps_the_previous_designs(delay, solv
     got = _designs(project)
     if proc.returncode == 0:  # it finished first: its own designs, complete
         assert got["tolerances"]["eps_d"] == pytest.approx(0.03)
-    else:
+    elif got["tolerances"]["eps_d"] == pytest.approx(0.03):  # killed after its COMMIT, before it exited
+        assert got["designs"] and got != before
+    else:  # killed before its COMMIT: the previous designs, untouched
         assert got == before
     assert check_project(project)["ok"]
