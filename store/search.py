@@ -125,6 +125,17 @@ def _statements(sql: str) -> list[str]:
     return [s.strip() for s in body.split(";\n") if s.strip().rstrip(";").strip()]
 
 
+def best_labelings(con, part_id: int, n: int) -> list[tuple]:
+    """The ``n`` labelings of highest stored Q of a part (solve_best.sql): grasp_id, perm, c1..c3, Q, features."""
+    return run_sql(con, sql_text("solve_best"), {"part_id": part_id, "n": n}).fetchall()
+
+
+def generations(con, part_ids: list[int]) -> list[tuple]:
+    """(part_id, generation) of the solved parts (solve_generations.sql): a solve stores its designs only if
+    these are unchanged at its end."""
+    return run_sql(con, sql_text("solve_generations"), {"part_ids": part_ids}).fetchall()
+
+
 @dataclass(frozen=True)
 class LabelRow:
     """One part's labeling in a witness: contact ids in labeling (finger) order."""

@@ -20,20 +20,9 @@ import duckdb
 import numpy as np
 
 from gripdesign.engine.errors import GripError
-from gripdesign.store.search import (  # noqa: F401 (also re-exported: tests and benchmarks import them here)
-    LabelRow,
-    MEMORY_ENV,
-    SearchResult,
-    SearchWitness,
-    TMP_DIR,
-    choose_pivot,
-    memory_limit,
-    run_sql,
-    search_common,
-    search_connection,
-    search_space,
-    sql_text,
-)
+from gripdesign.store.search import (MEMORY_ENV, TMP_DIR, LabelRow, SearchResult, SearchWitness, best_labelings,
+                                     generations, memory_limit,
+                                     search_common, search_connection, search_space)
 
 MAX_WITNESSES = 10  # witnesses of one design tried in verification (docs/design.md §7)
 MAX_SUBSETS = 64  # part subsets searched for partial designs when nothing covers all
@@ -229,7 +218,7 @@ def single_part_designs(con, pids: list[int]) -> list[Design]:
     """For each part, a design of its best stored grasp alone (a cover's last resort)."""
     out = []
     for pid in pids:
-        rows = run_sql(con, sql_text("solve_best"), {"part_id": pid, "n": MAX_WITNESSES}).fetchall()
+        rows = best_labelings(con, pid, MAX_WITNESSES)
         members = []
         for r in rows:
             f = np.array(r[6:15], dtype=np.float64)
@@ -289,7 +278,7 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
     The search reads a snapshot (hard links to the solved parts' shards, made while
     the catalog is open for a moment): add-part and remove-part may run meanwhile.
     """
-    from gripdesign.store import buildable, designs as store_designs
+    from gripdesign.store import buildable, designs as store_designs, rules
     from gripdesign.store.catalog import Project
     from gripdesign.store.locks import project_lock
     from gripdesign.store.templates import project_toml
@@ -304,11 +293,11 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
             tol = resolve_tolerances(pr.settings, req)
             parts = select_parts(pr.parts(), req.parts)
             pids = [int(p["part_id"]) for p in parts]
-            gens = run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall()
+            gens = generations(pr.con, pids)
             space = stack.enter_context(search_space(root))
             view = pr.snapshot_view(parts, space)  # the committed labelings files, as now
             settings, origin = pr.settings, project_toml(pr.path)
-            view = buildable.search_view(view, settings, origin)  # what some allowed template can build
+            view = rules.search_view(view, settings, origin)  # what some allowed template can build
             verifier = Verifier(pr, parts)
         con = stack.enter_context(search_connection(root, view, folder=space))
         if hook:
@@ -332,7 +321,7 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
     rows_b = buildable.stamp_rows(row, rows_d, ranked, verdicts, settings, b_seconds, origin)
     with project_lock(root, message):
         with Project.open(root) as pr:
-            if run_sql(pr.con, sql_text("solve_generations"), {"part_ids": pids}).fetchall() != gens:
+            if generations(pr.con, pids) != gens:
                 raise GripError("the parts changed while solving (add-part or remove-part ran); solve again",
                                 pr.path)
             store_designs.write_solve(pr.con, row, rows_d, rows_p, rows_b, hook=hook)

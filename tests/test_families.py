@@ -108,7 +108,7 @@ def test_superellipsoid_family_search_is_exact(n_parts, tmp_path, monkeypatch):
     import bench_solve
 
     from gripdesign.engine.match import PartLabels
-    from gripdesign.store.solve import search_common
+    from gripdesign.store.search import search_common
 
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     tol = Settings().tolerances

@@ -37,10 +37,12 @@ from scipy.spatial.transform import Rotation
 from test_solve_sql import SPREAD, TOL, centres_of, check_witness, check_witnesses, part_labels, random_part
 
 from gripdesign.engine.match import hull_add, normalize_theta, pivot_index
+from gripdesign.store import search as search_mod
 from gripdesign.store import solve as solve_mod
 from gripdesign.store.catalog import Project
 from gripdesign.store.parts import AddRequest, add_part
-from gripdesign.store.solve import SolveRequest, search_common, search_connection, solve
+from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.store.search import search_common, search_connection
 
 N_PARTS = 50
 CONTACTS = 120  # per part in the brute-force test (C(120, 3) = 280,840 triplets)
@@ -190,7 +192,7 @@ def test_fifty_parts_report_is_consistent(many):
     else:  # the cover's partial designs together cover every part
         covered = {p for d in summary["cover"] for p, c, _, _ in by_design[d] if c}
         assert covered == names
-    assert not (root / solve_mod.TMP_DIR).exists()  # the spill folder is gone
+    assert not (root / search_mod.TMP_DIR).exists()  # the spill folder is gone
 
 
 @pytest.fixture(scope="module")
@@ -242,11 +244,11 @@ def _search(tmp_path, view, parts, limit, monkeypatch):
     (a thread watches the folder: DuckDB removes a sort's temp files when the sort ends)."""
     import threading
 
-    monkeypatch.setenv(solve_mod.MEMORY_ENV, limit)
+    monkeypatch.setenv(search_mod.MEMORY_ENV, limit)
     spilled, stop = [0], threading.Event()
     with search_connection(tmp_path, view) as con:
         folder = Path(con.execute("SELECT current_setting('temp_directory')").fetchone()[0])
-        assert folder.is_relative_to(tmp_path / solve_mod.TMP_DIR)
+        assert folder.is_relative_to(tmp_path / search_mod.TMP_DIR)
 
         def watch():
             while not stop.is_set():
@@ -261,7 +263,7 @@ def _search(tmp_path, view, parts, limit, monkeypatch):
         finally:
             stop.set()
             watcher.join()
-    assert not (tmp_path / solve_mod.TMP_DIR).exists()
+    assert not (tmp_path / search_mod.TMP_DIR).exists()
     return res, spilled[0]
 
 
@@ -283,11 +285,11 @@ def test_search_spills_to_disk_and_gets_the_same_result(tmp_path, monkeypatch):
 def test_bad_memory_limit_is_a_one_line_error(tmp_path, monkeypatch):
     from gripdesign.engine.errors import GripError
 
-    monkeypatch.setenv(solve_mod.MEMORY_ENV, "lots")
+    monkeypatch.setenv(search_mod.MEMORY_ENV, "lots")
     with pytest.raises(GripError, match="GRIPDESIGN_SOLVE_MEMORY='lots' is not a DuckDB memory limit"):
         with search_connection(tmp_path, "SELECT 1 AS x"):
             pass
-    assert not (tmp_path / solve_mod.TMP_DIR).exists()
+    assert not (tmp_path / search_mod.TMP_DIR).exists()
 
 
 # ----------------------------------------------------------------------------- the catalog is free

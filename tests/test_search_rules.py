@@ -20,7 +20,7 @@ from small_family import CONTACTS, ROUND_NAMES, write_family
 from gripdesign.engine.buildable import cone_bound
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.engine.pose import pose_search
-from gripdesign.store import buildable
+from gripdesign.store import buildable, rules
 from gripdesign.store.catalog import Project
 from gripdesign.store.parts import AddRequest, add_part
 from gripdesign.store.settings import parse_settings
@@ -41,19 +41,19 @@ def round_family(tmp_path_factory):
 
 
 def test_the_rule_is_off_while_a_template_with_free_directions_is_allowed():
-    assert buildable.search_rule(parse_settings("gripdesign.toml", "")) is None
-    rule = buildable.search_rule(parse_settings("gripdesign.toml", '[gripper]\ntemplates = ["centric3"]\n'))
+    assert rules.search_rule(parse_settings("gripdesign.toml", "")) is None
+    rule = rules.search_rule(parse_settings("gripdesign.toml", '[gripper]\ntemplates = ["centric3"]\n'))
     assert rule is not None and rule.count("<=") == 3
-    view = buildable.search_view("SELECT 1", parse_settings("gripdesign.toml", '[gripper]\ntemplate = "centric3"\n'))
+    view = rules.search_view("SELECT 1", parse_settings("gripdesign.toml", '[gripper]\ntemplate = "centric3"\n'))
     assert view.startswith("SELECT * FROM (SELECT 1) AS lab WHERE ")
-    least = buildable.fixed_jaw_rule(MU)
-    assert least == pytest.approx(math.radians(120.0 - 2 * math.degrees(math.atan(MU)) - 2 * buildable.SEARCH_SLACK_DEG))
-    assert buildable.fixed_jaw_rule(3.0) is None  # wide cones: no pair of normals is ruled out
+    least = rules.fixed_jaw_rule(MU)
+    assert least == pytest.approx(math.radians(120.0 - 2 * math.degrees(math.atan(MU)) - 2 * rules.SEARCH_SLACK_DEG))
+    assert rules.fixed_jaw_rule(3.0) is None  # wide cones: no pair of normals is ruled out
 
 
 def test_the_sql_pair_cosines_are_the_stored_contact_normals_angles(round_family):
     proj, _ = round_family
-    c12, c23, c13 = buildable.pair_cosines_sql()
+    c12, c23, c13 = rules.pair_cosines_sql()
     con = duckdb.connect(str(proj / "gripdesign.duckdb"), read_only=True)
     rows = con.execute(f"""
         SELECT {c12}, {c23}, {c13},
@@ -111,7 +111,7 @@ def _stored_pair_angles(proj, design_id):
 
 def test_the_rule_keeps_every_design_centric3_builds(round_family):
     proj, summary = round_family
-    least = buildable.fixed_jaw_rule(MU)
+    least = rules.fixed_jaw_rule(MU)
     built = [d for d in summary["designs"] if "centric3" in d["builds_with"]]
     assert len(built) >= 2
     for d in built:
@@ -126,7 +126,7 @@ def test_a_centric_only_project_searches_only_what_the_rule_keeps(round_family, 
     toml.write_text(toml.read_text().replace('templates = ["centric3", "palm3"]', 'templates = ["centric3"]'))
     summary = solve(copy, SolveRequest())
     assert summary["search_rule"] and summary["templates"] == ["centric3"]
-    least = buildable.fixed_jaw_rule(MU)
+    least = rules.fixed_jaw_rule(MU)
     for d in summary["designs"] + summary["partial"]:
         assert min(_stored_pair_angles(copy, d["id"])) >= least - 1e-9
     found = sum(1 for d in summary["designs"] if d["builds_with"])

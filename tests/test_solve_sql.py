@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from gripdesign.engine.match import PartLabels, brute_force, hull_add, normalize_theta
 from gripdesign.store.settings import Tolerances
-from gripdesign.store.solve import choose_pivot, search_common
+from gripdesign.store.search import choose_pivot, search_common
 
 FEAT = ["gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3"]
 # dyadic tolerances: sums and differences of the boundary cases below are exact

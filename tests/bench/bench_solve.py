@@ -38,7 +38,8 @@ from scipy.spatial import cKDTree
 from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
 from gripdesign.engine.match import D, LIN, THETA, eps_vector, hull_add, normalize_theta
 from gripdesign.store.settings import Settings
-from gripdesign.store.solve import choose_pivot, designs_of, search_common
+from gripdesign.store.solve import designs_of
+from gripdesign.store.search import choose_pivot, search_common
 
 CAPPED = (1, 16, 256, None)  # the twin's rounds: state caps per pivot grasp, then exhaustive
 
