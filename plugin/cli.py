@@ -106,8 +106,8 @@ def add_part(
 
     On a Ray cluster:  gripdesign add-part housing.stl --executor ray=auto
     """
-    from gripdesign.store.parts import AddRequest
-    from gripdesign.store.parts import add_part as run
+    from gripdesign.workflows.parts import AddRequest
+    from gripdesign.workflows.parts import add_part as run
 
     req = AddRequest(file=file, name=name, units=units, contacts=contacts, mass=mass, accel=accel, replace=replace,
                      allow_open=allow_open, workers=workers, executor=executor, count_fc=count_fc, q_min=q_min)
@@ -158,7 +158,7 @@ def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
 
     Example:  gripdesign parts --json
     """
-    from gripdesign.store.parts import list_parts
+    from gripdesign.workflows.parts import list_parts
 
     rows = list_parts(project, message=lambda t: err_console.print(t, markup=False, soft_wrap=True))
     if as_json:
@@ -193,7 +193,7 @@ def remove_part(name: str = typer.Argument(..., help="Name of the part to remove
 
     Example:  gripdesign remove-part bracket
     """
-    from gripdesign.store.parts import remove_part as run
+    from gripdesign.workflows.parts import remove_part as run
 
     row = run(project, name, message=lambda t: err_console.print(t, markup=False))
     if as_json:

@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
 
         Example:  gripdesign check --repair
         """
-        from gripdesign.store.check import check_project
+        from gripdesign.workflows.check import check_project
 
         rep = check_project(project, repair=repair, message=lambda t: err_console.print(t, markup=False))
         if as_json:

@@ -33,7 +33,7 @@ def register(app: typer.Typer) -> None:
 
         On the paper's scale:  gripdesign demo --scale paper --out /tmp/demo-paper
         """
-        from gripdesign.store.demo import run_demo
+        from gripdesign.workflows.demo import run_demo
 
         with Bar("demo", quiet=as_json) as bar:
             def progress(stage, done, total):

@@ -1,4 +1,4 @@
-"""`gripdesign export` and `gripdesign templates`: thin typer faces over store.exporter / store.templates."""
+"""`gripdesign export` and `gripdesign templates`: thin typer faces over workflows.writers / store.templates."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -75,10 +75,10 @@ def export(
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
-    from gripdesign.store.demo import export_stored_design
+    from gripdesign.workflows.export import export_stored_design
 
     if simulate:
-        from gripdesign.store.simulate import require_engine
+        from gripdesign.workflows.simulate import require_engine
 
         require_engine()
     doc, target = export_stored_design(project, design_id, template=template, out=out, force=force, size=size)

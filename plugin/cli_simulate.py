@@ -1,4 +1,4 @@
-"""`gripdesign simulate`: a thin typer face over store.simulate, and the tables export, solve and demo print."""
+"""`gripdesign simulate`: a thin typer face over workflows.simulate, and the tables export, solve and demo print."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -27,7 +27,7 @@ def _num(x, fmt: str) -> str:
 
 
 def print_simulation(block: dict) -> None:
-    """The human summary of a simulation block (store.simulate.simulate_folder)."""
+    """The human summary of a simulation block (workflows.simulate.simulate_folder)."""
     say = lambda text: out_console.print(text, markup=False)  # noqa: E731
     act = block["actuator"]
     forces = ", ".join(f"{f:.1f}" for f in act["set_forces_n"])
@@ -71,7 +71,7 @@ def print_phases(block: dict) -> None:
 
 
 def print_ranking(res: dict) -> None:
-    """The `solve --simulate K` ranking (store.simulate.simulate_top)."""
+    """The `solve --simulate K` ranking (workflows.simulate.simulate_top)."""
     table = Table("rank", "design", "template", "result", "worst slip / limit", "parts", box=None, pad_edge=False,
                   title="designs ranked by the physics check", title_justify="left")
     by_id = {r["design_id"]: r for r in res["simulated"]}
@@ -96,7 +96,7 @@ def simulate(
     project: Optional[Path] = ProjectOpt,
     as_json: bool = JsonOpt,
 ):
-    from gripdesign.store.simulate import SimulateRequest, simulate_design
+    from gripdesign.workflows.simulate import SimulateRequest, simulate_design
 
     with Bar("simulating", quiet=as_json) as bar:
         block = simulate_design(project, SimulateRequest(design_id, template, out), progress=stage(bar),
@@ -109,8 +109,8 @@ def simulate(
 
 
 def run_folder(project, folder: Path, quiet: bool) -> dict:
-    """store.simulate.simulate_folder with a progress bar (export --simulate)."""
-    from gripdesign.store.simulate import simulate_folder
+    """workflows.simulate.simulate_folder with a progress bar (export --simulate)."""
+    from gripdesign.workflows.simulate import simulate_folder
 
     with Bar("simulating", quiet=quiet) as bar:
         return simulate_folder(project, folder, progress=stage(bar), message=bar.note)

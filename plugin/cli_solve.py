@@ -11,7 +11,7 @@ from rich.table import Table
 
 from gripdesign.plugin.common import Bar, JsonOpt, ProjectOpt, out_console, print_json, user_errors
 
-# the solve's progress steps (store/solve.py, engine/solutions.py) as the bar names them: the search's
+# the solve's progress steps (workflows/solve.py, engine/solutions.py) as the bar names them: the search's
 # rounds count pivot grasps decided, verification its witness rounds, partial designs their subsets
 _SEARCH = "pivot grasps decided"
 STEPS = {"load": "reading and indexing the parts' labelings: parts",
@@ -56,11 +56,11 @@ def solve(
     """
     from gripdesign.engine.errors import GripError
     from gripdesign.store.catalog import Project
-    from gripdesign.store.solve import SolveRequest
-    from gripdesign.store.solve import solve as run
+    from gripdesign.workflows.solve import SolveRequest
+    from gripdesign.workflows.solve import solve as run
 
     if simulate:
-        from gripdesign.store.simulate import require_engine
+        from gripdesign.workflows.simulate import require_engine
 
         if simulate < 0:
             raise GripError(f"--simulate must be at least 1, got {simulate}")
@@ -76,7 +76,7 @@ def solve(
     if simulate:
         from gripdesign.plugin.cli_simulate import print_ranking, stage
         from gripdesign.store.designs import summary
-        from gripdesign.store.simulate import simulate_top
+        from gripdesign.workflows.simulate import simulate_top
 
         with Bar("simulating", quiet=as_json) as bar:
             ranked = simulate_top(project, simulate, progress=stage(bar), message=bar.note)

@@ -1,6 +1,6 @@
 """The designs of the last solve: tables solves, designs, design_parts; DesignRecord.
 
-Written by store/solve.py in one transaction that replaces the previous solve;
+Written by workflows/solve.py in one transaction that replaces the previous solve;
 read by ``gripdesign designs``, ``export`` and the FreeCAD plugin. Design ids
 are 1, 2, ... in rank order (complete designs first, by worst verified Q, then
 worst stored Q, then pivot grasp; partial designs after them), so the same
@@ -21,7 +21,7 @@ Columns (public; users query them with DuckDB):
   none does, NULL when solve did not check it (only the first few complete
   designs are checked; export checks any design).
 Design ids rank the checked designs some template builds first (docs/gripper.md).
-- ``simulations``: one row per (design, template, part) simulated (store/simulate.py,
+- ``simulations``: one row per (design, template, part) simulated (workflows/simulate.py,
   docs/simulate.md): whether the part holds, its worst slip (mm, deg) and least contact
   force ratio over the phases, the phase where it failed and why, its mass and shake.
 - ``simulation_phases``: one row per (design, template, part, phase) of those.

@@ -6,10 +6,10 @@ import shutil
 from typer.testing import CliRunner
 
 from cli_checks import error_line
-from gripdesign.store import buildable
+from gripdesign.workflows import buildable
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import buildable_verdicts, load_design
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import project_toml
 
 
@@ -42,7 +42,7 @@ def assert_solve_and_export_agree(proj, tmp_path, export_all: bool = True):
     """For every checked design and every allowed template: export's verdict is the stored
     one, `export --template T` succeeds iff it passed, and a refusal names its first failing
     check; a design no template builds is refused without --template naming each template."""
-    from gripdesign.store.demo import export_stored_design
+    from gripdesign.workflows.export import export_stored_design
 
     with Project.open(proj, read_only=True) as pr:
         stored = buildable_verdicts(pr.con)

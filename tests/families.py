@@ -115,7 +115,7 @@ def build_project(root: Path, kind: str, contacts: int, files: dict[str, Path] |
                   progress=None) -> Path:
     """A project at ``root`` holding the family ``kind`` (STL, or the given ``files``) at ``contacts``."""
     from gripdesign.store.catalog import Project
-    from gripdesign.store.parts import AddRequest, add_part
+    from gripdesign.workflows.parts import AddRequest, add_part
 
     files = files or write_parts(root.parent / f"{kind}-files", kind)
     Project.init(root).close()

@@ -107,7 +107,7 @@ def demo_in_freecad(project, tmp: Path, gui: bool, shot=None, simulated=False) -
     docs/freecad.md:  python -c "import sys; sys.path.insert(0, 'tests'); import freecad_checks as f;
     f.demo_in_freecad('/tmp/demo/project', f.Path('/tmp/fc'), True, 'docs/freecad_demo.png')"
     """
-    from gripdesign.store.demo import example_file
+    from gripdesign.workflows.demo import example_file
 
     env = freecad_env(Path(tmp))
     env.update(GRIPDESIGN_EXE=real_gripdesign(), FC_DEMO_PROJECT=str(project),

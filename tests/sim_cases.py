@@ -68,7 +68,7 @@ def planted_project(root, cases, extra: dict | None = None):
     from gripdesign.store.catalog import Project
     from gripdesign.engine.features import FEATURE_NAMES as FEATURES
     from gripdesign.store.designs import DESIGN_COLUMNS, PART_COLUMNS, SOLVE_COLUMNS, write_solve
-    from gripdesign.store.parts import AddRequest, add_part
+    from gripdesign.workflows.parts import AddRequest, add_part
 
     proj = root / "proj"
     Project.init(proj).close()

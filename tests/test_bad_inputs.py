@@ -29,7 +29,7 @@ from gripdesign.engine import mesh as mesh_mod
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project
 from gripdesign.store.locks import LOCK_NAME
-from gripdesign.store.parts import AddRequest, add_part
+from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.store.settings import TOML_NAME
 from cli_checks import error_line as _error_line, ok as _ok
 

@@ -21,11 +21,11 @@ from buildable_checks import assert_solve_and_export_agree, cli, fully_checked_c
 from cli_checks import error_line, ok
 from small_family import CONTACTS, NAMES, write_family
 from gripdesign.engine.buildable import judge
-from gripdesign.store import buildable
+from gripdesign.workflows import buildable
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import load_design
-from gripdesign.store.parts import AddRequest, add_part
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.parts import AddRequest, add_part
+from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template
 
 SLICER = shutil.which("prusa-slicer")

@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import list_parts
+from gripdesign.workflows.parts import list_parts
 from cli_checks import error_line as _error_line, ok as _ok
 
 N = 40  # --contacts for these tests

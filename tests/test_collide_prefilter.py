@@ -24,8 +24,8 @@ from gripdesign.engine.buildable import judge
 from gripdesign.engine.gripper import build_gripper
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import load_design
-from gripdesign.store.parts import AddRequest, add_part
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.parts import AddRequest, add_part
+from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template, template_series
 
 GAP_TOL = 1e-6  # mm: min_gap against the prefilter's lower bound (manifold3d's float rounding)

@@ -21,8 +21,8 @@ from bad_inputs import procs
 from bad_inputs.make_corpus import cube_files
 
 from gripdesign.store.catalog import Project
-from gripdesign.store.check import check_project
-from gripdesign.store.parts import AddRequest, add_part
+from gripdesign.workflows.check import check_project
+from gripdesign.workflows.parts import AddRequest, add_part
 
 N = 40  # contacts per part: each process runs for a second or two
 

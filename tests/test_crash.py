@@ -20,8 +20,8 @@ from bad_inputs import procs
 from bad_inputs.make_corpus import cube_triangles, stl_binary
 
 from gripdesign.store.catalog import Project
-from gripdesign.store.check import check_project
-from gripdesign.store.parts import AddRequest, add_part
+from gripdesign.workflows.check import check_project
+from gripdesign.workflows.parts import AddRequest, add_part
 
 N = 40  # contacts: C(40, 3) = 9,880 triplets; the run pauses after its first (only) block
 

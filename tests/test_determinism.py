@@ -17,7 +17,7 @@ from bad_inputs import procs
 from gripdesign.engine.quality import triplet_blocks
 from gripdesign.store.catalog import Project
 from gripdesign.store.files import sha256_file
-from gripdesign.store.parts import AddRequest, add_part, remove_part
+from gripdesign.workflows.parts import AddRequest, add_part, remove_part
 from store_checks import FILES, TIMINGS, stored
 
 N = 120  # C(120, 3) = 280,840 triplets

@@ -1,4 +1,4 @@
-"""Export: files, round trips, collision checks on planted designs, atomic output (store/exporter.py)."""
+"""Export: files, round trips, collision checks on planted designs, atomic output (workflows/writers.py)."""
 from __future__ import annotations
 
 import json
@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from export_cases import cylinder, design_of, moved, mushroom, prism, radial, spool
 from gripdesign.engine.errors import GripError
-from gripdesign.store.exporter import (build_gripper, export_design, read_usd_mesh, read_usd_part,
+from gripdesign.workflows.writers import (build_gripper, export_design, read_usd_mesh, read_usd_part,
                                        usd_variant_names)
 from gripdesign.store.templates import load_template
 

@@ -19,11 +19,11 @@ from buildable_checks import assert_solve_and_export_agree, fully_checked_copy
 from gripdesign.engine.buildable import judge
 from gripdesign.engine.errors import GripError
 from gripdesign.store.catalog import Project
-from gripdesign.store.demo import PAPER_PARTS, example_file
+from gripdesign.workflows.demo import PAPER_PARTS, example_file
 from gripdesign.store.designs import load_design
-from gripdesign.store.exporter import export_design
-from gripdesign.store.parts import AddRequest, add_part
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.writers import export_design
+from gripdesign.workflows.parts import AddRequest, add_part
+from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template, template_for, template_series
 
 CONTACTS = 250  # the smallest count (seed 0) at which the three parts share designs

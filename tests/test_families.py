@@ -31,7 +31,7 @@ from test_solve_sql import check_witnesses, part_labels
 
 from gripdesign.store.catalog import Project
 from gripdesign.store.settings import Settings
-from gripdesign.store.solve import MAX_WITNESSES, designs_of
+from gripdesign.workflows.solve import MAX_WITNESSES, designs_of
 
 sys.path.insert(0, str(Path(__file__).parent / "bench"))
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings, strategies as st
 from export_cases import cylinder, design_of, moved, prism, radial, sphere
 from gripdesign.engine.fingers import to_arrays
 from gripdesign.engine.pose import align_triangles, grasp_pose, kabsch
-from gripdesign.store.exporter import build_gripper
+from gripdesign.workflows.writers import build_gripper
 from gripdesign.store.templates import load_template
 
 MU = 0.6

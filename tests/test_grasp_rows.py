@@ -1,7 +1,7 @@
 """engine.features.grasp_rows (the fast row builder add-part uses) against its slow twins.
 
 The twins are canonical_features() and labelings() (whole arrays, every step spelled out) and
-the FCGS / labelings tables store.parts built from them before grasp_rows existed (here, in
+the FCGS / labelings tables workflows.parts built from them before grasp_rows existed (here, in
 _twin_tables). The fast path must give the same bits: labels, features, lengths, grid keys and
 the arrow tables, on random and adversarial triplets (exactly symmetric contacts, so tied edge
 lengths and the lexicographic rule; near-isosceles triangles; every pass size boundary).
@@ -16,7 +16,7 @@ import pytest
 from gripdesign.engine.features import PASS, canonical_features, grasp_rows, labelings
 from gripdesign.engine.grid import cell_indices
 from gripdesign.store import schema
-from gripdesign.store.parts import _table, chunk_tables
+from gripdesign.workflows.parts import _table, chunk_tables
 from gripdesign.store.settings import Settings
 
 
@@ -25,7 +25,7 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def _twin_tables(contacts, settings, triplets, quality, first_id):
-    """store.parts.chunk_tables as it was: canonical_features, labelings, cell_indices on whole arrays."""
+    """workflows.parts.chunk_tables as it was: canonical_features, labelings, cell_indices on whole arrays."""
     labels, feats = canonical_features(contacts.points, contacts.normals, triplets)
     grasp_ids = np.arange(first_id, first_id + len(labels), dtype=np.int64)
     tol = settings.tolerances

@@ -38,10 +38,10 @@ from test_solve_sql import SPREAD, TOL, centres_of, check_witness, check_witness
 
 from gripdesign.engine.match import hull_add, normalize_theta, pivot_index
 from gripdesign.store import search as search_mod
-from gripdesign.store import solve as solve_mod
+from gripdesign.workflows import solve as solve_mod
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import AddRequest, add_part
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.parts import AddRequest, add_part
+from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.search import search_common, search_connection
 
 N_PARTS = 50

@@ -58,7 +58,7 @@ def part_file(tmp_path_factory, lumpy_mesh, write_part):
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory, part_file):
     """The reference: the part added with the default local executor (in-process)."""
-    from gripdesign.store.parts import AddRequest, add_part
+    from gripdesign.workflows.parts import AddRequest, add_part
 
     assert len(triplet_blocks(N)) >= 2
     pr = Project.init(tmp_path_factory.mktemp("local") / "proj")

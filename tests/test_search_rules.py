@@ -1,4 +1,4 @@
-"""The search rules of templates with 120-deg jaws (store/buildable.py, docs/gripper.md "Search rules").
+"""The search rules of templates with 120-deg jaws (workflows/buildable.py, docs/gripper.md "Search rules").
 
 The rule: 120-deg jaws close inside the friction cones of contacts i, j only if their inward
 normals make at least 120 deg - 2 atan(mu) (less a slack for verification's move). Tested
@@ -20,11 +20,12 @@ from small_family import CONTACTS, ROUND_NAMES, write_family
 from gripdesign.engine.buildable import cone_bound
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.engine.pose import pose_search
-from gripdesign.store import buildable, rules
+from gripdesign.store import rules
+from gripdesign.workflows import buildable
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import AddRequest, add_part
+from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.store.settings import parse_settings
-from gripdesign.store.solve import SolveRequest, solve
+from gripdesign.workflows.solve import SolveRequest, solve
 
 MU = 0.6
 

@@ -1,4 +1,4 @@
-"""`gripdesign simulate` (store/simulate.py, plugin/cli_simulate.py) on exported designs read back.
+"""`gripdesign simulate` (workflows/simulate.py, plugin/cli_simulate.py) on exported designs read back.
 
 Projects with planted solves of the export test families (tests/export_cases.py): the design's
 fingers are exported, read back from the files and simulated in MuJoCo; results go to the
@@ -18,7 +18,7 @@ pytest.importorskip("mujoco", reason="the sim extra (pip install 'gripdesign[sim
 from cli_checks import error_line, ok  # noqa: E402
 from export_cases import cylinder, design_of, moved, prism, sphere  # noqa: E402
 from gripdesign.engine.errors import GripError  # noqa: E402
-from gripdesign.store.simulate import read_export, simulate_folder, simulate_top  # noqa: E402
+from gripdesign.workflows.simulate import read_export, simulate_folder, simulate_top  # noqa: E402
 from sim_cases import planted_project  # noqa: E402
 
 TWINS = [cylinder("can_a"), moved(cylinder("can-b", radius=20.6, height=50), 11)]
@@ -128,7 +128,7 @@ def test_the_pieces_do_not_depend_on_the_workers_or_the_cache(simulated, tmp_pat
     from convex_reference import exhaustive_cut_pieces, same_pieces
 
     from gripdesign.engine.convex import surface_depth
-    from gripdesign.store.simulate import CACHE_DIR, pieces_for
+    from gripdesign.workflows.simulate import CACHE_DIR, pieces_for
 
     out, block = simulated
     exp = read_export(out)
@@ -152,7 +152,7 @@ def test_the_pieces_are_computed_here_when_no_worker_can_start(simulated, tmp_pa
 
     from convex_reference import same_pieces
 
-    from gripdesign.store.simulate import pieces_for
+    from gripdesign.workflows.simulate import pieces_for
 
     class Breaks(concurrent.futures.ThreadPoolExecutor):
         def __init__(self, workers, mp_context=None):
@@ -175,7 +175,7 @@ def test_worker_processes_only_inside_the_command(monkeypatch):
     import os
     import types
 
-    from gripdesign.store.simulate import default_workers
+    from gripdesign.workflows.simulate import default_workers
 
     monkeypatch.setitem(sys.modules, "__main__", types.SimpleNamespace(__file__="/home/u/script.py"))
     assert default_workers() == 1

@@ -7,7 +7,7 @@ import subprocess
 import pytest
 
 from export_cases import cylinder, design_of, moved
-from gripdesign.store.exporter import export_design
+from gripdesign.workflows.writers import export_design
 from gripdesign.store.templates import load_template
 
 SLICER = shutil.which("prusa-slicer")

@@ -23,7 +23,7 @@ from gripdesign.engine.grid import cell_widths
 from gripdesign.engine.mesh import load_part
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import AddRequest, add_part, compute_fcgs, list_parts, q_bound, remove_part
+from gripdesign.workflows.parts import AddRequest, add_part, compute_fcgs, list_parts, q_bound, remove_part
 from gripdesign.store.settings import DEFAULT_TOML, TOML_NAME
 
 N = 40  # contacts per part in these tests: C(40, 3) = 9,880 triplets, milliseconds each

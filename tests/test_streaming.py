@@ -1,4 +1,4 @@
-"""Streaming the FCGS to its shards (store/parts.py compute_fcgs, store/catalog.py Spool).
+"""Streaming the FCGS to its shards (workflows/parts.py compute_fcgs, store/catalog.py Spool).
 
 Kept grasps become rows a chunk of STREAM_GRASPS at a time, written to a temporary shard in
 the project while the enumeration runs; the rows must not depend on the chunking, a live
@@ -15,12 +15,12 @@ import pytest
 
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.mesh import load_part
-from gripdesign.store import parts as parts_mod
+from gripdesign.workflows import parts as parts_mod
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project
 from gripdesign.store.files import Spool
-from gripdesign.store.check import check_project
-from gripdesign.store.parts import AddRequest, add_part, compute_fcgs
+from gripdesign.workflows.check import check_project
+from gripdesign.workflows.parts import AddRequest, add_part, compute_fcgs
 
 N = 40
 

@@ -25,7 +25,7 @@ from gripdesign.engine.quality import FC_EPS, contact_data, triplet_quality
 from gripdesign.engine.scales import PAPER, RHO, TorqueScale, scaled_quality
 from gripdesign.store import schema
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import AddRequest, add_part, list_parts
+from gripdesign.workflows.parts import AddRequest, add_part, list_parts
 from gripdesign.store.settings import Settings, parse_settings
 
 N = 40

@@ -17,7 +17,7 @@ from gripdesign.engine.features import canonical_features, features_of
 from gripdesign.engine.quality import grasp_quality
 from gripdesign.engine.verify import design_triangle, rigid_fit, verify
 from gripdesign.engine.wrenches import contact_wrenches
-from gripdesign.store.solve import Design, Verifier
+from gripdesign.workflows.solve import Design, Verifier
 from gripdesign.store.search import LabelRow, SearchWitness
 from reference import qhull_quality
 

@@ -36,7 +36,7 @@ def pause_hook(phase: str, marker: str | None, resume: str | None, seconds: floa
 def main() -> None:
     hook = pause_hook(os.environ["TEST_PAUSE"], os.environ.get("TEST_PAUSE_FILE"),
                       os.environ.get("TEST_RESUME_FILE"), float(os.environ.get("TEST_PAUSE_S", "3600")))
-    from gripdesign.store import parts, solve
+    from gripdesign.workflows import parts, solve
 
     parts.add_part = functools.partial(parts.add_part, hook=hook)
     solve.solve = functools.partial(solve.solve, hook=hook)

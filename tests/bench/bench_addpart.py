@@ -4,7 +4,7 @@
                                         [--scales rho,paper] [--compare-exhaustive] [--sample 2000]
                                         [--workers N] [--tmp DIR] [--time-limit S] [--python OTHER_PYTHON[,...]]
 
-For each (part, contacts, torque scale) it writes the STL and runs store.parts.add_part
+For each (part, contacts, torque scale) it writes the STL and runs workflows.parts.add_part
 (load, repair, contacts, every C(n, 3) triplet decided "Q > q_part" with the
 exact pruning scan, features, grid keys, parquet shards streamed a chunk at a
 time, catalog commit) into a fresh temporary project in a fresh subprocess
@@ -32,7 +32,7 @@ asserted. The machine load average is printed at the start and the end.
 Torque scales (--scales, default rho,paper; docs/torque-scales.md): each row runs on a project
 with that grasp.torque_scale ("scale" column); on "paper" the naive loop builds the paper's
 wrenches literally. Two more columns: rows us/g, the main thread's CPU per kept grasp in
-store.parts.chunk_tables (features, labelings, grid keys, tables), and search s, the best-Q
+workflows.parts.chunk_tables (features, labelings, grid keys, tables), and search s, the best-Q
 search's wall time when the part keeps no grasp (then also its ratio to the rest of add-part).
 Parts beyond the three synthetic ones: milk-carton, handset-real, bottle-real, banana-real
 (the shipped examples/*.stl).
@@ -208,11 +208,11 @@ sys.path.insert(0, str(HERE.parent))  # tests/: reference.py (the naive twin)
 
 from reference import scaled_reference  # noqa: E402
 
-import gripdesign.store.parts as parts_mod  # noqa: E402
+import gripdesign.workflows.parts as parts_mod  # noqa: E402
 from gripdesign.engine.quality import contact_data, enumerate_fcgs, triplet_quality  # noqa: E402
 from gripdesign.engine.scales import parse_scale  # noqa: E402
 from gripdesign.store.catalog import Project  # noqa: E402
-from gripdesign.store.parts import AddRequest, add_part  # noqa: E402
+from gripdesign.workflows.parts import AddRequest, add_part  # noqa: E402
 
 BOTTLE_PROFILE = np.array([[0.0, 0.0], [30.0, 0.0], [30.0, 100.0], [26.0, 115.0], [12.0, 135.0],
                            [10.0, 140.0], [10.0, 170.0], [0.0, 170.0]])  # (radius, z) mm

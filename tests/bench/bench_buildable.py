@@ -5,11 +5,11 @@
     python tests/bench/bench_buildable.py --reps 5
 
 Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to warm up, then
-alternates solves without the checks (store.buildable.BUILDABLE_WANTED = 0: no design is
+alternates solves without the checks (workflows.buildable.BUILDABLE_WANTED = 0: no design is
 judged) and with them (the defaults), and prints each solve's wall and CPU time (the
 process's user + system; DuckDB's two threads make a solve's CPU exceed its wall on an idle
 machine), the solve's own `seconds` and `buildable_seconds`, the medians and their ratios, and the main
-thread's CPU inside the checks (store.buildable.check_designs, time.thread_time). Note the machine's load (`uptime`) next
+thread's CPU inside the checks (workflows.buildable.check_designs, time.thread_time). Note the machine's load (`uptime`) next
 to the figures: the cores may be shared. To compare two versions, run this script from a checkout of
 each, alternately, on the same project.
 """
@@ -28,8 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 def _project(family: str, contacts: int) -> Path:
     from gripdesign.store.catalog import Project
-    from gripdesign.store.demo import PAPER_PARTS, example_file
-    from gripdesign.store.parts import AddRequest, add_part
+    from gripdesign.workflows.demo import PAPER_PARTS, example_file
+    from gripdesign.workflows.parts import AddRequest, add_part
 
     root = Path(tempfile.gettempdir()) / "gripdesign-bench" / f"buildable-{family}-{contacts}"
     proj = root / "proj"
@@ -53,8 +53,8 @@ def main(argv=None) -> int:
     ap.add_argument("--contacts", type=int, default=None, help="contacts per part (demo 400, small 250)")
     ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args(argv)
-    from gripdesign.store import buildable
-    from gripdesign.store.solve import SolveRequest, solve
+    from gripdesign.workflows import buildable
+    from gripdesign.workflows.solve import SolveRequest, solve
 
     contacts = args.contacts or (400 if args.family == "demo" else 250)
     proj = _project(args.family, contacts)

@@ -44,7 +44,7 @@ def _usage() -> dict:
 
 def run_solve(proj: Path) -> dict:
     """Child: solve the project, timing its phases."""
-    from gripdesign.store import solve as sm
+    from gripdesign.workflows import solve as sm
 
     t: dict = {}
 

@@ -52,7 +52,7 @@ def project(contacts: int, n_parts: int) -> Path:
     from test_many_parts import family_mesh
 
     from gripdesign.store.catalog import Project
-    from gripdesign.store.parts import AddRequest, add_part
+    from gripdesign.workflows.parts import AddRequest, add_part
 
     root = Path(os.environ.get("TMPDIR", tempfile.gettempdir())) / "gripdesign-bench" / f"many-{contacts}"
     if not (root / "proj" / "gripdesign.toml").exists():
@@ -71,7 +71,7 @@ def project(contacts: int, n_parts: int) -> Path:
 
 def one(path: Path, n: int) -> dict:
     """Solve the first n parts here; the row of the table (as JSON)."""
-    from gripdesign.store import solve as solve_mod
+    from gripdesign.workflows import solve as solve_mod
     from gripdesign.store.catalog import Project
 
     with Project.open(path, read_only=True) as pr:

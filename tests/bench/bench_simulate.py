@@ -10,7 +10,7 @@
    every body of every candidate plane measured, one matrix of all samples and facets each;
    "same": the same pieces) and CoACD at a threshold (--coacd,
    its default 0.05): seconds, pieces, and the measured depth of the real surface inside the
-   pieces' hulls (mm). Then the check's own decomposition (store.simulate.pieces_for, the palm at
+   pieces' hulls (mm). Then the check's own decomposition (workflows.simulate.pieces_for, the palm at
    its 5 mm bound) of all the meshes into an empty cache, by 1 and by 2 worker processes.
 2. Per part of the demo's design and of the cylinder twins (tests/export_cases.py, centric3):
    the sequence's wall and CPU seconds, steps and microseconds per step, with the defaults.
@@ -48,7 +48,7 @@ def _load() -> str:
 
 def demo_folder(path: Path | None) -> tuple[Path, Path]:
     """(project, export folder) of a demo run (made here when missing)."""
-    from gripdesign.store.demo import run_demo
+    from gripdesign.workflows.demo import run_demo
 
     out = path or Path(os.environ.get("TMPDIR", tempfile.gettempdir())) / "gripdesign-bench" / "demo"
     if not (out / "export" / "design.json").is_file():
@@ -63,7 +63,7 @@ def twins_folder() -> tuple[Path, Path]:
     from export_cases import cylinder, moved
     from sim_cases import planted_project
 
-    from gripdesign.store.demo import export_stored_design
+    from gripdesign.workflows.export import export_stored_design
 
     root = Path(tempfile.mkdtemp(prefix="gripdesign-bench-twins-"))
     proj = planted_project(root, [cylinder("can_a"), moved(cylinder("can-b", radius=20.6, height=50), 11)])
@@ -75,7 +75,7 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
     from convex_reference import exhaustive_cut_pieces, matrix_concavity, same_pieces
 
     from gripdesign.engine.convex import coacd_pieces, concavity, convex_pieces, surface_depth
-    from gripdesign.store.simulate import read_export
+    from gripdesign.workflows.simulate import read_export
 
     exp = read_export(folder)
     doc = exp["doc"]
@@ -107,7 +107,7 @@ def pieces_table(folder: Path, tol: float, coacd: float | None) -> None:
 
 def check_pieces(exp: dict, tol: float) -> None:
     """Wall seconds of the check's decomposition of every mesh into an empty cache, 1 and 2 workers."""
-    from gripdesign.store.simulate import FIXED_CONCAVITY_MM, pieces_for
+    from gripdesign.workflows.simulate import FIXED_CONCAVITY_MM, pieces_for
 
     jobs = [(m, tol) for m in exp["fingers"]] + [(m, tol) for _, m, _ in exp["parts"]]
     jobs += [(exp["palm"], FIXED_CONCAVITY_MM)] if exp["palm"] is not None else []
@@ -122,7 +122,7 @@ def check_pieces(exp: dict, tol: float) -> None:
 def _run(prep, params, label: str) -> list[dict]:
     from gripdesign.engine.simmodel import build_mjcf, compile_model
     from gripdesign.engine.simrun import run_part
-    from gripdesign.store.simulate import imbalance, verdict
+    from gripdesign.workflows.simulate import imbalance, verdict
 
     scene = dataclasses.replace(prep.scene, params=params)
     sim = prep.settings.simulate
@@ -170,7 +170,7 @@ def main(argv=None) -> int:
                                                                 "0 leaves CoACD out)")
     ap.add_argument("--skip-params", action="store_true", help="leave table 3 out")
     args = ap.parse_args(argv)
-    from gripdesign.store.simulate import prepare
+    from gripdesign.workflows.simulate import prepare
 
     print(f"load average at start: {_load()}")
     demo_proj, demo_export = demo_folder(args.demo)

@@ -38,7 +38,7 @@ from scipy.spatial import cKDTree
 from gripdesign.engine.features import FEATURE_NAMES, canonical_features, labelings
 from gripdesign.engine.match import D, LIN, THETA, eps_vector, hull_add, normalize_theta
 from gripdesign.store.settings import Settings
-from gripdesign.store.solve import designs_of
+from gripdesign.workflows.solve import designs_of
 from gripdesign.store.search import choose_pivot, search_common
 
 CAPPED = (1, 16, 256, None)  # the twin's rounds: state caps per pivot grasp, then exhaustive
@@ -119,7 +119,7 @@ def connect(parts: list[dict]) -> duckdb.DuckDBPyConnection:
 
 # ----------------------------------------------------------------------------- cKDTree twin
 class KdSearch:
-    """The search of store/solve.py with scipy cKDTree in place of the SQL join."""
+    """The search of workflows/solve.py with scipy cKDTree in place of the SQL join."""
 
     def __init__(self, con, parts, tol, rounds=CAPPED, chunk=20_000):
         self.tol, self.rounds, self.chunk = tol, rounds, chunk
@@ -195,7 +195,7 @@ class KdSearch:
 
     def _reduce(self):
         """Pairwise reduction of the pivot by nearest-neighbour existence tests (ball queries only
-        near 2 eps); returns the search order of the other parts (as store/solve.py)."""
+        near 2 eps); returns the search order of the other parts (as workflows/solve.py)."""
         left = {}
         for dst in range(1, len(self.rows)):
             a, b = self.rows[0], self.rows[dst]

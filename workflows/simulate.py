@@ -103,7 +103,7 @@ def read_export(folder: Path) -> dict:
     """{doc, fingers: [PartMesh], palm: PartMesh | None, slides: [(v, f)], parts: [(entry, PartMesh,
     transform (4,4))]} of an export folder, read from its files."""
     from gripdesign.engine.mesh import mesh_from_arrays
-    from gripdesign.store.exporter import read_usd_mesh, read_usd_part, usd_variant_names
+    from gripdesign.workflows.writers import read_usd_mesh, read_usd_part, usd_variant_names
 
     doc = _read_json(folder / "design.json")
     usd = folder / doc["assembly"]["usd"]
@@ -506,9 +506,9 @@ def _store(root: Path, solve: dict, block: dict, runs: list, message) -> None:
 
 
 def simulate_design(project_dir, req: SimulateRequest, progress=None, message=None) -> dict:
-    """Export design req.design_id (store.demo.export_stored_design) and check it (simulate_folder)."""
+    """Export design req.design_id (workflows.export.export_stored_design) and check it (simulate_folder)."""
     from gripdesign.store.catalog import Project
-    from gripdesign.store.demo import export_stored_design
+    from gripdesign.workflows.export import export_stored_design
 
     with Project.open(project_dir, read_only=True, message=message) as pr:
         require_engine(pr.settings)  # before the export: a missing extra costs nothing
@@ -532,8 +532,8 @@ def score(block: dict) -> float | None:
 
 def _export_buildable(project_dir, design_id: int, message) -> Path | None:
     """The folder of design_id exported with the first allowed template that builds it (the
-    project's gripper.templates, smallest size first: store.demo.export_stored_design), or None."""
-    from gripdesign.store.demo import export_stored_design
+    project's gripper.templates, smallest size first: workflows.export.export_stored_design), or None."""
+    from gripdesign.workflows.export import export_stored_design
 
     try:
         return export_stored_design(project_dir, design_id)[1]
@@ -544,7 +544,7 @@ def _export_buildable(project_dir, design_id: int, message) -> Path | None:
 
 
 def simulate_top(project_dir, k: int, progress=None, message=None) -> dict:
-    """Export (with the first allowed template that builds it, store.buildable) and simulate the best k complete designs of the stored solve, and rank them: holding designs
+    """Export (with the first allowed template that builds it, workflows.buildable) and simulate the best k complete designs of the stored solve, and rank them: holding designs
     first, then by score (ties: solve rank). Returns {"simulated": [...], "ranking": [ids],
     "not_buildable": [ids]}."""
     from gripdesign.store.catalog import Project

@@ -6,7 +6,7 @@ off the catalog) is store.search; this module turns its witnesses into designs
 (non-maximum suppression), verifies each on the real surfaces, ranks them, finds partial
 covers when nothing covers all parts, and stores the solve. Which templates build the best
 designs (and the rule that keeps the search to what some template can build) is
-store.buildable, called from solve() (docs/gripper.md).
+workflows.buildable, called from solve() (docs/gripper.md).
 """
 from __future__ import annotations
 
@@ -278,7 +278,8 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
     The search reads a snapshot (hard links to the solved parts' shards, made while
     the catalog is open for a moment): add-part and remove-part may run meanwhile.
     """
-    from gripdesign.store import buildable, designs as store_designs, rules
+    from gripdesign.store import designs as store_designs, rules
+    from gripdesign.workflows import buildable
     from gripdesign.store.catalog import Project
     from gripdesign.store.locks import project_lock
     from gripdesign.store.templates import project_toml

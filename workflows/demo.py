@@ -1,10 +1,10 @@
-"""The paper's experiment end to end (`gripdesign demo`), and exporting a stored design.
+"""The paper's experiment end to end (`gripdesign demo`).
 
 Sintov & Shapiro's run: a phone handset, a bottle and a banana, 400 contacts
 each, mu = 0.6, 5-sided pyramids, Q > 0.1 -> 16 common solutions, best
 quality 0.55, 8 hours in MATLAB. The demo does the same with the example
 parts shipped in gripdesign.examples: init, add-part x 3, solve, export the
-best design, checks it in MuJoCo when the sim extra is installed (store/simulate.py), and
+best design, checks it in MuJoCo when the sim extra is installed (workflows/simulate.py), and
 reports the figures next to the paper's. Two scales (docs/torque-scales.md): "rho" (the
 default torque scale, on the compact example parts that keep grasps there) and "paper"
 (the paper's own wrench, on the parts at their real size: handset_real, bottle_real,
@@ -19,7 +19,8 @@ from pathlib import Path
 
 from gripdesign.engine.errors import GripError
 from gripdesign.store.catalog import Project
-from gripdesign.store.parts import AddRequest, add_part
+from gripdesign.workflows.export import export_stored_design
+from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.store.settings import TOML_NAME
 
 PAPER_PARTS = ("phone_handset.stl", "bottle.stl", "banana.stl")
@@ -42,42 +43,6 @@ def example_file(name: str) -> Path:
     if not res.is_file():
         raise GripError(f"example part {name!r} is not installed with gripdesign")
     return Path(str(res))
-
-
-def export_stored_design(project_dir, design_id: int, template: str | None = None, out: Path | None = None,
-                         force: bool = False, size: str | None = None) -> tuple[dict, Path]:
-    """Export design ``design_id`` of a project; returns (design.json dict, output folder).
-
-    template: the template to use; default the first the project allows (gripper.templates,
-    or gripper.template) that builds the design (store.buildable.judge_templates); size: only
-    that size of each template (default: the smallest that builds). A design no template
-    builds is refused with each template's failing checks and the best buildable design's id
-    (force writes the first template's build anyway). out defaults to
-    <project>/exports/design_<id> (parents created); see store.exporter.
-    """
-    from gripdesign.store.buildable import judge_templates, part_loads, refusal
-    from gripdesign.store.designs import best_buildable, load_design
-    from gripdesign.store.exporter import check_target, write_export
-    from gripdesign.store.templates import project_templates, project_toml, template_series
-
-    with Project.open(project_dir, read_only=True) as pr:  # closed before the slow part
-        origin = project_toml(pr.path)
-        names = [template] if template else None
-        for name in names or project_templates(pr.settings, origin):  # refuse a bad template or size first
-            template_series(pr.settings, name, size, origin)
-        if out is not None:
-            check_target(out)  # refuse a bad folder before any work
-        design = load_design(pr, design_id)
-        meshes = {pg.part: pr.mesh(pg.part_id) for pg in design.parts}
-        loads = part_loads(pr.settings, pr.parts())
-        target = Path(out) if out is not None else pr.path / "exports" / f"design_{design_id}"
-        settings, mu, best = pr.settings, pr.settings.grasp.mu, best_buildable(pr.con)
-    judgements = judge_templates(design, meshes, settings, loads, origin, names, size, first_pass=True)
-    chosen = next((j for j in judgements if j.verdict.passed), None)
-    if chosen is None and template is None and not force:
-        raise GripError(refusal(design_id, judgements, best))
-    doc = write_export(design, meshes, chosen or judgements[0], target, force=force, mu=mu, parents=out is None)
-    return doc, target.expanduser().absolute()
 
 
 def _export_best(proj: Path, summary: dict, folder: Path, say) -> dict | None:
@@ -124,7 +89,7 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None, scale:
     scale: "rho" (the default torque scale, compact parts) or "paper" (the paper's wrench, real-size
     parts); progress(stage, done, total); message(text) for one-line notes.
     """
-    from gripdesign.store.solve import SolveRequest, solve
+    from gripdesign.workflows.solve import SolveRequest, solve
 
     if scale not in SCALES:
         raise GripError(f"unknown demo scale {scale!r} (use one of {', '.join(SCALES)})")
@@ -141,7 +106,7 @@ def run_demo(out: Path, contacts: int = 400, progress=None, message=None, scale:
     t1 = time.perf_counter()
     sol = solve(proj, SolveRequest(), progress=(lambda s, d, t: progress(f"solve: {s}", d, t)) if progress else None)
     export = _export_best(proj, sol, Path(out).expanduser().absolute() / "export", say)
-    from gripdesign.store.simulate import demo_simulation  # the physics check of the export (the sim extra)
+    from gripdesign.workflows.simulate import demo_simulation  # the physics check of the export (the sim extra)
 
     simulation = demo_simulation(proj, export["folder"], say) if export else None
     return {
