@@ -29,7 +29,7 @@ _PERP_EPS = 1e-12  # |u x n_f| below this: u is perpendicular to the plane, thet
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b over the last axis (broadcast): the same products and differences as np.cross, so
-    the same bits, without its axis juggling (3x faster on (m, 3, 3) arrays)."""
+    the same bits, without its axis juggling (faster: docs/benchmarks.md)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)

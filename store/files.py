@@ -60,8 +60,7 @@ def fsync_dir(folder: Path) -> None:
             os.close(fd)
 
 
-# No dictionary encoding: the columns are floats and near-unique ids, where it only costs (measured on
-# 2^18 sphere-like grasps: writes 2.9x faster and the shards 18 % smaller without it).
+# No dictionary encoding: the columns are floats and near-unique ids, where it only costs (docs/benchmarks.md).
 _PARQUET_OPTS = dict(compression="zstd", use_dictionary=False, write_statistics=True, store_schema=False)
 
 
