@@ -22,8 +22,9 @@ def _tree(features, tol):
     return cKDTree(u, boxsize=box), u
 
 
-def taking(parts, tol, chunk: int = 4096) -> set[int]:
-    """The pivot grasps taking part (``parts``: engine.match.PartLabels; the pivot as the brute force picks)."""
+def taking(parts, tol, chunk: int = 4096, only: set[int] | None = None) -> set[int]:
+    """The pivot grasps taking part (``parts``: engine.match.PartLabels; the pivot as the brute force picks);
+    with ``only``, decided for those pivot grasps alone (a sample, where deciding all is too slow)."""
     from test_many_parts import _exists_fc
 
     pi = pivot_index(parts)
@@ -33,8 +34,9 @@ def taking(parts, tol, chunk: int = 4096) -> set[int]:
     trees = [_tree(f, tol)[0] for f in others]
     u0, _ = scaled(f0, tol)
     out: set[int] = set()
-    for a in range(0, len(f0), chunk):
-        rows = np.arange(a, min(len(f0), a + chunk))
+    pick = np.arange(len(f0)) if only is None else np.flatnonzero(np.isin(seq[0].grasp_id, list(only)))
+    for a in range(0, len(pick), chunk):
+        rows = pick[a:a + chunk]
         lists = [t.query_ball_point(u0[rows], RADIUS, p=np.inf) for t in trees]
         for k, r in enumerate(rows):
             g = int(seq[0].grasp_id[r])
