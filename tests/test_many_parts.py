@@ -34,7 +34,7 @@ import trimesh
 from bad_inputs import procs
 from bad_inputs.make_corpus import cube_files
 from scipy.spatial.transform import Rotation
-from test_solve_sql import SPREAD, TOL, centres_of, check_witness, check_witnesses, part_labels, random_part
+from test_solve_sql import SPREAD, TOL, centres_of, check_witnesses, part_labels, random_part
 
 from gripdesign.engine.match import hull_add, normalize_theta, pivot_index
 from gripdesign.store import search as search_mod
@@ -278,8 +278,8 @@ def test_search_spills_to_disk_and_gets_the_same_result(tmp_path, monkeypatch):
     key = [(w.pivot_grasp, w.score, {p: (r.grasp_id, r.perm) for p, r in w.rows.items()}) for w in free.witnesses]
     assert key == [(w.pivot_grasp, w.score, {p: (r.grasp_id, r.perm) for p, r in w.rows.items()})
                    for w in tight.witnesses]
-    for w in tight.witnesses[::997]:
-        check_witness(w, tables, TOL, tight.pivot)
+    some = tight.witnesses[::997]
+    check_witnesses(some, tables, TOL, sorted(some[0].rows, key=lambda p: (p != tight.pivot, p)))  # at once
 
 
 def test_bad_memory_limit_is_a_one_line_error(tmp_path, monkeypatch):
