@@ -1,7 +1,8 @@
-"""Integer grid-bucket keys of feature vectors, for the common-design hash join.
+"""Integer grid-bucket keys of feature vectors: the stored k_* columns (docs/design.md §9).
 
-A grid of cells is an index only (docs/design.md §7): the join emits
-candidate pairs by cell and then filters all nine dimensions exactly. Cell
+A grid of cells is an index only (docs/design.md §7): users' own DuckDB queries can join on
+the keys and then filter all nine dimensions exactly; solve's search indexes the features
+itself (docs/search.md, "Why the matching is not a SQL join"). Cell
 widths derive from the tolerances (cell = 4 eps, docs/design.md §9):
 gamma and phi cells of width 4 eps, d cells of width 4 ln(1 + eps_d) in
 ln d, theta cells that tile the circle evenly: N = floor(2 pi / (4 eps_theta))

@@ -17,13 +17,11 @@ of docs/gripper.md "Search rules").
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
 from gripdesign.engine.buildable import Judgement, judge
-from gripdesign.engine.errors import GripError
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.store.rules import search_rule
 
