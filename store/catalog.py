@@ -33,7 +33,10 @@ from gripdesign.store.files import (FILE_KEYS, Spool, atomic_write_bytes, fsync_
                                     remove_paths, sha256_file, spool_table)
 from gripdesign.store.locks import LOCK_NAME, connect, duckdb_threads
 from gripdesign.store.settings import DEFAULT_TOML, TOML_NAME, Settings, load_settings, parse_settings
+from gripdesign.store.statements import relation, run_statement, transaction
 from gripdesign.store.views import VIEWS, view_body
+
+_NEW_CONTACTS = "_new_contacts"  # the arrow table of a part's contacts, registered while they are inserted
 
 def _check_path(path: Path) -> Path:
     """Refuse a project folder DuckDB cannot open faithfully ('?' starts its URL options, '\\' becomes '/')."""
@@ -97,8 +100,7 @@ class Project:
         with project.transaction():
             for stmt in schema.ddl():
                 con.execute(stmt)
-            con.execute("INSERT INTO meta VALUES ('schema_version', ?), ('next_generation', '1')",
-                        [str(schema.SCHEMA_VERSION)])
+            run_statement(con, "init_meta", [str(schema.SCHEMA_VERSION)])
             project._write_grid()
             project.refresh_views()
         try:
@@ -123,9 +125,9 @@ class Project:
         project = cls(root, settings, con, read_only=read_only)
         try:
             project._configure()
-            have = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+            have = run_statement(con, "schema_version").fetchone()
             project._select = schema.part_select(_part_columns(con))
-            con.execute(f"SELECT {project._select} FROM parts LIMIT 0")
+            run_statement(con, "probe_parts", columns=project._select)
         except duckdb.Error:
             have = None
         if have is None:
@@ -138,8 +140,8 @@ class Project:
         return project
 
     def _configure(self) -> None:
-        self.con.execute(f"SET threads = {duckdb_threads()}")
-        self.con.execute("SET preserve_insertion_order = true")
+        run_statement(self.con, "set_threads", [duckdb_threads()])
+        run_statement(self.con, "keep_insertion_order")
 
     def close(self) -> None:
         with contextlib.suppress(duckdb.Error):
@@ -151,31 +153,23 @@ class Project:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    @contextlib.contextmanager
     def transaction(self):
-        """One DuckDB transaction: commit on success, roll back on any exception."""
-        self.con.execute("BEGIN TRANSACTION")
-        try:
-            yield self.con
-        except BaseException:
-            with contextlib.suppress(duckdb.Error):
-                self.con.execute("ROLLBACK")
-            raise
-        self.con.execute("COMMIT")
+        """One DuckDB transaction: commit on success, roll back on any exception (yields the connection)."""
+        return transaction(self.con)
 
     # -- views and grid ------------------------------------------------------------
     def _write_grid(self) -> None:
         widths, counts = cell_widths(self.settings.tolerances)
-        self.con.execute("DELETE FROM grid")
+        run_statement(self.con, "clear_grid")
         for name, w, c in zip(FEATURE_NAMES, widths, counts):
-            self.con.execute("INSERT INTO grid VALUES (?, ?, ?)", [name, float(w), int(c)])
+            run_statement(self.con, "insert_grid", [name, float(w), int(c)])
 
     def view_body(self, rows: list[dict], key: str, sch: pa.Schema) -> str:
         """views.view_body over this project's folder."""
         return view_body(self.path, rows, key, sch)
 
     def snapshot_view(self, rows: list[dict], folder: Path) -> str:
-        """SELECT over the labelings of ``rows`` (parts rows) as committed now, from hard links in ``folder``.
+        """The SELECT over the labelings of ``rows`` (parts rows) as committed now, from hard links in ``folder``.
 
         ``folder`` lies inside the project (a solve's search folder). A link keeps a shard's
         bytes readable after a concurrent replace or remove-part deletes its name; where the
@@ -198,13 +192,13 @@ class Project:
 
     def _make_views(self, temp_only: bool = False) -> None:
         """(Re)create the fcgs / labelings views: TEMP ones always, the stored ones unless temp_only."""
-        cur = self.con.execute("SELECT part_id, name, fcgs_file, labels_file FROM parts ORDER BY part_id")
+        cur = run_statement(self.con, "view_files")
         rows = [dict(zip(("part_id", "name", "fcgs_file", "labels_file"), r)) for r in cur.fetchall()]
         for view, key, sch in VIEWS:
             body = view_body(self.path, rows, key, sch)
             if not temp_only:
-                self.con.execute(f"CREATE OR REPLACE VIEW {view} AS {body}")
-            self.con.execute(f"CREATE OR REPLACE TEMP VIEW {view} AS {body}")
+                run_statement(self.con, "create_view", view=view, body=body)
+            run_statement(self.con, "create_temp_view", view=view, body=body)
 
     def refresh_views(self) -> None:
         """Rewrite the stored views (and this connection's TEMP ones); call inside the write transaction."""
@@ -212,26 +206,23 @@ class Project:
 
     def stale_views(self) -> list[str]:
         """Names of the stored views that do not list exactly this folder's committed files."""
-        got = self.con.execute(
-            "SELECT view_name, temporary, sql FROM duckdb_views() WHERE NOT internal AND schema_name = 'main' "
-            "AND database_name IN ('temp', current_database())").fetchall()
+        got = run_statement(self.con, "stored_views").fetchall()
         sql = {(name, bool(tmp)): text for name, tmp, text in got}
         out = []
         for view, _, _ in VIEWS:
             stored, want = sql.get((view, False)), sql.get((view, True))
-            if stored is None or want is None or \
-                    stored.replace("CREATE VIEW", "", 1) != want.replace("CREATE TEMP VIEW", "", 1):
+            if stored is None or want is None or _view_query(stored) != _view_query(want):
                 out.append(view)
         return out
 
     # -- reading -------------------------------------------------------------------
     def parts(self) -> list[dict]:
         """All part rows as dicts, ordered by part_id."""
-        cur = self.con.execute(f"SELECT {self._select} FROM parts ORDER BY part_id")
+        cur = run_statement(self.con, "select_parts", columns=self._select)
         return [dict(zip(schema.PART_NAMES, row)) for row in cur.fetchall()]
 
     def part(self, name: str) -> dict:
-        cur = self.con.execute(f"SELECT {self._select} FROM parts WHERE name = ?", [name])
+        cur = run_statement(self.con, "select_part_by_name", [name], columns=self._select)
         row = next(iter(cur.fetchall()), None)  # fetchall: no unfinished result left on the connection
         if row is None:
             known = ", ".join(p["name"] for p in self.parts()) or "none"
@@ -239,7 +230,7 @@ class Project:
         return dict(zip(schema.PART_NAMES, row))
 
     def part_by_id(self, part_id: int) -> dict:
-        cur = self.con.execute(f"SELECT {self._select} FROM parts WHERE part_id = ?", [part_id])
+        cur = run_statement(self.con, "select_part_by_id", [part_id], columns=self._select)
         row = next(iter(cur.fetchall()), None)
         if row is None:
             raise GripError(f"no part with id {part_id}", self.path)
@@ -274,9 +265,8 @@ class Project:
         """The part's stored contacts as engine Contacts (rows ordered by contact_id)."""
         from gripdesign.engine.contacts import Contacts
 
-        arr = self.con.execute(
-            f"SELECT {', '.join(schema.CONTACT_NAMES[2:])} FROM contacts WHERE part_id = ? ORDER BY contact_id",
-            [part_id]).fetchnumpy()
+        arr = run_statement(self.con, "select_contacts", [part_id],
+                            columns=", ".join(schema.CONTACT_NAMES[2:])).fetchnumpy()
         pts = np.stack([arr["x"], arr["y"], arr["z"]], axis=1)
         nrm = np.stack([arr["nx"], arr["ny"], arr["nz"]], axis=1)
         tan = np.stack([arr["tx"], arr["ty"], arr["tz"]], axis=1)
@@ -284,14 +274,13 @@ class Project:
 
     def fcgs_table(self, part_id: int) -> pa.Table:
         """The part's FCGS rows (canonical labeling) as an arrow table, ordered by grasp_id."""
-        rel = self.con.sql("SELECT * FROM fcgs WHERE part_id = $pid ORDER BY grasp_id", params={"pid": int(part_id)})
-        return rel.to_arrow_table()
+        return relation(self.con, "select_fcgs", {"pid": int(part_id)}).to_arrow_table()
 
     # -- writing -------------------------------------------------------------------
     def next_generation(self) -> int:
         """The generation the next write takes: above every stored one, whatever meta says."""
-        meta = int(self.con.execute("SELECT value FROM meta WHERE key = 'next_generation'").fetchone()[0])
-        top = self.con.execute("SELECT max(generation) FROM parts").fetchone()[0]
+        meta = int(run_statement(self.con, "next_generation").fetchone()[0])
+        top = run_statement(self.con, "max_generation").fetchone()[0]
         return max(meta, 1 if top is None else int(top) + 1)
 
     def stage_part(self, fcgs, labels, mesh: bytes, replace_id: int | None, hook=None) -> dict:
@@ -343,22 +332,20 @@ class Project:
         """
         row = dict(row, **staged)
         pid = staged["part_id"]
-        old = self.con.execute("SELECT part_id FROM parts WHERE part_id = ?", [pid]).fetchone()
+        old = run_statement(self.con, "part_exists", [pid]).fetchone()
         old = self.part_by_id(pid) if old is not None else None
         try:
             with self.transaction() as con:
                 self._upgrade(con)
                 if old is not None:
-                    con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
-                    con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
-                marks = ", ".join("?" for _ in schema.PART_NAMES)
-                con.execute(f"INSERT INTO parts ({', '.join(schema.PART_NAMES)}) VALUES ({marks})",
-                            [row[c] for c in schema.PART_NAMES])
+                    _delete_part_rows(con, pid)
+                run_statement(con, "insert_row", [row[c] for c in schema.PART_NAMES], table="parts",
+                              columns=", ".join(schema.PART_NAMES), marks=", ".join("?" for _ in schema.PART_NAMES))
                 ctab = pa.table({"part_id": np.full(len(contacts["x"]), pid, dtype=np.int64), **contacts})
-                con.register("_new_contacts", ctab)
-                con.execute(f"INSERT INTO contacts SELECT {', '.join(schema.CONTACT_NAMES)} FROM _new_contacts")
-                con.unregister("_new_contacts")
-                con.execute("UPDATE meta SET value = ? WHERE key = 'next_generation'", [str(staged["generation"] + 1)])
+                con.register(_NEW_CONTACTS, ctab)
+                run_statement(con, "insert_contacts", columns=", ".join(schema.CONTACT_NAMES), source=_NEW_CONTACTS)
+                con.unregister(_NEW_CONTACTS)
+                run_statement(con, "set_next_generation", [str(staged["generation"] + 1)])
                 self.refresh_views()
                 if hook:
                     hook("commit")
@@ -373,18 +360,18 @@ class Project:
 
     def _upgrade(self, con) -> None:
         """Bring a catalog of an older schema_version to this one, inside the caller's transaction."""
-        have = int(con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()[0])
+        have = int(run_statement(con, "schema_version").fetchone()[0])
         if have < 2:  # version 2: n_fc NULL when not counted
-            con.execute("ALTER TABLE parts ALTER COLUMN n_fc DROP NOT NULL")
+            run_statement(con, "upgrade_n_fc")
         if have < 3:  # version 3: torque_scale, best_c1..3
-            for stmt in schema.part_upgrades(_part_columns(con)):
-                con.execute(stmt)
+            for column, sql_type, default in schema.part_upgrades(_part_columns(con)):
+                run_statement(con, "add_part_column", column=column, type=sql_type, default=default)
             self._select = ", ".join(schema.PART_NAMES)
         if have < schema.SCHEMA_VERSION:
-            con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'", [str(schema.SCHEMA_VERSION)])
+            run_statement(con, "set_schema_version", [str(schema.SCHEMA_VERSION)])
 
     def _new_part_id(self) -> int:
-        got = self.con.execute("SELECT max(part_id) FROM parts").fetchone()[0]
+        got = run_statement(self.con, "max_part_id").fetchone()[0]
         return 1 if got is None else int(got) + 1
 
     def _remove_files(self, row: dict) -> None:
@@ -407,26 +394,33 @@ class Project:
         """Delete the parts and contacts rows of ``part_ids`` and rewrite the views, in one transaction."""
         with self.transaction() as con:
             for pid in part_ids:
-                con.execute("DELETE FROM contacts WHERE part_id = ?", [pid])
-                con.execute("DELETE FROM parts WHERE part_id = ?", [pid])
+                _delete_part_rows(con, pid)
             self.refresh_views()
 
     # -- consistency (check) ---------------------------------------------------------
     def row_counts(self, part_id: int) -> dict:
         """{"fcgs", "labelings", "contacts"}: the rows each holds for ``part_id``."""
-        out = {v: self.con.execute(f"SELECT count(*) FROM {v} WHERE part_id = ?", [part_id]).fetchone()[0]
-               for v, _, _ in VIEWS}
-        out["contacts"] = self.con.execute("SELECT count(*) FROM contacts WHERE part_id = ?", [part_id]).fetchone()[0]
-        return out
+        return {v: run_statement(self.con, "count_part_rows", [part_id], relation=v).fetchone()[0]
+                for v in (*(v for v, _, _ in VIEWS), "contacts")}
 
     def orphan_contact_parts(self) -> list[int]:
         """part_ids that have contacts but no parts row, ascending."""
-        got = self.con.execute("SELECT DISTINCT part_id FROM contacts WHERE part_id NOT IN (SELECT part_id FROM parts) "
-                               "ORDER BY part_id").fetchall()
+        got = run_statement(self.con, "orphan_contact_parts").fetchall()
         return [int(r[0]) for r in got]
 
 
 def _part_columns(con) -> set[str]:
     """The column names of the catalog's parts table."""
-    return {r[0] for r in con.execute("SELECT column_name FROM duckdb_columns() WHERE table_name = 'parts' "
-                                      "AND schema_name = 'main' AND database_name = current_database()").fetchall()}
+    return {r[0] for r in run_statement(con, "part_columns").fetchall()}
+
+
+def _delete_part_rows(con, part_id: int) -> None:
+    """Delete a part's contacts and parts rows (inside the caller's transaction)."""
+    run_statement(con, "delete_part_contacts", [part_id])
+    run_statement(con, "delete_part", [part_id])
+
+
+def _view_query(sql: str) -> str:
+    """The query of a view's stored SQL (``CREATE [TEMP] VIEW name AS <query>``): what a stored
+    and a TEMP view of the same name must share."""
+    return sql.partition(" AS ")[2]

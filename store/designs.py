@@ -30,13 +30,13 @@ solve clears them, and simulating a design again with a template replaces its ro
 """
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
 
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES
+from gripdesign.store.statements import run_many, run_statement, transaction
 
 
 SOLVE_COLUMNS = (
@@ -113,13 +113,13 @@ def ensure_tables(con) -> None:
     """Create the tables when missing and add the columns a project solved by an older
     gripdesign lacks (idempotent)."""
     for name, cols in {**TABLES, **SIM_TABLES}.items():
-        con.execute(f"CREATE TABLE IF NOT EXISTS {name} ({', '.join(f'{c} {t}' for c, t in cols)})")
+        run_statement(con, "create_table", table=name, columns=", ".join(f"{c} {t}" for c, t in cols))
         for c, t in cols:
-            con.execute(f"ALTER TABLE {name} ADD COLUMN IF NOT EXISTS {c} {t}")
+            run_statement(con, "add_column", table=name, column=c, type=t)
 
 
 def _tables(con) -> set:
-    return {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
+    return {r[0] for r in run_statement(con, "main_tables").fetchall()}
 
 
 def has_tables(con) -> bool:
@@ -134,12 +134,12 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], builda
     (``solve_id`` is assigned here; missing columns are NULL). ``hook("store")``, a test-only
     pause point, runs just before COMMIT.
     """
-    with _transaction(con):
+    with transaction(con):
         ensure_tables(con)
-        prev = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
+        prev = run_statement(con, "last_solve_id").fetchone()[0]
         solve_id = 1 if prev is None else int(prev) + 1
         for name in (*TABLES, *SIM_TABLES):
-            con.execute(f"DELETE FROM {name}")
+            run_statement(con, "clear_table", table=name)
         _insert(con, "solves", SOLVE_COLUMNS, [dict(solve, solve_id=solve_id)])
         _insert(con, "designs", DESIGN_COLUMNS, designs)
         _insert(con, "design_parts", PART_COLUMNS, parts)
@@ -149,31 +149,19 @@ def write_solve(con, solve: dict, designs: list[dict], parts: list[dict], builda
     return solve_id
 
 
-@contextlib.contextmanager
-def _transaction(con):
-    """One DuckDB transaction: committed when the block ends, rolled back when it raises."""
-    con.execute("BEGIN TRANSACTION")
-    try:
-        yield
-    except BaseException:
-        con.execute("ROLLBACK")
-        raise
-    con.execute("COMMIT")
-
-
 def write_simulation(con, solve_id: int, design_id: int, template: str, parts: list[dict],
                      phases: list[dict]) -> None:
     """Replace the simulation rows of (design_id, template) by these, in ONE transaction.
 
     GripError when the stored solve is no longer ``solve_id`` (solved again meanwhile)."""
-    with _transaction(con):
+    with transaction(con):
         ensure_tables(con)
-        now = con.execute("SELECT max(solve_id) FROM solves").fetchone()[0]
+        now = run_statement(con, "last_solve_id").fetchone()[0]
         if now is None or int(now) != int(solve_id):
             raise GripError("the project was solved again while simulating: its design ids changed; "
                             "simulate again")
         for name in SIM_TABLES:
-            con.execute(f"DELETE FROM {name} WHERE design_id = ? AND template = ?", [int(design_id), template])
+            run_statement(con, "delete_simulation", [int(design_id), template], table=name)
         _insert(con, "simulations", SIM_COLUMNS, parts)
         _insert(con, "simulation_phases", SIM_PHASE_COLUMNS, phases)
 
@@ -181,11 +169,10 @@ def write_simulation(con, solve_id: int, design_id: int, template: str, parts: l
 def simulations(con) -> dict[int, list[dict]]:
     """{design_id: [simulation summaries, one per template simulated, oldest first]} of the
     stored solve: each {template, actuator, holds, parts: [per-part rows]}."""
-    got = {r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE schema_name = 'main'").fetchall()}
-    if not set(SIM_TABLES) <= got:
+    if not set(SIM_TABLES) <= _tables(con):
         return {}
     out: dict[int, dict] = {}
-    for r in _rows(con, "SELECT * FROM simulations ORDER BY design_id, created_at, template, part_id"):
+    for r in _rows(con, "select_simulations"):
         key = (int(r["design_id"]), r["template"])
         entry = out.setdefault(key, {"template": r["template"], "actuator": r["actuator"], "holds": True,
                                      "created_at": r["created_at"], "parts": []})
@@ -202,9 +189,8 @@ def _insert(con, table: str, cols, rows: list[dict]) -> None:
     if not rows:
         return
     names = [c for c, _ in cols]
-    marks = ", ".join("?" for _ in names)
-    con.executemany(f"INSERT INTO {table} ({', '.join(names)}) VALUES ({marks})",
-                    [[_plain(r.get(c)) for c in names] for r in rows])
+    run_many(con, "insert_row", [[_plain(r.get(c)) for c in names] for r in rows], table=table,
+             columns=", ".join(names), marks=", ".join("?" for _ in names))
 
 
 def _plain(v):
@@ -215,8 +201,9 @@ def _plain(v):
     return v
 
 
-def _rows(con, sql: str, params=()) -> list[dict]:
-    cur = con.execute(sql, list(params))
+def _rows(con, name: str, params=()) -> list[dict]:
+    """The rows of statement ``name`` as dicts keyed by column name."""
+    cur = run_statement(con, name, list(params))
     names = [d[0] for d in cur.description]
     return [dict(zip(names, r)) for r in cur.fetchall()]
 
@@ -225,7 +212,7 @@ def last_solve(con) -> dict | None:
     """The stored solve's row, or None when the project was never solved."""
     if not has_tables(con):
         return None
-    rows = _rows(con, "SELECT * FROM solves")
+    rows = _rows(con, "select_solves")
     return rows[0] if rows else None
 
 
@@ -248,12 +235,12 @@ def load_design(project, design_id: int) -> DesignRecord:
     con = project.con
     if last_solve(con) is None:
         raise GripError("no designs yet: run `gripdesign solve` first", project.path)
-    found = _rows(con, "SELECT * FROM designs WHERE design_id = ?", [int(design_id)])
+    found = _rows(con, "select_design", [int(design_id)])
     if not found:
-        n = con.execute("SELECT count(*) FROM designs").fetchone()[0]
+        n = run_statement(con, "count_designs").fetchone()[0]
         raise GripError(f"no design {design_id} in the last solve (it has designs 1..{n})" if n else
                         f"no design {design_id}: the last solve found none", project.path)
-    parts = _rows(con, "SELECT * FROM design_parts WHERE design_id = ? ORDER BY part_id", [int(design_id)])
+    parts = _rows(con, "select_design_parts", [int(design_id)])
     return _record(found[0], parts)
 
 
@@ -268,9 +255,9 @@ def summary(con, top: int | None = None) -> dict | None:
     solve = last_solve(con)
     if solve is None:
         return None
-    designs = _rows(con, "SELECT * FROM designs ORDER BY design_id")
+    designs = _rows(con, "select_designs")
     by_id: dict[int, list] = {}
-    for r in _rows(con, "SELECT * FROM design_parts ORDER BY design_id, part_id"):
+    for r in _rows(con, "select_all_design_parts"):
         by_id.setdefault(int(r["design_id"]), []).append(r)
     verdicts = buildable_verdicts(con)
     cover = [int(i) for i in (solve["cover"] or [])]
@@ -312,7 +299,7 @@ def buildable_verdicts(con) -> dict:
     if "design_buildable" not in _tables(con):
         return {}
     out: dict[int, list] = {}
-    for r in _rows(con, "SELECT * FROM design_buildable ORDER BY design_id, template_rank"):
+    for r in _rows(con, "select_design_buildable"):
         out.setdefault(int(r["design_id"]), []).append(
             {"template": r["template"], "size": r["size"], "passed": bool(r["passed"]), "failed": list(r["failed"]),
              "margin_deg": r["margin_deg"], "reasons": list(r["reasons"]),
@@ -325,7 +312,7 @@ def best_buildable(con) -> int | None:
     """The id of the best design some template builds (designs are ranked so), or None."""
     if "design_buildable" not in _tables(con):
         return None
-    row = con.execute("SELECT min(design_id) FROM design_buildable WHERE passed").fetchone()
+    row = run_statement(con, "best_buildable").fetchone()
     return None if row[0] is None else int(row[0])
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from gripdesign.engine.errors import GripError
+from gripdesign.store.statements import all_of, any_of, statement
 
 def check_solve_templates(settings, origin=None) -> list[str]:
     """The allowed templates, validated before the search starts (a bad name is refused early)."""
@@ -66,12 +67,12 @@ def search_rule(settings, origin=None) -> str | None:
         if least is None:
             return None
         bound = math.cos(least) + 1e-9
-        rules.append(" AND ".join(f"{c} <= {bound!r}" for c in pair_cosines_sql()))
-    return " OR ".join(f"({r})" for r in dict.fromkeys(rules)) if rules else None
+        rules.append(all_of(f"{c} <= {bound!r}" for c in pair_cosines_sql()))
+    return any_of(dict.fromkeys(rules)) if rules else None
 
 
 def search_view(view_sql: str, settings, origin=None) -> str:
     """The labelings the search reads: `view_sql` restricted to what some allowed template can
     build (search_rule); unchanged when every grasp may be built."""
     rule = search_rule(settings, origin)
-    return view_sql if rule is None else f"SELECT * FROM ({view_sql}) AS lab WHERE {rule}"
+    return view_sql if rule is None else statement("search_rule_view", view=view_sql, rule=rule)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import pyarrow as pa
 
 from gripdesign.engine.features import FEATURE_NAMES
+from gripdesign.store.statements import statement
 
 DB_NAME = "gripdesign.duckdb"
 FCGS_DIR = "fcgs"
@@ -71,11 +72,11 @@ def part_select(have: set[str]) -> str:
                      f"CAST({PART_ADDED[c]} AS {types[c].split()[0]}) AS {c}" for c in PART_NAMES)
 
 
-def part_upgrades(have: set[str]) -> list[str]:
-    """ALTER statements adding the PART_ADDED columns a catalog lacks (their old rows get the default)."""
+def part_upgrades(have: set[str]) -> list[tuple[str, str, str]]:
+    """(column, type, default) of the PART_ADDED columns a catalog lacks (statement add_part_column
+    adds each; their old rows get the default)."""
     types = dict(PART_COLUMNS)
-    return [f"ALTER TABLE parts ADD COLUMN {c} {types[c].split()[0]} DEFAULT {PART_ADDED[c]}"
-            for c in PART_ADDED if c not in have]
+    return [(c, types[c].split()[0], PART_ADDED[c]) for c in PART_ADDED if c not in have]
 
 CONTACT_COLUMNS = (
     ("part_id", "BIGINT NOT NULL"), ("contact_id", "INTEGER NOT NULL"),
@@ -105,23 +106,15 @@ DUCK_TYPES = {pa.int64(): "BIGINT", pa.int32(): "INTEGER", pa.int8(): "TINYINT",
 
 
 def ddl() -> list[str]:
-    """CREATE statements of the catalog tables (idempotent)."""
+    """The statements creating the catalog tables (idempotent; store/sql/catalog.sql)."""
     parts = ", ".join(f"{c} {t}" for c, t in PART_COLUMNS)
     contacts = ", ".join(f"{c} {t}" for c, t in CONTACT_COLUMNS)
-    return [
-        "CREATE TABLE IF NOT EXISTS meta (key VARCHAR PRIMARY KEY, value VARCHAR NOT NULL)",
-        f"CREATE TABLE IF NOT EXISTS parts ({parts})",
-        f"CREATE TABLE IF NOT EXISTS contacts ({contacts}, PRIMARY KEY (part_id, contact_id))",
-        "CREATE TABLE IF NOT EXISTS grid (dim VARCHAR PRIMARY KEY, width DOUBLE NOT NULL, ncells BIGINT NOT NULL)",
-    ]
-
-
-def _empty_select(schema: pa.Schema) -> str:
-    cols = ["CAST(NULL AS BIGINT) AS part_id"]
-    cols += [f"CAST(NULL AS {DUCK_TYPES[f.type]}) AS {f.name}" for f in schema]
-    return f"SELECT {', '.join(cols)} WHERE false"
+    return [statement("create_meta"), statement("create_parts", columns=parts),
+            statement("create_contacts", columns=contacts), statement("create_grid")]
 
 
 def empty_select(schema: pa.Schema) -> str:
     """A typed SELECT with no rows: what the views read when a project has no parts."""
-    return _empty_select(schema)
+    cols = ["CAST(NULL AS BIGINT) AS part_id"]
+    cols += [f"CAST(NULL AS {DUCK_TYPES[f.type]}) AS {f.name}" for f in schema]
+    return statement("view_empty", columns=", ".join(cols))

@@ -2,7 +2,7 @@
 
 docs/design.md §7 gives the definitions, docs/search.md the stages. This module reads each solved
 part's admissible labelings from the view ``labelings`` of a search connection
-(store/sql/solve_labels.sql: one part at a time, admissible under this solve's eps_d),
+(statement solve_labels in store/sql/solve.sql: one part at a time, admissible under this solve's eps_d),
 indexes them (engine.probe.PartIndex), runs engine.solutions.search and turns its chains
 into SearchWitness rows (part, grasp, labeling, contacts, stored Q, features).
 
@@ -20,19 +20,17 @@ import contextlib
 import itertools
 import math
 import os
-import re
 import shutil
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 
 import duckdb
 import numpy as np
 
 from gripdesign.engine.errors import GripError
+from gripdesign.store.statements import run_statement
 
-_PARAM = re.compile(r"\$([A-Za-z_]\w*)")
 MEMORY_ENV = "GRIPDESIGN_SOLVE_MEMORY"  # the search connection's DuckDB memory_limit ('4GB', '30%')
 DEFAULT_MEMORY = "50%"  # of the RAM DuckDB detects: room for the verification and for other processes
 TMP_DIR = ".tmp-duckdb"  # <project>/.tmp-duckdb/<pid>-<n>/: the search's spill files, removed after it
@@ -92,7 +90,7 @@ def search_connection(root, view_sql: str, folder=None):
             raise GripError(f"{MEMORY_ENV}={limit!r} is not a DuckDB memory limit such as '4GB' or '30%' "
                             f"({str(exc).splitlines()[0]})") from None
         try:
-            con.execute(f"CREATE OR REPLACE TEMP VIEW labelings AS {view_sql}")
+            run_statement(con, "create_temp_view", view="labelings", body=view_sql)
             yield con
         finally:
             with contextlib.suppress(duckdb.Error):
@@ -106,34 +104,15 @@ def _remove_spill(tmp) -> None:
         tmp.parent.rmdir()
 
 
-def sql_text(name: str) -> str:
-    """The text of ``store/sql/<name>.sql``."""
-    return resources.files("gripdesign.store").joinpath("sql", f"{name}.sql").read_text(encoding="utf-8")
-
-
-def run_sql(con, sql: str, params: dict):
-    """Execute each statement of ``sql`` with the ``$name`` parameters it uses."""
-    result = None
-    for stmt in _statements(sql):
-        used = {k: params[k] for k in dict.fromkeys(_PARAM.findall(stmt))}
-        result = con.execute(stmt, used)
-    return result
-
-
-def _statements(sql: str) -> list[str]:
-    body = "\n".join(line for line in sql.splitlines() if not line.lstrip().startswith("--"))
-    return [s.strip() for s in body.split(";\n") if s.strip().rstrip(";").strip()]
-
-
 def best_labelings(con, part_id: int, n: int) -> list[tuple]:
-    """The ``n`` labelings of highest stored Q of a part (solve_best.sql): grasp_id, perm, c1..c3, Q, features."""
-    return run_sql(con, sql_text("solve_best"), {"part_id": part_id, "n": n}).fetchall()
+    """The ``n`` labelings of highest stored Q of a part (statement solve_best): grasp_id, perm, c1..c3, Q, features."""
+    return run_statement(con, "solve_best", {"part_id": part_id, "n": n}).fetchall()
 
 
 def generations(con, part_ids: list[int]) -> list[tuple]:
-    """(part_id, generation) of the solved parts (solve_generations.sql): a solve stores its designs only if
-    these are unchanged at its end."""
-    return run_sql(con, sql_text("solve_generations"), {"part_ids": part_ids}).fetchall()
+    """(part_id, generation) of the solved parts (statement solve_generations): a solve stores its designs only
+    if these are unchanged at its end."""
+    return run_statement(con, "solve_generations", {"part_ids": part_ids}).fetchall()
 
 
 @dataclass(frozen=True)
@@ -226,8 +205,7 @@ def load_part(con, part_id: int, tol) -> PartData:
     """Part ``part_id``'s labelings admissible under ``tol.eps_d``, read from view ``labelings``."""
     from gripdesign.engine.probe import PartIndex
 
-    t = run_sql(con, sql_text("solve_labels"), {"part_id": int(part_id), "eps_d": tol.eps_d,
-                                                 "pi": math.pi}).fetchnumpy()
+    t = run_statement(con, "solve_labels", {"part_id": int(part_id), "eps_d": tol.eps_d, "pi": math.pi}).fetchnumpy()
     feats = np.empty((len(t["q"]), 9))
     for k, c in enumerate(_COLS[6:]):
         feats[:, k] = t[c]

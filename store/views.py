@@ -13,6 +13,7 @@ import pyarrow as pa
 
 from gripdesign.store import schema
 from gripdesign.store.files import shard_problem
+from gripdesign.store.statements import statement, union_all
 
 VIEWS = (("fcgs", "fcgs_file", schema.FCGS_SCHEMA), ("labelings", "labels_file", schema.LABELS_SCHEMA))
 
@@ -30,7 +31,7 @@ def sql_str(text: str) -> str:
 
 
 def view_body(root: Path, rows: list[dict], key: str, sch: pa.Schema) -> str:
-    """SELECT over exactly the committed files of ``rows`` (part_id, name, file columns...), paths under ``root``.
+    """The SELECT over exactly the committed files of ``rows`` (part_id, name, file columns...), paths under ``root``.
 
     A file that is missing or lacks the schema's columns becomes a branch that raises
     a clear error when read (reading other parts still works).
@@ -45,10 +46,8 @@ def view_body(root: Path, rows: list[dict], key: str, sch: pa.Schema) -> str:
         path = root / rel
         bad = shard_problem(path, sch)
         if bad is None:
-            branches.append(f"SELECT CAST({pid} AS BIGINT) AS part_id, {cols} "
-                            f"FROM read_parquet({sql_str(escape_glob(str(path)))})")
+            branches.append(statement("view_shard", part_id=pid, columns=cols, path=sql_str(escape_glob(str(path)))))
         else:
             msg = f"part {row['name']!r}: {rel} {bad}; run `gripdesign check --repair`, then add the part again"
-            branches.append(f"SELECT CAST({pid} AS BIGINT) AS part_id, {nulls} FROM range(1) "
-                            f"WHERE error({sql_str(msg)}) IS NULL")
-    return " UNION ALL ".join(branches)
+            branches.append(statement("view_broken_shard", part_id=pid, columns=nulls, message=sql_str(msg)))
+    return union_all(branches)

@@ -1,3 +1,7 @@
+-- The solve's reads (store/search.py, store/rules.py), on the search connection: an
+-- in-memory DuckDB whose TEMP view labelings is the solve's snapshot (create_temp_view).
+
+-- name: solve_labels
 -- One solved part's labelings for the search: the rows of view `labelings` of part $part_id
 -- that are admissible under this solve's eps_d (docs/design.md §6 "Admissible labelings"; perm 0,
 -- the canonical labeling, always is), theta moved into (-pi, pi] (the feature range of
@@ -13,3 +17,21 @@ SELECT grasp_id::BIGINT AS grasp_id, perm::TINYINT AS perm, c1::INTEGER AS c1, c
 FROM labelings
 WHERE part_id = $part_id AND (perm = 0 OR (len12 * (1 + $eps_d) >= len23 AND len23 * (1 + $eps_d) >= len31))
 ORDER BY grasp_id, perm;
+
+-- name: solve_best
+-- A part's best stored grasps (canonical labeling), for designs of a single part.
+SELECT grasp_id, perm, c1, c2, c3, quality, gamma1, gamma2, d, phi1, phi2, phi3, theta1, theta2, theta3
+FROM labelings
+WHERE part_id = $part_id AND perm = 0
+ORDER BY quality DESC, grasp_id
+LIMIT $n;
+
+-- name: solve_generations
+-- The generation of each solved part (on the catalog): a solve refuses to store designs of
+-- parts that changed while it ran.
+SELECT part_id, generation FROM parts WHERE list_contains($part_ids::BIGINT[], part_id) ORDER BY part_id;
+
+-- name: search_rule_view
+-- The labelings of {view} that some allowed template can build: {rule} is the predicate
+-- store/rules.py builds from the templates' constants on the stored feature columns.
+SELECT * FROM ({view}) AS lab WHERE {rule}
