@@ -37,8 +37,8 @@ import numpy as np
 
 from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.fingers import (NECK_SEAT, build_finger, flange_bolts_covered, flange_phase_for, pad_disc,
-                                      palm_hull, palm_plate, slide_body, to_manifold)
+from gripdesign.engine.fingers import NECK_SEAT, build_finger, pad_disc, slide_body, to_manifold
+from gripdesign.engine.palm import flange_bolts_covered, flange_phase_for, palm_hull, palm_plate
 from gripdesign.engine.forces import balance
 from gripdesign.engine.pose import GripperPose, PoseSearch, pose_search, seat_parts
 
@@ -70,7 +70,7 @@ class GripperBuild:
     slides: list = field(default_factory=list)
     search: dict = field(default_factory=dict)
     complete: bool = True  # False: built with report=False (figures that decide nothing left out)
-    flange_phase: float = math.pi / 4  # rad: azimuth of the palm's first flange bolt (engine.fingers.palm_plate)
+    flange_phase: float = math.pi / 4  # rad: azimuth of the palm's first flange bolt (engine.palm.palm_plate)
 
     @property
     def closure(self) -> np.ndarray:
@@ -377,7 +377,7 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
 def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
                   posed: list | None = None) -> dict:
     """The checks that need the solids (docs/gripper.md; rules in engine.collide), each a
-    dict with "ok"; palm_hull: the palm's convex hull (engine.fingers.palm_hull) or None;
+    dict with "ok"; palm_hull: the palm's convex hull (engine.palm.palm_hull) or None;
     posed: per posed part (its convex hull's vertices (h,3), its collide.Triangles), gripper
     frame, for engine.collide's separating-plane prefilter; report=False leaves out the
     figures that decide nothing."""

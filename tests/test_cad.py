@@ -18,7 +18,8 @@ from scipy.spatial import ConvexHull
 
 from export_cases import cylinder, design_of, moved, prism, sphere
 from gripdesign.engine import cad
-from gripdesign.engine.fingers import centric_body, palm_csg, palm_plate, to_manifold
+from gripdesign.engine.fingers import to_manifold
+from gripdesign.engine.palm import centric_body, palm_csg, palm_plate
 from gripdesign.workflows.writers import build_gripper, cad_document
 from gripdesign.store.templates import load_template
 

@@ -4,7 +4,7 @@
   says "apart", the exact manifold3d boolean finds no overlap and min_gap at least its bound;
   checked on random, adversarial and near-touching poses of convex pieces against convex and
   concave parts.
-- engine.fingers.palm_hull against the hull of the drilled palm plate.
+- engine.palm.palm_hull against the hull of the drilled palm plate.
 - engine.buildable.judge with every prefilter on against judge with every one off (each
   overlap decided by its boolean), on every checked design of a test project, both templates:
   the same verdicts, and with report=True the same check figures.
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from small_family import CONTACTS, write_family
-from gripdesign.engine import collide, fingers
+from gripdesign.engine import collide, fingers, palm
 from gripdesign.engine.buildable import judge
 from gripdesign.engine.gripper import build_gripper
 from gripdesign.store.catalog import Project
@@ -159,8 +159,8 @@ def test_palm_hull_is_the_hull_of_the_drilled_plate(size):
     rim = dataclasses.replace(spec, palm=dataclasses.replace(spec.palm, flange_pcd=2 * spec.palm.radius))
     cases += [(rim, _slides(rng, rim), 0.3)]
     for s, slides, phase in cases:
-        fast = fingers.palm_hull(s, slides=slides, flange_phase=phase)
-        slow = fingers.palm_plate(s, slides=slides, flange_phase=phase).hull()
+        fast = palm.palm_hull(s, slides=slides, flange_phase=phase)
+        slow = palm.palm_plate(s, slides=slides, flange_phase=phase).hull()
         assert fast.volume() == pytest.approx(slow.volume(), rel=1e-9, abs=1e-6)
         np.testing.assert_allclose(np.asarray(fast.bounding_box()), np.asarray(slow.bounding_box()), atol=1e-9)
         assert (fast ^ slow).volume() == pytest.approx(slow.volume(), rel=1e-9)
@@ -192,7 +192,7 @@ def slow_collide(monkeypatch):
         monkeypatch.setattr(collide, "convex_apart", lambda a, b: False)
         monkeypatch.setattr("gripdesign.engine.gripper.palm_hull",
                             lambda spec, openings=None, slides=None, flange_phase=math.pi / 4:
-                            fingers.palm_plate(spec, openings, slides, flange_phase).hull())
+                            palm.palm_plate(spec, openings, slides, flange_phase).hull())
     return off
 
 

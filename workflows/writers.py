@@ -40,7 +40,8 @@ from gripdesign.engine import collide
 from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES
-from gripdesign.engine.fingers import body_radius, centric_body, palm_csg, to_arrays
+from gripdesign.engine.fingers import to_arrays
+from gripdesign.engine.palm import body_radius, centric_body, palm_csg
 from gripdesign.engine.gripper import GripperBuild, build_gripper, failed_checks
 from gripdesign.engine.render import render
 
