@@ -457,6 +457,13 @@ PyDoc_STRVAR(pair_scan_q_doc, "pair_scan_q(i, j, rt, ut, lim, tq, ok): ok[k] (k 
                               "(tq = q (1 - 1e-9); engine.quality, \"Pruning by the bound\").");
 static PyObject *py_pair_scan_q(PyObject *self, PyObject *args) { return scan_call(args, 1); }
 
+/* Release what an entry point holds and return result (NULL: the error already set). */
+static PyObject *released(Held *h, PyObject *result)
+{
+    release(h);
+    return result;
+}
+
 /* The arrays of _geometry, _pev_one, _e3_one, triplet_q, _poly_poly (those given), checked. */
 static int hold_piece(Held *h, Parts *P, PyObject *trio, PyObject *ru, PyObject *fv, PyObject *ft, PyObject *ck,
                       PyObject *s3o, PyObject *sso, Py_ssize_t min_tri, double **s3, double **ss, int64_t **tri)
@@ -489,54 +496,34 @@ fail:
 PyDoc_STRVAR(pev_one_doc, "_pev_one(tri, ru, fv, ft, ck, cos_a, s3, cc, ke, kv) -> v of that polygon + edge + vertex "
                           "candidate (inf: no facet); needs _geometry first.");
 
-static PyObject *py_pev_one(PyObject *self, PyObject *args)
-{
-    PyObject *trio, *ru, *fv, *ft, *ck, *s3o;
-    double cos_a, *s3 = NULL, out;
-    long long cc, ke, kv;
-    Held h = {.n = 0};
-    Parts P;
-    int64_t *tri = NULL;
-    if (!PyArg_ParseTuple(args, "OOOOOdOLLL:_pev_one", &trio, &ru, &fv, &ft, &ck, &cos_a, &s3o, &cc, &ke, &kv)
-        || hold_piece(&h, &P, trio, ru, fv, ft, ck, s3o, NULL, 3, &s3, NULL, &tri) < 0)
-        goto fail;
-    if (!(0 <= cc && cc < 6 && 0 <= ke && ke < P.s && 0 <= kv && kv < P.s)) {
-        PyErr_SetString(PyExc_ValueError, "_pev_one needs 0 <= cc < 6 and 0 <= ke, kv < s");
-        goto fail;
-    }
-    out = kernel_for(&P)->pev_one(tri, &P, cos_a, s3, (int)cc, ke, kv);
-    release(&h);
-    return PyFloat_FromDouble(out);
-fail:
-    release(&h);
-    return NULL;
-}
-
 PyDoc_STRVAR(e3_one_doc, "_e3_one(tri, ru, fv, ft, ck, s3, ss, e0, e1, e2) -> v of that edge + edge + edge "
                          "candidate (inf: no facet); needs _geometry first.");
 
-static PyObject *py_e3_one(PyObject *self, PyObject *args)
+/* _pev_one (e3 = 0) and _e3_one (e3 = 1): the v of one candidate, its indices (a, b, c) checked. */
+static PyObject *candidate_call(PyObject *args, int e3)
 {
-    PyObject *trio, *ru, *fv, *ft, *ck, *s3o, *sso;
-    double *s3 = NULL, *ss = NULL, out;
-    long long e0, e1, e2;
+    PyObject *trio, *ru, *fv, *ft, *ck, *s3o, *sso = NULL;
+    double cos_a = 0.0, *s3 = NULL, *ss = NULL;
+    long long a, b, c;
     Held h = {.n = 0};
     Parts P;
     int64_t *tri = NULL;
-    if (!PyArg_ParseTuple(args, "OOOOOOOLLL:_e3_one", &trio, &ru, &fv, &ft, &ck, &s3o, &sso, &e0, &e1, &e2)
-        || hold_piece(&h, &P, trio, ru, fv, ft, ck, s3o, sso, 3, &s3, &ss, &tri) < 0)
-        goto fail;
-    if (!(0 <= e0 && e0 < P.s && 0 <= e1 && e1 < P.s && 0 <= e2 && e2 < P.s)) {
-        PyErr_SetString(PyExc_ValueError, "_e3_one needs 0 <= e0, e1, e2 < s");
-        goto fail;
+    int parsed = e3 ? PyArg_ParseTuple(args, "OOOOOOOLLL:_e3_one", &trio, &ru, &fv, &ft, &ck, &s3o, &sso, &a, &b, &c)
+                    : PyArg_ParseTuple(args, "OOOOOdOLLL:_pev_one", &trio, &ru, &fv, &ft, &ck, &cos_a, &s3o, &a, &b,
+                                       &c);
+    if (!parsed || hold_piece(&h, &P, trio, ru, fv, ft, ck, s3o, sso, 3, &s3, e3 ? &ss : NULL, &tri) < 0)
+        return released(&h, NULL);
+    if (!(0 <= a && a < (e3 ? P.s : 6) && 0 <= b && b < P.s && 0 <= c && c < P.s)) {
+        PyErr_SetString(PyExc_ValueError, e3 ? "_e3_one needs 0 <= e0, e1, e2 < s"
+                                             : "_pev_one needs 0 <= cc < 6 and 0 <= ke, kv < s");
+        return released(&h, NULL);
     }
-    out = kernel_for(&P)->e3_one(tri, &P, s3, ss, e0, e1, e2);
-    release(&h);
-    return PyFloat_FromDouble(out);
-fail:
-    release(&h);
-    return NULL;
+    return released(&h, PyFloat_FromDouble(e3 ? kernel_for(&P)->e3_one(tri, &P, s3, ss, a, b, c)
+                                              : kernel_for(&P)->pev_one(tri, &P, cos_a, s3, (int)a, b, c)));
 }
+
+static PyObject *py_pev_one(PyObject *self, PyObject *args) { return candidate_call(args, 0); }
+static PyObject *py_e3_one(PyObject *self, PyObject *args) { return candidate_call(args, 1); }
 
 PyDoc_STRVAR(triplet_q_doc, "triplet_q(tri, ru, fv, ft, ck, cos_a, stop, s3, ss, hinted) -> the candidate loop's "
                             "minimum down to stop (hinted: remembered candidates in tri first).");

@@ -36,6 +36,29 @@ static inline Limits scan_limits(double sin_a, Span span)
     return lim;
 }
 
+/* Contact k against the pair (i, j) of a pair scan (rx, ry, rz: the rows of rt; d = r_j - r_i):
+   e = r_k - r_i, the triangle's normal N = d x e, and the squared edge lengths l2 = |e|^2 and
+   l3 = |r_k - r_j|^2, in the scans' order of operations. */
+typedef struct {
+    double e0, e1, e2, n0, n1, n2, l2, l3;
+} Third;
+
+static inline Third third_contact(const double *restrict rx, const double *restrict ry, const double *restrict rz,
+                                  int64_t i, int64_t j, int64_t k, double d0, double d1, double d2)
+{
+    Third t;
+    double f0 = rx[k] - rx[j], f1 = ry[k] - ry[j], f2 = rz[k] - rz[j];
+    t.e0 = rx[k] - rx[i];
+    t.e1 = ry[k] - ry[i];
+    t.e2 = rz[k] - rz[i];
+    t.n0 = d1 * t.e2 - d2 * t.e1;
+    t.n1 = d2 * t.e0 - d0 * t.e2;
+    t.n2 = d0 * t.e1 - d1 * t.e0;
+    t.l2 = t.e0 * t.e0 + t.e1 * t.e1 + t.e2 * t.e2;
+    t.l3 = f0 * f0 + f1 * f1 + f2 * f2;
+    return t;
+}
+
 /* ok[k] (k > j): (i, j, k) passes a looser, branch-free (vectorised) copy of prefilter's normal,
    collinearity and gripper-limit tests. rt, ut: (3, n) r and u. The normal test
    |u . N| <= sin(alpha) |N| (N = d x e) gets the slack 1e-13 |d| |e|, far above the rounding of
@@ -52,15 +75,12 @@ static void pair_scan(int64_t i, int64_t j, const double *restrict rt, const dou
     double cj0 = uj1 * d2 - uj2 * d1, cj1 = uj2 * d0 - uj0 * d2, cj2 = uj0 * d1 - uj1 * d0;
     double l1 = d0 * d0 + d1 * d1 + d2 * d2;
     for (int64_t k = j + 1; k < n; k++) {
-        double e0 = rx[k] - rx[i], e1 = ry[k] - ry[i], e2 = rz[k] - rz[i];
-        double f0 = rx[k] - rx[j], f1 = ry[k] - ry[j], f2 = rz[k] - rz[j];
-        double n0 = d1 * e2 - d2 * e1, n1 = d2 * e0 - d0 * e2, n2 = d0 * e1 - d1 * e0;
-        double nn = n0 * n0 + n1 * n1 + n2 * n2;
-        double si = e0 * ci0 + e1 * ci1 + e2 * ci2;
-        double sj = e0 * cj0 + e1 * cj1 + e2 * cj2;
-        double sk = ux[k] * n0 + uy[k] * n1 + uz[k] * n2;
-        double l2 = e0 * e0 + e1 * e1 + e2 * e2;
-        double l3 = f0 * f0 + f1 * f1 + f2 * f2;
+        Third t = third_contact(rx, ry, rz, i, j, k, d0, d1, d2);
+        double l2 = t.l2, l3 = t.l3;
+        double nn = t.n0 * t.n0 + t.n1 * t.n1 + t.n2 * t.n2;
+        double si = t.e0 * ci0 + t.e1 * ci1 + t.e2 * ci2;
+        double sj = t.e0 * cj0 + t.e1 * cj1 + t.e2 * cj2;
+        double sk = ux[k] * t.n0 + uy[k] * t.n1 + uz[k] * t.n2;
         double worst = fmax2(fabs(si), fmax2(fabs(sj), fabs(sk)));
         double nl = sqrt(nn);
         double de = sqrt(l1 * l2);
@@ -244,11 +264,8 @@ static void pair_scan_q(int64_t i, int64_t j, const double *restrict rt, const d
     double tk = tq * sqrt(l1);
     double ui0 = ux[i], ui1 = uy[i], ui2 = uz[i], uj0 = ux[j], uj1 = uy[j], uj2 = uz[j];
     for (int64_t k = j + 1; k < n; k++) {
-        double e0 = rx[k] - rx[i], e1 = ry[k] - ry[i], e2 = rz[k] - rz[i];
-        double f0 = rx[k] - rx[j], f1 = ry[k] - ry[j], f2 = rz[k] - rz[j];
-        double n0 = d1 * e2 - d2 * e1, n1 = d2 * e0 - d0 * e2, n2 = d0 * e1 - d1 * e0;
-        double l2 = e0 * e0 + e1 * e1 + e2 * e2;
-        double l3 = f0 * f0 + f1 * f1 + f2 * f2;
+        Third t = third_contact(rx, ry, rz, i, j, k, d0, d1, d2);
+        double n0 = t.n0, n1 = t.n1, n2 = t.n2, l2 = t.l2, l3 = t.l3;
         double nl = sqrt(n0 * n0 + n1 * n1 + n2 * n2);
         double de = sqrt(l1 * l2);
         double slack = 1e-13 * de;
