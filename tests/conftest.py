@@ -133,6 +133,16 @@ def write_part():
 
 
 @pytest.fixture(scope="session")
+def cube_parts(tmp_path_factory) -> dict[str, Path]:
+    """Binary STL files of the 20 mm cube (bad_inputs.make_corpus.cube_files): ``cube``, ``cube2``
+    (2 % larger), ``brick`` (1.7 x, half as tall) and ``big`` (1.5 x); read them, never write them."""
+    from bad_inputs.make_corpus import cube_files
+
+    specs = (("cube", 1.0, 1.0), ("cube2", 1.02, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0))
+    return cube_files(tmp_path_factory.mktemp("cube-parts"), specs)
+
+
+@pytest.fixture(scope="session")
 def part_files(tmp_path_factory, icosphere_mesh, box_mesh, bottle_mesh) -> dict[str, Path]:
     """Binary STL files of the sphere, box and bottle meshes (read them, never write them)."""
     d = tmp_path_factory.mktemp("parts")

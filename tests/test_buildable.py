@@ -20,11 +20,11 @@ import trimesh
 from buildable_checks import assert_solve_and_export_agree, cli, fully_checked_copy
 from cli_checks import error_line, ok
 from small_family import CONTACTS, NAMES, write_family
+from store_checks import project_with
 from gripdesign.engine.buildable import judge
 from gripdesign.workflows import buildable
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import load_design
-from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template
 
@@ -36,10 +36,7 @@ CUT_TOL_MM3 = 0.05  # a finger may overlap a posed part by this much (float32 ST
 def family(tmp_path_factory):
     """(project path, solve summary) of the family at CONTACTS contacts, default settings."""
     root = tmp_path_factory.mktemp("family")
-    proj = root / "proj"
-    Project.init(proj).close()
-    for path in write_family(root / "parts"):
-        add_part(proj, AddRequest(file=path, contacts=CONTACTS))
+    proj = project_with(root, write_family(root / "parts"), CONTACTS)
     return proj, solve(proj, SolveRequest())
 
 

@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 
 from small_family import CONTACTS, write_family
+from store_checks import project_with
 from gripdesign.engine import collide, fingers, palm
 from gripdesign.engine.buildable import judge
 from gripdesign.engine.gripper import build_gripper
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import load_design
-from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template, template_series
 
@@ -170,10 +170,7 @@ def test_palm_hull_is_the_hull_of_the_drilled_plate(size):
 def family_designs(tmp_path_factory):
     """(designs, meshes by design, settings) of the small family's solve (all designs)."""
     root = tmp_path_factory.mktemp("prefilter")
-    proj = root / "proj"
-    Project.init(proj).close()
-    for path in write_family(root / "parts"):
-        add_part(proj, AddRequest(file=path, contacts=CONTACTS))
+    proj = project_with(root, write_family(root / "parts"), CONTACTS)
     summary = solve(proj, SolveRequest())
     out = []
     with Project.open(proj, read_only=True) as pr:

@@ -18,28 +18,18 @@ import json
 
 import pytest
 from bad_inputs import procs
-from bad_inputs.make_corpus import cube_files
 
+from store_checks import project_with
 from gripdesign.store.catalog import Project
 from gripdesign.workflows.check import check_project
-from gripdesign.workflows.parts import AddRequest, add_part
 
 N = 40  # contacts per part: each process runs for a second or two
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory) -> dict:
-    specs = (("cube", 1.0, 1.0), ("brick", 1.7, 0.5), ("big", 1.5, 1.0))
-    return cube_files(tmp_path_factory.mktemp("conc-parts"), specs)
-
-
 @pytest.fixture
-def stocked(tmp_path, files):
+def stocked(tmp_path, cube_parts):
     """A project holding 'cube' (added in-process)."""
-    pr = Project.init(tmp_path / "proj")
-    pr.close()
-    add_part(pr.path, AddRequest(file=files["cube"], contacts=N))
-    return pr.path
+    return project_with(tmp_path, [cube_parts["cube"]], N)
 
 
 def _snapshot(project) -> tuple:
@@ -52,12 +42,12 @@ def _snapshot(project) -> tuple:
     return names, counts
 
 
-def test_simultaneous_add_parts_all_end_well(stocked, files):
+def test_simultaneous_add_parts_all_end_well(stocked, cube_parts):
     runs = {  # started together; "brick" is claimed by two files
-        "brick": ("add-part", files["brick"], "--name", "brick"),
-        "brick-again": ("add-part", files["brick"], "--name", "brick"),  # identical: stored or reused
-        "big": ("add-part", files["big"], "--name", "big"),
-        "big-as-brick": ("add-part", files["big"], "--name", "brick"),  # the name may be taken: refused
+        "brick": ("add-part", cube_parts["brick"], "--name", "brick"),
+        "brick-again": ("add-part", cube_parts["brick"], "--name", "brick"),  # identical: stored or reused
+        "big": ("add-part", cube_parts["big"], "--name", "big"),
+        "big-as-brick": ("add-part", cube_parts["big"], "--name", "brick"),  # the name may be taken: refused
     }
     started = {k: procs.start(*a, "-p", stocked, "--contacts", N, "--json") for k, a in runs.items()}
     done = {k: procs.finish(p) for k, p in started.items()}
@@ -73,7 +63,7 @@ def test_simultaneous_add_parts_all_end_well(stocked, files):
     assert done["big"][0] == 0  # a distinct part
     with Project.open(stocked, read_only=True) as pr:
         brick = pr.part("brick")
-    if brick["source"] == str(files["brick"]):  # one of the identical pair won: the other reused it
+    if brick["source"] == str(cube_parts["brick"]):  # one of the identical pair won: the other reused it
         assert done["brick"][0] == done["brick-again"][0] == 0 and done["big-as-brick"][0] == 2
         assert sorted(json.loads(done[k][1])["reused"] for k in ("brick", "brick-again")) == [False, True]
     else:  # the other file took the name first: both brick.stl runs are refused, nothing replaced silently
@@ -83,11 +73,11 @@ def test_simultaneous_add_parts_all_end_well(stocked, files):
     assert check_project(stocked)["ok"]
 
 
-def test_lock_wait_busy_and_consistent_readers(stocked, files, tmp_path):
+def test_lock_wait_busy_and_consistent_readers(stocked, cube_parts, tmp_path):
     before = _snapshot(stocked)
     # 1. a writer pauses under the lock after staging its first file
     paused, resume = tmp_path / "paused", tmp_path / "resume"
-    w1 = procs.start("add-part", files["brick"], "-p", stocked, "--contacts", N,
+    w1 = procs.start("add-part", cube_parts["brick"], "-p", stocked, "--contacts", N,
                      TEST_PAUSE="shards", TEST_PAUSE_FILE=paused,
                      TEST_RESUME_FILE=resume)
     procs.wait_for(paused, w1)
@@ -96,13 +86,13 @@ def test_lock_wait_busy_and_consistent_readers(stocked, files, tmp_path):
     r = procs.run("parts", "-p", stocked, "--json")
     assert r.returncode == 0 and [p["name"] for p in json.loads(r.stdout)["parts"]] == ["cube"]
     # 3. a writer that may wait only a second is refused: project busy
-    r = procs.run("add-part", files["big"], "-p", stocked, "--contacts", N, GRIPDESIGN_LOCK_WAIT="1")
+    r = procs.run("add-part", cube_parts["big"], "-p", stocked, "--contacts", N, GRIPDESIGN_LOCK_WAIT="1")
     lines = r.stderr.splitlines()
     assert r.returncode == 2 and lines[-1].startswith("error: ") and "project busy" in lines[-1], r.stderr
     assert all(ln.startswith("waiting for") for ln in lines[:-1]) and "Traceback" not in r.stderr
     # 4. a patient writer says it waits, and goes on once the first one is done
     err2 = tmp_path / "w2.err"
-    w2 = procs.start("add-part", files["big"], "-p", stocked, "--contacts", N, stderr=err2)
+    w2 = procs.start("add-part", cube_parts["big"], "-p", stocked, "--contacts", N, stderr=err2)
     procs.wait_for_text(err2, "waiting for another gripdesign process to finish writing", w2)
     resume.write_text("go")
     assert procs.finish(w1)[0] == 0
@@ -111,7 +101,7 @@ def test_lock_wait_busy_and_consistent_readers(stocked, files, tmp_path):
     assert _snapshot(stocked)[0] == ["cube", "brick", "big"]
     # 5. a reader arriving while a writer holds the catalog in its commit waits, then sees the new state
     paused2, resume2 = tmp_path / "paused2", tmp_path / "resume2"
-    w3 = procs.start("add-part", files["brick"], "-p", stocked, "--contacts", N + 5, "--name", "late",
+    w3 = procs.start("add-part", cube_parts["brick"], "-p", stocked, "--contacts", N + 5, "--name", "late",
                      TEST_PAUSE="commit", TEST_PAUSE_FILE=paused2,
                      TEST_RESUME_FILE=resume2)
     procs.wait_for(paused2, w3)

@@ -17,13 +17,12 @@ import pytest
 
 from buildable_checks import fully_checked_copy
 from small_family import CONTACTS, ROUND_NAMES, write_family
+from store_checks import project_with
 from gripdesign.engine.buildable import cone_bound
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.engine.pose import pose_search
 from gripdesign.store import rules
 from gripdesign.workflows import buildable
-from gripdesign.store.catalog import Project
-from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.store.settings import parse_settings
 from gripdesign.workflows.solve import SolveRequest, solve
 
@@ -34,10 +33,7 @@ MU = 0.6
 def round_family(tmp_path_factory):
     """(project, fully checked summary) of ROUND_NAMES at CONTACTS contacts, default settings."""
     root = tmp_path_factory.mktemp("round")
-    proj = root / "proj"
-    Project.init(proj).close()
-    for path in write_family(root / "parts", ROUND_NAMES):
-        add_part(proj, AddRequest(file=path, contacts=CONTACTS))
+    proj = project_with(root, write_family(root / "parts", ROUND_NAMES), CONTACTS)
     return fully_checked_copy(proj, root / "checked")
 
 

@@ -20,33 +20,23 @@ import time
 
 import pytest
 from bad_inputs import procs
-from bad_inputs.make_corpus import cube_files
 
+from store_checks import project_with
 from gripdesign.store.catalog import Project
 from gripdesign.workflows.check import check_project
-from gripdesign.workflows.parts import AddRequest, add_part
 from gripdesign.store.search import TMP_DIR
 
 N = 40  # contacts per part
 
 
-@pytest.fixture(scope="module")
-def files(tmp_path_factory) -> dict:
-    specs = (("cube", 1.0, 1.0), ("cube2", 1.02, 1.0), ("brick", 1.7, 0.5))
-    return cube_files(tmp_path_factory.mktemp("snap-parts"), specs)
-
-
 @pytest.fixture
-def solved(tmp_path, files):
-    """A project holding cube and cube2 (added in-process: this also compiles the kernel for the
-    children), solved once by a real process; returns (project, that solve's designs JSON)."""
-    pr = Project.init(tmp_path / "proj")
-    pr.close()
-    for name in ("cube", "cube2"):
-        add_part(pr.path, AddRequest(file=files[name], contacts=N))
-    r = procs.run("solve", "-p", pr.path, "--json")
+def solved(tmp_path, cube_parts):
+    """A project holding cube and cube2 (added in-process), solved once by a real process; returns
+    (project, that solve's designs JSON)."""
+    proj = project_with(tmp_path, [cube_parts["cube"], cube_parts["cube2"]], N)
+    r = procs.run("solve", "-p", proj, "--json")
     assert r.returncode == 0, r.stderr
-    return pr.path, _designs(pr.path)
+    return proj, _designs(proj)
 
 
 def _designs(project) -> dict:
@@ -55,7 +45,7 @@ def _designs(project) -> dict:
     return json.loads(r.stdout)
 
 
-def test_replacing_a_solved_part_mid_search_neither_blocks_nor_breaks_the_solve(solved, files, tmp_path):
+def test_replacing_a_solved_part_mid_search_neither_blocks_nor_breaks_the_solve(solved, cube_parts, tmp_path):
     project, before = solved
     with Project.open(project, read_only=True) as pr:
         old = pr.part("cube2")
@@ -63,7 +53,7 @@ def test_replacing_a_solved_part_mid_search_neither_blocks_nor_breaks_the_solve(
     solver = procs.start("solve", "-p", project, "--json", TEST_PAUSE="search",
                          TEST_PAUSE_FILE=paused, TEST_RESUME_FILE=resume)
     procs.wait_for(paused, solver)
-    r = procs.run("add-part", files["brick"], "-p", project, "--contacts", N, "--name", "cube2", "--replace",
+    r = procs.run("add-part", cube_parts["brick"], "-p", project, "--contacts", N, "--name", "cube2", "--replace",
                   GRIPDESIGN_LOCK_WAIT="2")
     assert r.returncode == 0 and "waiting for" not in r.stderr, r.stderr
     assert not (project / old["labels_file"]).exists()  # the replaced shard is gone from the project
