@@ -84,7 +84,9 @@ class DesignInputs:
 
     names: part names; points, normals: (m,3,3) part frames, mm; verts: m (nv,3) mesh
     vertices; coms: (m,3) centres of mass, part frames; loads: (m,) N each part's required
-    load (force balance); solids: the parts as Manifolds (made on first use)."""
+    load (force balance); solids: the parts as Manifolds (made on first use). shared: {(part
+    name, what): value} the per-part arrays and solids (hulls, triangles, Manifolds) of the
+    designs a solve judges in turn, computed once for all of them (same meshes, same values)."""
 
     names: list
     points: np.ndarray
@@ -96,10 +98,12 @@ class DesignInputs:
     _solids: list | None = None
     _hulls: list | None = None
     _tris: list | None = None
+    shared: dict | None = None
 
     @classmethod
-    def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
-        """From a DesignRecord and {part name: PartMesh}; loads: {part name: N} (default 0)."""
+    def of(cls, design, meshes: dict, loads: dict | None = None, shared: dict | None = None) -> "DesignInputs":
+        """From a DesignRecord and {part name: PartMesh}; loads: {part name: N} (default 0);
+        shared: a dict kept across designs on the same meshes (see the class docstring)."""
         names = [pg.part for pg in design.parts]
         missing = [n for n in names if n not in meshes]
         if missing:
@@ -109,7 +113,16 @@ class DesignInputs:
                    verts=[np.asarray(meshes[n].vertices, dtype=np.float64) for n in names],
                    faces=[np.asarray(meshes[n].faces) for n in names],
                    coms=np.stack([np.asarray(meshes[n].com, dtype=np.float64) for n in names]),
-                   loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]))
+                   loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]), shared=shared)
+
+    def _per_part(self, what: str, make) -> list:
+        """[make(i) for each part i], through `shared` when given."""
+        if self.shared is None:
+            return [make(i) for i in range(len(self.names))]
+        for i, n in enumerate(self.names):
+            if (n, what) not in self.shared:
+                self.shared[(n, what)] = make(i)
+        return [self.shared[(n, what)] for n in self.names]
 
     @property
     def hull_points(self) -> list:
@@ -118,20 +131,20 @@ class DesignInputs:
         if self._hulls is None:
             from scipy.spatial import ConvexHull
 
-            self._hulls = [v[np.sort(ConvexHull(v).vertices)] for v in self.verts]
+            self._hulls = self._per_part("hull", lambda i: self.verts[i][np.sort(ConvexHull(self.verts[i]).vertices)])
         return self._hulls
 
     @property
     def triangles(self) -> list:
         """m (T,3,3) each part's mesh triangles, part frames, mm."""
         if self._tris is None:
-            self._tris = [v[f] for v, f in zip(self.verts, self.faces)]
+            self._tris = self._per_part("triangles", lambda i: self.verts[i][self.faces[i]])
         return self._tris
 
     @property
     def solids(self) -> list:
         if self._solids is None:
-            self._solids = [to_manifold(v, f, n) for v, f, n in zip(self.verts, self.faces, self.names)]
+            self._solids = self._per_part("solid", lambda i: to_manifold(self.verts[i], self.faces[i], self.names[i]))
         return self._solids
 
     def search(self, spec, mu: float) -> PoseSearch:
@@ -193,10 +206,9 @@ def run_trials(spec, search: PoseSearch, inputs: DesignInputs, mu: float, max_tr
     """The staged checks of the candidate poses in turn (module docstring): at most
     max_tries candidates, and at most max_builds of them built (None: no cap); report=False
     leaves out the figures that decide no check (engine.collide)."""
-    poses = search.poses(spec.floor_z, min_contact_z(spec), limit=max_tries)
     trials = []
-    for i, pose in enumerate(poses):
-        trial = _trial(spec, i, pose, inputs, mu, report)
+    for i in range(min(len(search.rows), max_tries)):  # each pose assembled only when tried
+        trial = _trial(spec, i, search.pose(i, spec.floor_z, min_contact_z(spec)), inputs, mu, report)
         trials.append(trial)
         if trial.passed or (max_builds is not None and sum(t.build is not None for t in trials) >= max_builds):
             break

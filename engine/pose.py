@@ -412,9 +412,14 @@ class PoseSearch:
     def poses(self, min_part_z: float, min_contact_z: float, limit: int | None = None) -> list[GripperPose]:
         """The candidate GripperPoses (at most limit), placed so that no part vertex lies below
         min_part_z and no contact below min_contact_z (gripper frame, mm)."""
-        args = (self.rot, self.trans, self.normals, self.tri_pts, self.tri_verts, self.alpha, self.phase, self.free,
-                min_part_z, min_contact_z)
-        return [_assemble(side, x, perm, *args) for side, x, perm, _ in self.rows[:limit]]
+        return [self.pose(i, min_part_z, min_contact_z) for i in range(len(self.rows[:limit]))]
+
+    def pose(self, i: int, min_part_z: float, min_contact_z: float) -> GripperPose:
+        """The i-th candidate of poses(...) alone (a caller that stops at the first pose that
+        passes assembles no other)."""
+        side, x, perm, _ = self.rows[i]
+        return _assemble(side, x, perm, self.rot, self.trans, self.normals, self.tri_pts, self.tri_verts, self.alpha,
+                         self.phase, self.free, min_part_z, min_contact_z)
 
 
 def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,

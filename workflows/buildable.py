@@ -41,20 +41,25 @@ def part_loads(settings, rows: list[dict]) -> dict:
 
 
 def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, templates: list[str] | None = None,
-                    size: str | None = None, first_pass: bool = False, report: bool = True) -> list[Judgement]:
+                    size: str | None = None, first_pass: bool = False, report: bool = True,
+                    shared: dict | None = None) -> list[Judgement]:
     """The judgements of the project's templates (or `templates`) on one design, in order.
 
     size: try only this size of each template (export --size); first_pass: stop at the first
     template that builds the design (export without --template); report=False: solve's
-    verdict-only checks (engine.buildable.judge)."""
+    verdict-only checks (engine.buildable.judge); shared: kept across the designs of one solve
+    (the parts' hulls, triangles and solids: engine.gripper.DesignInputs)."""
     from gripdesign.store.templates import project_templates, template_series
 
     names = templates or project_templates(settings, origin)
-    inputs = DesignInputs.of(design, meshes, loads)
+    cache = {} if shared is None else shared
+    inputs = DesignInputs.of(design, meshes, loads, shared)
     out = []
     for name in names:
-        series = template_series(settings, name, size, origin)
-        out.append(judge(design, meshes, series, settings.grasp.mu, inputs=inputs, report=report))
+        key = ("template series", name, size)  # the same for every design of a solve
+        if key not in cache:
+            cache[key] = template_series(settings, name, size, origin)
+        out.append(judge(design, meshes, cache[key], settings.grasp.mu, inputs=inputs, report=report))
         if first_pass and out[-1].verdict.passed:
             break
     return out
@@ -96,14 +101,14 @@ def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, setting
     top = CHECK_TOP if top is None else top
     wanted = BUILDABLE_WANTED if wanted is None else wanted
     complete = [d for d in ranked if len(d.covered) == n_parts][:top]
-    out, found = {}, 0
+    out, found, shared = {}, 0, {}
     for i, d in enumerate(complete, start=1):
         if found >= wanted:
             break
         rec = record_of(d, names, i)
         by_name = {names[p]: meshes[p] for p in d.searched}
         out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin,
-                                                                   report=False)]
+                                                                   report=False, shared=shared)]
         found += any(v["passed"] for v in out[id(d)])
         if tick:
             tick("buildable", i, len(complete))
