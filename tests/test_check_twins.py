@@ -1,0 +1,70 @@
+"""Slow, obviously-right twins of the fast paths in the buildability checks (docs/gripper.md,
+"Performance"): each fast path must give the same bits, or the same verdict, as its twin.
+
+- engine.pose.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
+  pose search's options, on the pose search's own objectives and on objectives with
+  plateaus (ties in the simplex ordering);
+- the whole pose search with scipy's polish instead, on random designs of 1 to 6 parts, for
+  120-deg jaws and for free directions: the same candidate rows, bit for bit.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from gripdesign.engine import pose as pose_mod
+
+OPTIONS = {"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000}
+
+
+def _scipy_polish(func, x0):
+    return minimize(func, x0, method="Nelder-Mead", options=OPTIONS).x
+
+
+def _unit(rng, shape):
+    v = rng.normal(size=shape)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_nelder_mead_is_scipys_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(25):
+        m = int(rng.integers(1, 7))
+        inward = _unit(rng, (m, 3, 3))
+        per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
+        side = int(rng.choice([1, -1]))
+        x0 = np.r_[0.0 if trial % 3 == 0 else rng.uniform(0, 0.8), rng.uniform(0, 6.3), rng.uniform(0, 6.3)]
+        offsets = [float(v) for v in rng.uniform(0, 6.3, 3)]
+        cases = [(lambda y: pose_mod._free_worst(y, side, inward, per_finger)[0], x0[:2]),
+                 (lambda y: pose_mod._objective(y, side, per_finger, offsets), x0),
+                 (lambda y: math.floor(4 * (y[0] - 0.3) ** 2 + 3 * abs(y[1] - 1)), x0[:2]),  # plateaus
+                 (lambda y: round((y[0] - 1) ** 2 + (y[1] + 2) ** 2 + y[2] ** 2, 2), x0),  # ties
+                 (lambda y: 0.0, x0)]  # every vertex ties
+        for func, x in cases:
+            assert pose_mod.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
+    rng = np.random.default_rng(7 + free)
+    runs = []
+    for _ in range(12):
+        m = int(rng.integers(1, 7))
+        base = rng.normal(size=(3, 3)) * 15.0
+        pts = base[None] + rng.normal(size=(m, 3, 3))
+        nrm = _unit(rng, (3, 3))[None] + 0.3 * rng.normal(size=(m, 3, 3))
+        nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+        verts = [np.vstack([p, p[rng.integers(0, 3, 12)] + rng.normal(size=(12, 3))]) for p in pts]
+        runs.append((pts, nrm, verts))
+    fast = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
+    monkeypatch.setattr(pose_mod, "nelder_mead", _scipy_polish)
+    slow = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
+    for a, b in zip(fast, slow):
+        assert len(a.rows) == len(b.rows)
+        for ra, rb in zip(a.rows, b.rows):
+            assert ra[0] == rb[0] and ra[3] == rb[3] and np.asarray(ra[1]).tobytes() == np.asarray(rb[1]).tobytes()
+            assert (ra[2] is None and rb[2] is None) or np.array_equal(ra[2], rb[2])
