@@ -93,6 +93,32 @@ class Convex:
                       (self.verts + shift, self.normals, self.offsets + self.normals @ shift))
 
 
+class Swept:
+    """A bound of a Convex piece swept along the segment from shift a to shift b (3,) mm,
+    hull(piece + a, piece + b), without building that hull (proofs only: it has no solid).
+    The sweep lies in n . x <= d + max(n . a, n . b) for every face plane (n, d) of the piece
+    (each point x + t, t on the segment, and n . t is linear in t), and it is the convex hull
+    of the piece's vertices moved by a and by b, so separation, mesh_separation and
+    convex_apart read it like a Convex: a proof on it is a proof on the sweep. Its planes are
+    a superset of the sweep (looser than the hull's own where the sweep's side faces are new),
+    so a failed proof says nothing and the exact hull is built then."""
+
+    __slots__ = ("verts", "normals", "offsets")
+
+    def __init__(self, piece: Convex, a: np.ndarray, b: np.ndarray):
+        self.verts = np.vstack([piece.verts + a, piece.verts + b])
+        self.normals = piece.normals
+        offsets = piece.offsets + np.maximum(piece.normals @ a, piece.normals @ b)
+        # grown by any rounding excess of its own vertices, as Convex does
+        self.offsets = np.maximum(offsets, (self.verts @ self.normals.T).max(axis=0)) if len(self.verts) else offsets
+
+
+def swept_apart(pieces: list, a: np.ndarray, b: np.ndarray, verts: np.ndarray, tris=None) -> bool:
+    """Whether pieces_apart proves the Convex pieces, each swept from shift a to shift b
+    (Swept), apart from a solid in the hull of verts (tris: its mesh or None)."""
+    return pieces_apart([Swept(p, a, b) for p in pieces], verts, tris) > 0.0
+
+
 class Triangles:
     """A closed part mesh as triangles (T,3,3) mm with each triangle's bounding box (T,3) lo,
     hi and the whole mesh's (3,) lo, hi (computed once per posed part, moved exactly)."""
@@ -260,7 +286,7 @@ def pieces_overlap(pieces: list, part, verts: np.ndarray, whole=None, tris: Tria
 
 def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, travel=None,
                  clearance: float = 0.0, report: bool = True, depth: bool = True, verts: list | None = None,
-                 tris: list | None = None) -> dict:
+                 tris: list | None = None, convex: list | None = None) -> dict:
     """Closed pose: body overlaps must vanish and the body keep `clearance` mm from every
     part. parts: as the fingers see them (each finger closed onto it); travel: (m,) mm, how
     far the finger opens from there to its open pose (None: the closing path is not
@@ -270,10 +296,12 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
     pad overlaps, and the pad depths unless depth (an uncarved pad's check needs them); a gap
     a separating plane proves to keep the clearance is then that plane's lower bound. verts:
     per part points (V,3) whose convex hull holds it (default: its vertices); tris: per part
-    its closed mesh (Triangles, or None) for the pieces no plane separates from that hull."""
+    its closed mesh (Triangles, or None) for the pieces no plane separates from that hull;
+    convex: per finger [Convex] of its pieces (made when None). The closing path is first
+    tried on the Swept bounds of the body pieces, then on their exact hulls."""
     verts = verts or [vertices(p) for p in parts]
     tris = tris or [None] * len(parts)
-    bodies = [[Convex(q) for q in f.pieces[:-1]] for f in fingers]
+    bodies = [c[:-1] for c in convex] if convex else [[Convex(q) for q in f.pieces[:-1]] for f in fingers]
     apart = np.array([[pieces_apart(b, v, t) for b in bodies] for v, t in zip(verts, tris)])  # lower bounds, -inf: unknown
     body = np.array([[0.0 if apart[i, k] > 0.0 else overlap(f.body, p) for k, f in enumerate(fingers)]
                      for i, p in enumerate(parts)])
@@ -284,7 +312,9 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
     path = np.zeros_like(body)
     if travel is not None:
         for i, (p, t) in enumerate(zip(parts, travel)):
-            path[i] = [pieces_overlap(closing_hulls(f, float(t)), p, verts[i], tris=tris[i]) for f in fingers]
+            path[i] = [0.0 if swept_apart(b, np.zeros(3), float(t) * f.opening, verts[i], tris[i]) else
+                       pieces_overlap(closing_hulls(f, float(t)), p, verts[i], tris=tris[i])
+                       for f, b in zip(fingers, bodies)]
     ok = (body <= tol).all() and (path <= tol).all() and (gaps >= clearance - GAP_TOL).all()
     return {"ok": bool(ok), "tolerance_mm3": tol, "clearance_mm": clearance,
             "worst_body_overlap_mm3": float(max(body.max(), path.max())), "body_overlap_mm3": body.tolist(),
@@ -320,6 +350,31 @@ def depth_into(solid, part, centre: np.ndarray, normal: np.ndarray) -> float:
         return 0.0
     verts = np.asarray(cut.to_mesh64().vert_properties)[:, :3]
     return float(max(0.0, ((verts - centre) @ normal).max()))
+
+
+def depth_bound(mesh: Triangles, hull: np.ndarray, centre: np.ndarray, normal: np.ndarray, radius: float,
+                length: float) -> float:
+    """mm: an upper bound of depth_into(probe, part, centre, normal) for a probe inside the
+    cylinder of `radius` mm about the ray from centre (3,) along the unit normal (3,), `length`
+    mm long, and a part with the closed mesh `mesh` and hull vertices hull (V,3); inf when the
+    part reaches that far along the normal.
+
+    The largest height (x - centre) . normal over the part's intersection with the probe is
+    reached on the part's surface inside the probe, or at a point inside the part where it
+    is the probe's own largest height (a linear function's local maximum on a convex set is
+    its maximum), i.e. at `length`, which the part does not reach when every hull vertex is
+    lower. On the surface it is at most the highest vertex of a triangle that meets the
+    cylinder (a triangle misses it when its centroid lies farther from the axis than the
+    radius plus the triangle's largest centroid distance) within the probe's height range."""
+    if float(((hull - centre) @ normal).max(initial=-math.inf)) >= length:
+        return math.inf
+    rel = mesh.tris - centre
+    h = rel @ normal  # (T,3)
+    mid = rel.mean(axis=1)
+    rho = np.linalg.norm(rel - mid[:, None], axis=2).max(axis=1)
+    perp = np.linalg.norm(mid - (mid @ normal)[:, None] * normal, axis=1)
+    near = (perp <= radius + rho) & (h.max(axis=1) >= 0.0) & (h.min(axis=1) <= length)
+    return max(0.0, float(h[near].max(initial=0.0))) + 1e-9  # + the booleans' rounding of the cut's vertices
 
 
 def landing_distance(solid, point: np.ndarray, search: float = GAP_SEARCH) -> float:
@@ -374,19 +429,35 @@ def check_pads(fingers: list[Finger], points: np.ndarray, contact_tol: float, de
 
 
 def check_approach(fingers: list[Finger], parts: list, stroke: float, tol: float = VOLUME_TOL,
-                   report: bool = True, verts: list | None = None, tris: list | None = None) -> dict:
+                   report: bool = True, verts: list | None = None, tris: list | None = None,
+                   convex: list | None = None) -> dict:
     """Open fingers (backed off by the stroke) clear every part along the approach.
-    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}; verts as check_closed."""
+    Returns {ok, overlap_mm3 (m,3), gap_mm (m,3) (NaN unless report), ...}; verts, convex as
+    check_closed (the Swept bounds are tried before the exact swept hulls are built)."""
     depth = _sweep_depth(parts)
-    hulls = [swept_hulls(f.pieces, f.opening, stroke, depth) for f in fingers]
-    sweeps = [union(h) for h in hulls]  # lazy: evaluated only where a boolean is needed
+    convex = convex or [[Convex(q) for q in f.pieces] for f in fingers]
+    ends = [(stroke * f.opening, stroke * f.opening - np.array([0.0, 0.0, depth])) for f in fingers]
+    hulls = _Lazy(lambda k: swept_hulls(fingers[k].pieces, fingers[k].opening, stroke, depth))
+    sweeps = _Lazy(lambda k: union(hulls[k]))  # evaluated only where a boolean is needed
     verts = verts or [vertices(p) for p in parts]
     tris = tris or [None] * len(parts)
-    vol = np.array([[pieces_overlap(h, p, v, s, t) for h, s in zip(hulls, sweeps)]
-                    for p, v, t in zip(parts, verts, tris)])
-    gaps = np.array([[gap(s, p) if report else np.nan for s in sweeps] for p in parts])
+    vol = np.array([[0.0 if swept_apart(convex[k], *ends[k], v, t) else pieces_overlap(hulls[k], p, v, sweeps[k], t)
+                     for k in range(len(fingers))] for p, v, t in zip(parts, verts, tris)])
+    gaps = np.array([[gap(sweeps[k], p) if report else np.nan for k in range(len(fingers))] for p in parts])
     return {"ok": bool((vol <= tol).all()), "stroke_mm": stroke, "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "gap_mm": gaps.tolist(), "worst_overlap_mm3": float(vol.max()), "min_gap_mm": float(gaps.min())}
+
+
+class _Lazy:
+    """[make(k)] for k = 0, 1, ..., each made on first use."""
+
+    def __init__(self, make):
+        self.make, self.done = make, {}
+
+    def __getitem__(self, k: int):
+        if k not in self.done:
+            self.done[k] = self.make(k)
+        return self.done[k]
 
 
 def check_fixed(parts: list, fixed: list, tol: float = VOLUME_TOL, verts: list | None = None) -> dict:
@@ -448,25 +519,32 @@ def travel_hulls(finger: Finger, lo: float, hi: float) -> list:
 
 
 def check_apart_travel(fingers: list[Finger], ranges: list[tuple[float, float]], fixed: list,
-                       tol: float = VOLUME_TOL, report: bool = True) -> dict:
+                       tol: float = VOLUME_TOL, report: bool = True, convex: list | None = None) -> dict:
     """Fingers on their own slides never meet: ranges[k] = (lo, hi) mm of finger k's travel
     along its opening direction (lo < 0: closed past nominal, hi = the open stroke); fixed[k]
     the k-th finger's slide body (or []). Checks every pair of travel sweeps, each sweep
-    against the other fingers' slide bodies, and every pair of slide bodies."""
-    hulls = [travel_hulls(f, lo, hi) for f, (lo, hi) in zip(fingers, ranges)]
-    sweeps = [union(h) for h in hulls]  # lazy: evaluated only where a boolean is needed
+    against the other fingers' slide bodies, and every pair of slide bodies; convex as
+    check_closed (the sweeps' Swept bounds are tried before their exact hulls are built)."""
+    convex = convex or [[Convex(q) for q in f.pieces] for f in fingers]
+    bounds = [[Swept(c, lo * f.opening, hi * f.opening) for c in cs] for f, cs, (lo, hi) in zip(fingers, convex, ranges)]
+    hulls = _Lazy(lambda k: travel_hulls(fingers[k], *ranges[k]))
+    sweeps = _Lazy(lambda k: union(hulls[k]))  # evaluated only where a boolean is needed
     boxes = [[Convex(e)] for e in fixed]
 
     def meet(a, b, pa, pb):
         return 0.0 if convex_apart(pa, pb) else overlap(a, b)
 
+    def meet_sweep(i, b, pb):  # finger i's travel sweep against b (a sweep's index or a solid)
+        if convex_apart(bounds[i], bounds[b] if isinstance(b, int) else pb):
+            return 0.0
+        return meet(sweeps[i], sweeps[b] if isinstance(b, int) else b, hulls[i], hulls[b] if isinstance(b, int) else pb)
+
     rows = []
     for i, j in itertools.combinations(range(len(fingers)), 2):
-        row = {"fingers": [i + 1, j + 1], "travel_overlap_mm3": meet(sweeps[i], sweeps[j], hulls[i], hulls[j]),
+        row = {"fingers": [i + 1, j + 1], "travel_overlap_mm3": meet_sweep(i, j, None),
                "travel_gap_mm": gap(sweeps[i], sweeps[j]) if report else math.nan}
         if fixed:
-            row["slide_overlap_mm3"] = max(meet(sweeps[i], fixed[j], hulls[i], boxes[j]),
-                                           meet(sweeps[j], fixed[i], hulls[j], boxes[i]),
+            row["slide_overlap_mm3"] = max(meet_sweep(i, fixed[j], boxes[j]), meet_sweep(j, fixed[i], boxes[i]),
                                            meet(fixed[i], fixed[j], boxes[i], boxes[j]))
             row["slide_gap_mm"] = (min(gap(sweeps[i], fixed[j]), gap(sweeps[j], fixed[i]), gap(fixed[i], fixed[j]))
                                    if report else math.nan)

@@ -319,7 +319,9 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     # is shifted by that stroke along the finger's opening direction.
     rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
            for k in range(3)]
-    thick = _pad_thickness(spec, centres, normals, radii, rel)
+    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
+             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
+    thick = _pad_thickness(spec, centres, normals, radii, rel, _seen(moved, strokes, openings))
     fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k],
                             _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]))
                for k in range(3)]
@@ -331,8 +333,6 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
         palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
-    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
-             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
     solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
@@ -370,20 +370,40 @@ def _pad_radii(spec, pose: GripperPose, centres: np.ndarray, normals: np.ndarray
     return np.clip(np.maximum(need, spec.pad_radius), spec.pad_radius, spec.pad_radius_max)
 
 
-def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, rel: list) -> np.ndarray:
+def _seen(posed: list, strokes: np.ndarray, openings: np.ndarray) -> list:
+    """[[(hull vertices, Triangles) per part] per finger]: the posed parts (gripper frame) as
+    finger k closed on them sees them, each moved by its stroke along the opening direction."""
+    return [[(h + s * openings[k], t.moved(s * openings[k])) for (h, t), s in zip(posed, strokes[:, k])]
+            for k in range(3)]
+
+
+def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, rel: list,
+                   seen: list | None = None) -> np.ndarray:
     """(3,) pad thickness per finger: the template's least thickness, grown (in PAD_STEP steps,
     up to pad_thickness_max) until the finger body, which starts NECK_SEAT of the pad's
     thickness behind its face, stays the clearance behind the deepest part (each part as the
     finger closed on it sees it: how far it reaches behind the pad face within the neck's
-    footprint, the larger of the pad radius and the beam's half diagonal, plus the clearance)."""
+    footprint, the larger of the pad radius and the beam's half diagonal, plus the clearance).
+    seen: the parts' hulls and meshes as each finger sees them (_seen): where an upper bound of
+    the depth (collide.depth_bound) already needs no more than the least thickness, that is
+    the answer without the probe's booleans."""
     out = np.empty(3)
     for k in range(3):
         reach = max(float(radii[k]), math.hypot(spec.beam_width, spec.beam_thickness) / 2) + spec.clearance
+        if seen is not None:
+            bound = max(collide.depth_bound(t, h, centres[k], normals[k], reach, PAD_PROBE) for h, t in seen[k])
+            if bound < PAD_PROBE and _thickness_need(spec, bound) <= spec.pad_thickness:
+                out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
+                continue
         probe = pad_disc(centres[k], normals[k], reach, PAD_PROBE)
         depth = max(collide.depth_into(probe, p, centres[k], normals[k]) for p in rel[k])
-        need = math.ceil((depth + spec.clearance) / NECK_SEAT / PAD_STEP - 1e-9) * PAD_STEP
-        out[k] = min(max(need, spec.pad_thickness), spec.pad_thickness_max)
+        out[k] = min(max(_thickness_need(spec, depth), spec.pad_thickness), spec.pad_thickness_max)
     return out
+
+
+def _thickness_need(spec, depth: float) -> float:
+    """mm: the pad thickness that keeps the body the clearance behind a part `depth` mm deep."""
+    return math.ceil((depth + spec.clearance) / NECK_SEAT / PAD_STEP - 1e-9) * PAD_STEP
 
 
 def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
@@ -397,12 +417,13 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
     openings = -pose.directions
     posed = posed or [(None, None)] * len(parts)
     hull_pts, tris = [h for h, _ in posed], [t for _, t in posed]
-    seen = [[(None, None) if h is None else (h + s * openings[k], t.moved(s * openings[k]))
-             for (h, t), s in zip(posed, strokes[:, k])] for k in range(3)]  # as finger k closed on them sees them
+    seen = (_seen(posed, strokes, openings) if posed[0][0] is not None else
+            [[(None, None)] * len(posed)] * 3)  # as finger k closed on them sees them
+    convex = [[collide.Convex(p) for p in f.pieces] for f in fingers]  # shared by every check below
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
                                        clearance=spec.clearance, report=report, depth=not spec.carve,
                                        verts=[h for h, _ in seen[f.index]] if posed[0][0] is not None else None,
-                                       tris=[t for _, t in seen[f.index]])
+                                       tris=[t for _, t in seen[f.index]], convex=[convex[f.index]])
                   for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
@@ -410,7 +431,8 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
     fixed = ([palm_hull] if palm_hull is not None else []) + [s.solid for s in slides]
     hull_pts = hull_pts if hull_pts[0] is not None else None
     approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts,
-                                       tris=tris if tris[0] is not None else None) for f in fingers]
+                                       tris=tris if tris[0] is not None else None, convex=[convex[f.index]])
+                for f in fingers]
     checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed, verts=hull_pts)
                                                     if fixed else None)
     if spec.synchronized:
@@ -418,7 +440,8 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
         checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze, report=report)
     else:
         ranges = [(-(float(strokes[:, k].max()) + spec.grip_reserve), spec.stroke) for k in range(3)]
-        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides], report=report)
+        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides], report=report,
+                                                             convex=convex)
     checks["fingers_solid"] = _solid_check(fingers)
     return checks
 

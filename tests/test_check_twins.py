@@ -5,17 +5,27 @@
   pose search's options, on the pose search's own objectives and on objectives with
   plateaus (ties in the simplex ordering);
 - the whole pose search with scipy's polish instead, on random designs of 1 to 6 parts, for
-  120-deg jaws and for free directions: the same candidate rows, bit for bit.
+  120-deg jaws and for free directions: the same candidate rows, bit for bit;
+- engine.collide.Swept (a sweep's planes and vertices without its hull) against the exact
+  hull of the swept piece: the hull lies inside its planes, and whenever a proof on it says
+  "apart" (against convex and concave parts, at gaps down to 1e-6 mm), the exact boolean of
+  the hull finds no overlap.
+- engine.collide.depth_bound against depth_into (the probe's boolean) on random probes about
+  convex and concave parts: never below it.
+(engine.buildable.judge with every prefilter, Swept included, on against every one off is
+tests/test_collide_prefilter.py's twin.)
 """
 from __future__ import annotations
 
 import math
 
+import manifold3d as m3
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from gripdesign.engine import pose as pose_mod
+from gripdesign.engine import collide, pose as pose_mod
+from test_collide_prefilter import _parts, _place, _random_piece
 
 OPTIONS = {"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000}
 
@@ -68,3 +78,57 @@ def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
         for ra, rb in zip(a.rows, b.rows):
             assert ra[0] == rb[0] and ra[3] == rb[3] and np.asarray(ra[1]).tobytes() == np.asarray(rb[1]).tobytes()
             assert (ra[2] is None and rb[2] is None) or np.array_equal(ra[2], rb[2])
+
+
+def _exact_sweep(piece, a, b):
+    return m3.Manifold.batch_hull([piece.translate(list(map(float, a))), piece.translate(list(map(float, b)))])
+
+
+@pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
+def test_a_swept_bound_holds_the_sweep_and_proves_only_what_the_boolean_agrees(name):
+    part = _parts()[name]
+    verts = collide.vertices(part)
+    hull_verts = collide.vertices(part.hull())
+    mesh = collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)])
+    rng = np.random.default_rng(11)
+    proven = 0
+    for trial in range(120):
+        piece = _random_piece(rng)
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        a, b = rng.normal(0.0, 1.0, 3) * (trial % 2), d * rng.uniform(0.5, 40.0)
+        gap = [2.0, 0.3, 1e-3, 1e-6, 0.0, -0.5][trial % 6]
+        # the sweep placed near the part, then its piece moved back by the same shift
+        exact = _place(_exact_sweep(piece, a, b), part, rng, gap)
+        shift = np.asarray(exact.bounding_box()[:3]) - np.asarray(_exact_sweep(piece, a, b).bounding_box()[:3])
+        piece = piece.translate(list(map(float, shift)))
+        exact = _exact_sweep(piece, a, b)
+        bound = collide.Swept(collide.Convex(piece), a, b)
+        hull = collide.vertices(exact)
+        assert ((hull @ bound.normals.T - bound.offsets) <= 1e-9).all()  # the sweep lies in its planes
+        for tris in (None, mesh):
+            if collide.swept_apart([collide.Convex(piece)], a, b, hull_verts, tris):
+                proven += 1
+                assert collide.overlap(exact, part) == 0.0
+    assert proven >= 20  # the bound decides many of these without the hull
+
+
+@pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
+def test_the_depth_bound_is_never_below_the_probes_boolean(name):
+    from gripdesign.engine.fingers import pad_disc
+
+    part = _parts()[name]
+    verts = collide.vertices(part)
+    hull_verts = collide.vertices(part.hull())
+    mesh = collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)])
+    rng = np.random.default_rng(5)
+    decided = 0
+    for _ in range(150):
+        normal = _unit(rng, 3)
+        centre = rng.uniform(-18.0, 18.0, 3)
+        radius, length = float(rng.uniform(1.0, 8.0)), float(rng.choice([5.0, 50.0]))
+        bound = collide.depth_bound(mesh, hull_verts, centre, normal, radius, length)
+        depth = collide.depth_into(pad_disc(centre, normal, radius, length), part, centre, normal)
+        assert depth <= bound
+        decided += bound < length
+    assert decided >= 30
