@@ -80,16 +80,21 @@ def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
             assert (ra[2] is None and rb[2] is None) or np.array_equal(ra[2], rb[2])
 
 
+def _part(name):
+    """(Manifold, its hull's vertices (V,3), its collide.Triangles) of a test part."""
+    part = _parts()[name]
+    verts = collide.vertices(part)
+    return part, collide.vertices(part.hull()), collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts,
+                                                                                    dtype=np.int64)])
+
+
 def _exact_sweep(piece, a, b):
     return m3.Manifold.batch_hull([piece.translate(list(map(float, a))), piece.translate(list(map(float, b)))])
 
 
 @pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
 def test_a_swept_bound_holds_the_sweep_and_proves_only_what_the_boolean_agrees(name):
-    part = _parts()[name]
-    verts = collide.vertices(part)
-    hull_verts = collide.vertices(part.hull())
-    mesh = collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)])
+    part, hull_verts, mesh = _part(name)
     rng = np.random.default_rng(11)
     proven = 0
     for trial in range(120):
@@ -117,10 +122,7 @@ def test_a_swept_bound_holds_the_sweep_and_proves_only_what_the_boolean_agrees(n
 def test_the_depth_bound_is_never_below_the_probes_boolean(name):
     from gripdesign.engine.fingers import pad_disc
 
-    part = _parts()[name]
-    verts = collide.vertices(part)
-    hull_verts = collide.vertices(part.hull())
-    mesh = collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts, dtype=np.int64)])
+    part, hull_verts, mesh = _part(name)
     rng = np.random.default_rng(5)
     decided = 0
     for _ in range(150):
