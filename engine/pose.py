@@ -193,11 +193,48 @@ def _grid_centric(ua, ub, phase):
 
 
 def _grid_free(ua, ub):
-    """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own."""
-    cos = _min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]  # (E,3,S)
-    idx = np.argmax(cos, axis=2)
-    least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
-    return np.arccos(np.clip(least, -1.0, 1.0)), idx
+    """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own:
+    the spin grid's argmax of the least cosine (_min_over_parts), each (axis, finger) first
+    on a window of WINDOW spins about the exact envelope maximum (_grid_window), on the whole
+    grid where the window cannot vouch for it."""
+    best, idx = _grid_window(ua, ub)
+    rows = np.flatnonzero(np.isnan(best).any(axis=1))
+    if rows.size:
+        cos = _min_over_parts(ua[rows], ub[rows], np.zeros(1))[:, :, 0, :]  # (r,3,S)
+        idx[rows] = np.argmax(cos, axis=2)
+        best[rows] = np.take_along_axis(cos, idx[rows][..., None], axis=2)[..., 0]
+    return np.arccos(np.clip(best.min(axis=1), -1.0, 1.0)), idx
+
+
+WINDOW = 3  # spins each side of the envelope maximum that _grid_window evaluates
+
+
+def _grid_window(ua, ub) -> tuple:
+    """(least cosine (E,3), spin index (E,3) i8) of the spin grid's argmax for each axis and
+    finger, from the spins within WINDOW of the exact envelope maximum t* (_envelope_max);
+    NaN where that window cannot vouch for the whole grid.
+
+    Exact: where the lower envelope f(t) = min_P (ua_P cos t + ub_P sin t) is positive every
+    sinusoid is, and there each is concave, so f is concave on the arc where it is positive:
+    it rises up to t* and falls after it, and is <= 0 off that arc. When the window's best
+    value is positive and above both its end values by more than the rounding of a cosine
+    (1e-12), every spin outside the window is below it, so the grid's first argmax lies in the
+    window; the values there are computed as _min_over_parts computes them (the same
+    operations, so the same bits), and ties go to the lowest spin index as np.argmax does."""
+    x, y = np.moveaxis(ua, 1, -1), np.moveaxis(ub, 1, -1)  # (E,3,m)
+    _, t_star = _envelope_max(x, y)
+    step = float(_SPINS[1] - _SPINS[0])
+    win = (np.rint(t_star / step).astype(np.int64)[..., None] + np.arange(-WINDOW, WINDOW + 1)) % _SPINS.size
+    co, so = np.cos(np.zeros(1)), np.sin(np.zeros(1))  # as _min_over_parts' offsets of 0
+    cos = None
+    for p in range(ua.shape[1]):
+        u, v = ua[:, p, :, None], ub[:, p, :, None]
+        c = (u * co + v * so) * _COS[win] + (v * co - u * so) * _SIN[win]  # (E,3,W)
+        cos = c if cos is None else np.minimum(cos, c)
+    top = cos.max(axis=2)
+    idx = np.where(cos == top[..., None], win, _SPINS.size).min(axis=2)
+    sure = (top > 1e-12) & (top - np.maximum(cos[..., 0], cos[..., -1]) > 1e-12)
+    return np.where(sure, top, np.nan), idx
 
 
 def _envelope_max(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -226,12 +263,15 @@ def _axis_frame(y, side: int) -> tuple[tuple, tuple]:
     return (ax, ay, az), (ey * az - ez * ay, ez * ax - ex * az, ex * ay - ey * ax)
 
 
-def _free_worst(y, side: int, inward: np.ndarray, per_finger) -> tuple[float, np.ndarray]:
+def _free_worst(y, side: int, inward: np.ndarray, per_finger, value_only: bool = False) -> tuple[float, np.ndarray]:
     """(worst angle rad, th (3,)) for free closing directions about the axis y = (tilt,
     azimuth): each finger's azimuth th_k maximises the least cosine ua cos t + ub sin t to its
     contacts' inward normals (_components), exactly (_envelope_max; in plain floats for a few
     parts, where Nelder-Mead's thousands of calls are dominated by numpy's overhead).
-    per_finger: [[(ux, uy, uz) per part] per finger] of inward (m,3,3)."""
+    per_finger: [[(ux, uy, uz) per part] per finger] of inward (m,3,3). value_only (the
+    polish, which reads the angle alone): a finger stops as soon as its best reaches the least
+    cosine of the fingers before it (it cannot lower it), so th is then not every finger's
+    best, and the angle is the same."""
     (ax, ay, az), (bx, by, bz) = _axis_frame(y, side)
     if inward.shape[0] > 4:
         a, b = np.array([ax, ay, az]), np.array([bx, by, bz])
@@ -240,26 +280,36 @@ def _free_worst(y, side: int, inward: np.ndarray, per_finger) -> tuple[float, np
     least, thetas = 1.0, []
     for us in per_finger:
         comps = [(ux * ax + uy * ay + uz * az, ux * bx + uy * by + uz * bz) for ux, uy, uz in us]
-        cands = [math.atan2(q, p) for p, q in comps]
-        for i in range(len(comps)):
-            for j in range(i + 1, len(comps)):
-                r = math.atan2(-(comps[i][0] - comps[j][0]), comps[i][1] - comps[j][1])
-                cands += [r, r + math.pi]
-        best_v, best_t = -2.0, 0.0
-        for t in cands:
-            c, s = math.cos(t), math.sin(t)
-            v = 2.0
-            for p, q in comps:
-                w = p * c + q * s
-                if w < v:
-                    v = w
-                    if v <= best_v:  # this candidate cannot win
-                        break
-            if v > best_v:
-                best_v, best_t = v, t
+        best_v, best_t = _finger_best(comps, least if value_only else math.inf)
         thetas.append(best_t)
         least = min(least, best_v)
     return math.acos(max(-1.0, min(1.0, least))), np.array(thetas)
+
+
+def _finger_best(comps: list, stop: float) -> tuple[float, float]:
+    """(max over t of min_i (p_i cos t + q_i sin t), the first t reaching it) for comps [(p_i,
+    q_i)], from the candidates of _envelope_max in its order; it returns as soon as the best
+    reaches `stop` (math.inf: never)."""
+    cands = [math.atan2(q, p) for p, q in comps]
+    for i in range(len(comps)):
+        for j in range(i + 1, len(comps)):
+            r = math.atan2(-(comps[i][0] - comps[j][0]), comps[i][1] - comps[j][1])
+            cands += [r, r + math.pi]
+    best_v, best_t = -2.0, 0.0
+    for t in cands:
+        c, s = math.cos(t), math.sin(t)
+        v = 2.0
+        for p, q in comps:
+            w = p * c + q * s
+            if w < v:
+                v = w
+                if v <= best_v:  # this candidate cannot win
+                    break
+        if v > best_v:
+            best_v, best_t = v, t
+            if best_v >= stop:
+                break
+    return best_v, best_t
 
 
 def _objective(x, side: int, inward, offsets) -> float:
@@ -309,7 +359,7 @@ def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: 
     per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
     for x0, p in starts:
         if free:  # the axis alone: the fingers' azimuths are exact for each axis
-            res = nelder_mead(lambda y: _free_worst(y, side, inward, per_finger)[0], x0[:2])
+            res = nelder_mead(lambda y: _free_worst(y, side, inward, per_finger, True)[0], x0[:2])
             (f0, in0), (f, inner) = _free_worst(x0[:2], side, inward, per_finger), \
                 _free_worst(res, side, inward, per_finger)
             x, f = (np.r_[res, inner], f) if f <= f0 else (np.r_[x0[:2], in0], f0)

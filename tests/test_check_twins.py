@@ -4,8 +4,12 @@
 - engine.pose.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
   pose search's options, on the pose search's own objectives and on objectives with
   plateaus (ties in the simplex ordering);
+- the polish's value-only free-direction objective against the full one: the same angle;
 - the whole pose search with scipy's polish instead, on random designs of 1 to 6 parts, for
   120-deg jaws and for free directions: the same candidate rows, bit for bit;
+- the free-direction grid's windowed argmax (engine.pose._grid_window) against the whole
+  spin grid, on random, axis-parallel, opposing and repeated normals: the same indices and
+  worst angles, bit for bit;
 - engine.collide.Swept (a sweep's planes and vertices without its hull) against the exact
   hull of the swept piece: the hull lies inside its planes, and whenever a proof on it says
   "apart" (against convex and concave parts, at gaps down to 1e-6 mm), the exact boolean of
@@ -58,6 +62,17 @@ def test_nelder_mead_is_scipys_bit_for_bit(seed):
             assert pose_mod.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
 
 
+def test_the_polishs_value_only_objective_is_the_full_one():
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        m = int(rng.integers(1, 5))
+        inward = _unit(rng, (m, 3, 3))
+        per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
+        y, side = [float(rng.uniform(0, 0.8)), float(rng.uniform(0, 6.3))], int(rng.choice([1, -1]))
+        assert (pose_mod._free_worst(y, side, inward, per_finger, True)[0]
+                == pose_mod._free_worst(y, side, inward, per_finger)[0])
+
+
 @pytest.mark.parametrize("free", [False, True])
 def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
     rng = np.random.default_rng(7 + free)
@@ -86,6 +101,38 @@ def _part(name):
     verts = collide.vertices(part)
     return part, collide.vertices(part.hull()), collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts,
                                                                                     dtype=np.int64)])
+
+
+def _full_grid_free(ua, ub):
+    cos = pose_mod._min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]
+    idx = np.argmax(cos, axis=2)
+    least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
+    return np.arccos(np.clip(least, -1.0, 1.0)), idx
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_windowed_free_grid_is_the_whole_grid(seed):
+    rng = np.random.default_rng(seed)
+    windowed = 0
+    for trial in range(30):
+        m = int(rng.integers(1, 7))
+        inward = _unit(rng, (m, 3, 3))
+        kind = trial % 5
+        if kind == 1:  # near-identical parts
+            inward = inward[:1] + 1e-7 * rng.normal(size=(m, 3, 3))
+        elif kind == 2:  # a normal along the grid's axis (no in-plane direction)
+            inward[0, 0] = [0.0, 0.0, 1.0]
+        elif kind == 3:  # opposing normals on one finger
+            inward[-1, 1] = -inward[0, 1]
+        elif kind == 4:  # on the spin grid exactly
+            t = np.radians(rng.integers(0, 360, (m, 3)).astype(float))
+            inward = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=-1)
+        tilt, azim, axes = pose_mod._grid_axes(int(rng.choice([1, -1])))
+        ua, ub = pose_mod._components(inward, axes)
+        fast, slow = pose_mod._grid_free(ua, ub), _full_grid_free(ua, ub)
+        assert fast[0].tobytes() == slow[0].tobytes() and np.array_equal(fast[1], slow[1])
+        windowed += int((~np.isnan(pose_mod._grid_window(ua, ub)[0])).sum())
+    assert windowed > 1000  # most rows are decided by the window
 
 
 def _exact_sweep(piece, a, b):
