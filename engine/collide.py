@@ -368,13 +368,14 @@ def depth_bound(mesh: Triangles, hull: np.ndarray, centre: np.ndarray, normal: n
     radius plus the triangle's largest centroid distance) within the probe's height range."""
     if float(((hull - centre) @ normal).max(initial=-math.inf)) >= length:
         return math.inf
-    rel = mesh.tris - centre
-    h = rel @ normal  # (T,3)
+    h = mesh.tris @ normal - float(centre @ normal)  # (T,3)
+    top = h.max(axis=1)
+    high = np.flatnonzero((top > 0.0) & (h.min(axis=1) <= length))  # only these can raise the bound above 0
+    rel = mesh.tris[high] - centre
     mid = rel.mean(axis=1)
     rho = np.linalg.norm(rel - mid[:, None], axis=2).max(axis=1)
     perp = np.linalg.norm(mid - (mid @ normal)[:, None] * normal, axis=1)
-    near = (perp <= radius + rho) & (h.max(axis=1) >= 0.0) & (h.min(axis=1) <= length)
-    return max(0.0, float(h[near].max(initial=0.0))) + 1e-9  # + the booleans' rounding of the cut's vertices
+    return max(0.0, float(top[high][perp <= radius + rho].max(initial=0.0))) + 1e-9  # + the cut's rounding
 
 
 def landing_distance(solid, point: np.ndarray, search: float = GAP_SEARCH) -> float:
