@@ -16,7 +16,7 @@
   the hull finds no overlap.
 - engine.collide.depth_bound against depth_into (the probe's boolean) on random probes about
   convex and concave parts: never below it.
-(engine.buildable.judge with every prefilter, Swept included, on against every one off is
+(engine.buildable.judge with every prefilter, Swept and depth_bound included, on against every one off is
 tests/test_collide_prefilter.py's twin.)
 """
 from __future__ import annotations

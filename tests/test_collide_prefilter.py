@@ -190,6 +190,7 @@ def slow_collide(monkeypatch):
     def off():
         monkeypatch.setattr(collide, "pieces_apart", lambda pieces, verts, tris=None: -math.inf)
         monkeypatch.setattr(collide, "convex_apart", lambda a, b: False)
+        monkeypatch.setattr(collide, "depth_bound", lambda *a: math.inf)  # every pad depth by its boolean
         monkeypatch.setattr("gripdesign.engine.gripper.palm_hull",
                             lambda spec, openings=None, slides=None, flange_phase=math.pi / 4:
                             fingers.palm_plate(spec, openings, slides, flange_phase).hull())
