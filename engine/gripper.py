@@ -84,7 +84,9 @@ class DesignInputs:
 
     names: part names; points, normals: (m,3,3) part frames, mm; verts: m (nv,3) mesh
     vertices; coms: (m,3) centres of mass, part frames; loads: (m,) N each part's required
-    load (force balance); solids: the parts as Manifolds (made on first use)."""
+    load (force balance); solids: the parts as Manifolds (made on first use). shared: {(part
+    name, what): value} the per-part arrays and solids (hulls, triangles, Manifolds) of the
+    designs a solve judges in turn, computed once for all of them (same meshes, same values)."""
 
     names: list
     points: np.ndarray
@@ -96,10 +98,12 @@ class DesignInputs:
     _solids: list | None = None
     _hulls: list | None = None
     _tris: list | None = None
+    shared: dict | None = None
 
     @classmethod
-    def of(cls, design, meshes: dict, loads: dict | None = None) -> "DesignInputs":
-        """From a DesignRecord and {part name: PartMesh}; loads: {part name: N} (default 0)."""
+    def of(cls, design, meshes: dict, loads: dict | None = None, shared: dict | None = None) -> "DesignInputs":
+        """From a DesignRecord and {part name: PartMesh}; loads: {part name: N} (default 0);
+        shared: a dict kept across designs on the same meshes (see the class docstring)."""
         names = [pg.part for pg in design.parts]
         missing = [n for n in names if n not in meshes]
         if missing:
@@ -109,7 +113,16 @@ class DesignInputs:
                    verts=[np.asarray(meshes[n].vertices, dtype=np.float64) for n in names],
                    faces=[np.asarray(meshes[n].faces) for n in names],
                    coms=np.stack([np.asarray(meshes[n].com, dtype=np.float64) for n in names]),
-                   loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]))
+                   loads=np.array([float((loads or {}).get(n, 0.0)) for n in names]), shared=shared)
+
+    def _per_part(self, what: str, make) -> list:
+        """[make(i) for each part i], through `shared` when given."""
+        if self.shared is None:
+            return [make(i) for i in range(len(self.names))]
+        for i, n in enumerate(self.names):
+            if (n, what) not in self.shared:
+                self.shared[(n, what)] = make(i)
+        return [self.shared[(n, what)] for n in self.names]
 
     @property
     def hull_points(self) -> list:
@@ -118,20 +131,20 @@ class DesignInputs:
         if self._hulls is None:
             from scipy.spatial import ConvexHull
 
-            self._hulls = [v[np.sort(ConvexHull(v).vertices)] for v in self.verts]
+            self._hulls = self._per_part("hull", lambda i: self.verts[i][np.sort(ConvexHull(self.verts[i]).vertices)])
         return self._hulls
 
     @property
     def triangles(self) -> list:
         """m (T,3,3) each part's mesh triangles, part frames, mm."""
         if self._tris is None:
-            self._tris = [v[f] for v, f in zip(self.verts, self.faces)]
+            self._tris = self._per_part("triangles", lambda i: self.verts[i][self.faces[i]])
         return self._tris
 
     @property
     def solids(self) -> list:
         if self._solids is None:
-            self._solids = [to_manifold(v, f, n) for v, f, n in zip(self.verts, self.faces, self.names)]
+            self._solids = self._per_part("solid", lambda i: to_manifold(self.verts[i], self.faces[i], self.names[i]))
         return self._solids
 
     def search(self, spec, mu: float) -> PoseSearch:
@@ -193,10 +206,9 @@ def run_trials(spec, search: PoseSearch, inputs: DesignInputs, mu: float, max_tr
     """The staged checks of the candidate poses in turn (module docstring): at most
     max_tries candidates, and at most max_builds of them built (None: no cap); report=False
     leaves out the figures that decide no check (engine.collide)."""
-    poses = search.poses(spec.floor_z, min_contact_z(spec), limit=max_tries)
     trials = []
-    for i, pose in enumerate(poses):
-        trial = _trial(spec, i, pose, inputs, mu, report)
+    for i in range(min(len(search.rows), max_tries)):  # each pose assembled only when tried
+        trial = _trial(spec, i, search.pose(i, spec.floor_z, min_contact_z(spec)), inputs, mu, report)
         trials.append(trial)
         if trial.passed or (max_builds is not None and sum(t.build is not None for t in trials) >= max_builds):
             break
@@ -307,7 +319,9 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     # is shifted by that stroke along the finger's opening direction.
     rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
            for k in range(3)]
-    thick = _pad_thickness(spec, centres, normals, radii, rel)
+    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
+             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
+    thick = _pad_thickness(spec, centres, normals, radii, rel, _seen(moved, strokes, openings))
     fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k],
                             _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]))
                for k in range(3)]
@@ -319,8 +333,6 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
         hull = palm_hull(spec, slides=slides, flange_phase=phase)
     elif spec.palm is not None:
         palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
-    moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
-             for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
     solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
@@ -358,20 +370,40 @@ def _pad_radii(spec, pose: GripperPose, centres: np.ndarray, normals: np.ndarray
     return np.clip(np.maximum(need, spec.pad_radius), spec.pad_radius, spec.pad_radius_max)
 
 
-def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, rel: list) -> np.ndarray:
+def _seen(posed: list, strokes: np.ndarray, openings: np.ndarray) -> list:
+    """[[(hull vertices, Triangles) per part] per finger]: the posed parts (gripper frame) as
+    finger k closed on them sees them, each moved by its stroke along the opening direction."""
+    return [[(h + s * openings[k], t.moved(s * openings[k])) for (h, t), s in zip(posed, strokes[:, k])]
+            for k in range(3)]
+
+
+def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, rel: list,
+                   seen: list | None = None) -> np.ndarray:
     """(3,) pad thickness per finger: the template's least thickness, grown (in PAD_STEP steps,
     up to pad_thickness_max) until the finger body, which starts NECK_SEAT of the pad's
     thickness behind its face, stays the clearance behind the deepest part (each part as the
     finger closed on it sees it: how far it reaches behind the pad face within the neck's
-    footprint, the larger of the pad radius and the beam's half diagonal, plus the clearance)."""
+    footprint, the larger of the pad radius and the beam's half diagonal, plus the clearance).
+    seen: the parts' hulls and meshes as each finger sees them (_seen): where an upper bound of
+    the depth (collide.depth_bound) already needs no more than the least thickness, that is
+    the answer without the probe's booleans."""
     out = np.empty(3)
     for k in range(3):
         reach = max(float(radii[k]), math.hypot(spec.beam_width, spec.beam_thickness) / 2) + spec.clearance
+        if seen is not None:
+            bound = max(collide.depth_bound(t, h, centres[k], normals[k], reach, PAD_PROBE) for h, t in seen[k])
+            if bound < PAD_PROBE and _thickness_need(spec, bound) <= spec.pad_thickness:
+                out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
+                continue
         probe = pad_disc(centres[k], normals[k], reach, PAD_PROBE)
         depth = max(collide.depth_into(probe, p, centres[k], normals[k]) for p in rel[k])
-        need = math.ceil((depth + spec.clearance) / NECK_SEAT / PAD_STEP - 1e-9) * PAD_STEP
-        out[k] = min(max(need, spec.pad_thickness), spec.pad_thickness_max)
+        out[k] = min(max(_thickness_need(spec, depth), spec.pad_thickness), spec.pad_thickness_max)
     return out
+
+
+def _thickness_need(spec, depth: float) -> float:
+    """mm: the pad thickness that keeps the body the clearance behind a part `depth` mm deep."""
+    return math.ceil((depth + spec.clearance) / NECK_SEAT / PAD_STEP - 1e-9) * PAD_STEP
 
 
 def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, report: bool = True,
@@ -385,12 +417,13 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
     openings = -pose.directions
     posed = posed or [(None, None)] * len(parts)
     hull_pts, tris = [h for h, _ in posed], [t for _, t in posed]
-    seen = [[(None, None) if h is None else (h + s * openings[k], t.moved(s * openings[k]))
-             for (h, t), s in zip(posed, strokes[:, k])] for k in range(3)]  # as finger k closed on them sees them
+    seen = (_seen(posed, strokes, openings) if posed[0][0] is not None else
+            [[(None, None)] * len(posed)] * 3)  # as finger k closed on them sees them
+    convex = [[collide.Convex(p) for p in f.pieces] for f in fingers]  # shared by every check below
     per_finger = [collide.check_closed([f], rel[f.index], travel=spec.stroke + strokes[:, f.index],
                                        clearance=spec.clearance, report=report, depth=not spec.carve,
                                        verts=[h for h, _ in seen[f.index]] if posed[0][0] is not None else None,
-                                       tris=[t for _, t in seen[f.index]])
+                                       tris=[t for _, t in seen[f.index]], convex=[convex[f.index]])
                   for f in fingers]
     checks["closed_contact_only_at_pads"] = closed = _merge_closed(per_finger)
     depth = None if spec.carve else closed["pad_depth_mm"]
@@ -398,7 +431,8 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
     fixed = ([palm_hull] if palm_hull is not None else []) + [s.solid for s in slides]
     hull_pts = hull_pts if hull_pts[0] is not None else None
     approach = [collide.check_approach([f], parts, spec.stroke, report=report, verts=hull_pts,
-                                       tris=tris if tris[0] is not None else None) for f in fingers]
+                                       tris=tris if tris[0] is not None else None, convex=[convex[f.index]])
+                for f in fingers]
     checks["open_approach_clear"] = _merge_approach(approach, collide.check_fixed(parts, fixed, verts=hull_pts)
                                                     if fixed else None)
     if spec.synchronized:
@@ -406,7 +440,8 @@ def _solid_checks(spec, pose, strokes, fingers, palm_hull, slides, parts, rel, r
         checks["fingers_apart"] = collide.check_apart(fingers, spec.stroke, closed_shift=-squeeze, report=report)
     else:
         ranges = [(-(float(strokes[:, k].max()) + spec.grip_reserve), spec.stroke) for k in range(3)]
-        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides], report=report)
+        checks["fingers_apart"] = collide.check_apart_travel(fingers, ranges, [s.solid for s in slides], report=report,
+                                                             convex=convex)
     checks["fingers_solid"] = _solid_check(fingers)
     return checks
 

@@ -45,7 +45,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64)  # (6,3)
 _TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
@@ -194,11 +193,48 @@ def _grid_centric(ua, ub, phase):
 
 
 def _grid_free(ua, ub):
-    """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own."""
-    cos = _min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]  # (E,3,S)
-    idx = np.argmax(cos, axis=2)
-    least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
-    return np.arccos(np.clip(least, -1.0, 1.0)), idx
+    """Best (worst angle (E,), closing azimuth index (E,3)) per axis, each finger on its own:
+    the spin grid's argmax of the least cosine (_min_over_parts), each (axis, finger) first
+    on a window of WINDOW spins about the exact envelope maximum (_grid_window), on the whole
+    grid where the window cannot vouch for it."""
+    best, idx = _grid_window(ua, ub)
+    rows = np.flatnonzero(np.isnan(best).any(axis=1))
+    if rows.size:
+        cos = _min_over_parts(ua[rows], ub[rows], np.zeros(1))[:, :, 0, :]  # (r,3,S)
+        idx[rows] = np.argmax(cos, axis=2)
+        best[rows] = np.take_along_axis(cos, idx[rows][..., None], axis=2)[..., 0]
+    return np.arccos(np.clip(best.min(axis=1), -1.0, 1.0)), idx
+
+
+WINDOW = 3  # spins each side of the envelope maximum that _grid_window evaluates
+
+
+def _grid_window(ua, ub) -> tuple:
+    """(least cosine (E,3), spin index (E,3) i8) of the spin grid's argmax for each axis and
+    finger, from the spins within WINDOW of the exact envelope maximum t* (_envelope_max);
+    NaN where that window cannot vouch for the whole grid.
+
+    Exact: where the lower envelope f(t) = min_P (ua_P cos t + ub_P sin t) is positive every
+    sinusoid is, and there each is concave, so f is concave on the arc where it is positive:
+    it rises up to t* and falls after it, and is <= 0 off that arc. When the window's best
+    value is positive and above both its end values by more than the rounding of a cosine
+    (1e-12), every spin outside the window is below it, so the grid's first argmax lies in the
+    window; the values there are computed as _min_over_parts computes them (the same
+    operations, so the same bits), and ties go to the lowest spin index as np.argmax does."""
+    x, y = np.moveaxis(ua, 1, -1), np.moveaxis(ub, 1, -1)  # (E,3,m)
+    _, t_star = _envelope_max(x, y)
+    step = float(_SPINS[1] - _SPINS[0])
+    win = (np.rint(t_star / step).astype(np.int64)[..., None] + np.arange(-WINDOW, WINDOW + 1)) % _SPINS.size
+    co, so = np.cos(np.zeros(1)), np.sin(np.zeros(1))  # as _min_over_parts' offsets of 0
+    cos = None
+    for p in range(ua.shape[1]):
+        u, v = ua[:, p, :, None], ub[:, p, :, None]
+        c = (u * co + v * so) * _COS[win] + (v * co - u * so) * _SIN[win]  # (E,3,W)
+        cos = c if cos is None else np.minimum(cos, c)
+    top = cos.max(axis=2)
+    idx = np.where(cos == top[..., None], win, _SPINS.size).min(axis=2)
+    sure = (top > 1e-12) & (top - np.maximum(cos[..., 0], cos[..., -1]) > 1e-12)
+    return np.where(sure, top, np.nan), idx
 
 
 def _envelope_max(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -227,12 +263,15 @@ def _axis_frame(y, side: int) -> tuple[tuple, tuple]:
     return (ax, ay, az), (ey * az - ez * ay, ez * ax - ex * az, ex * ay - ey * ax)
 
 
-def _free_worst(y, side: int, inward: np.ndarray, per_finger) -> tuple[float, np.ndarray]:
+def _free_worst(y, side: int, inward: np.ndarray, per_finger, value_only: bool = False) -> tuple[float, np.ndarray]:
     """(worst angle rad, th (3,)) for free closing directions about the axis y = (tilt,
     azimuth): each finger's azimuth th_k maximises the least cosine ua cos t + ub sin t to its
     contacts' inward normals (_components), exactly (_envelope_max; in plain floats for a few
     parts, where Nelder-Mead's thousands of calls are dominated by numpy's overhead).
-    per_finger: [[(ux, uy, uz) per part] per finger] of inward (m,3,3)."""
+    per_finger: [[(ux, uy, uz) per part] per finger] of inward (m,3,3). value_only (the
+    polish, which reads the angle alone): a finger stops as soon as its best reaches the least
+    cosine of the fingers before it (it cannot lower it), so th is then not every finger's
+    best, and the angle is the same."""
     (ax, ay, az), (bx, by, bz) = _axis_frame(y, side)
     if inward.shape[0] > 4:
         a, b = np.array([ax, ay, az]), np.array([bx, by, bz])
@@ -241,26 +280,36 @@ def _free_worst(y, side: int, inward: np.ndarray, per_finger) -> tuple[float, np
     least, thetas = 1.0, []
     for us in per_finger:
         comps = [(ux * ax + uy * ay + uz * az, ux * bx + uy * by + uz * bz) for ux, uy, uz in us]
-        cands = [math.atan2(q, p) for p, q in comps]
-        for i in range(len(comps)):
-            for j in range(i + 1, len(comps)):
-                r = math.atan2(-(comps[i][0] - comps[j][0]), comps[i][1] - comps[j][1])
-                cands += [r, r + math.pi]
-        best_v, best_t = -2.0, 0.0
-        for t in cands:
-            c, s = math.cos(t), math.sin(t)
-            v = 2.0
-            for p, q in comps:
-                w = p * c + q * s
-                if w < v:
-                    v = w
-                    if v <= best_v:  # this candidate cannot win
-                        break
-            if v > best_v:
-                best_v, best_t = v, t
+        best_v, best_t = _finger_best(comps, least if value_only else math.inf)
         thetas.append(best_t)
         least = min(least, best_v)
     return math.acos(max(-1.0, min(1.0, least))), np.array(thetas)
+
+
+def _finger_best(comps: list, stop: float) -> tuple[float, float]:
+    """(max over t of min_i (p_i cos t + q_i sin t), the first t reaching it) for comps [(p_i,
+    q_i)], from the candidates of _envelope_max in its order; it returns as soon as the best
+    reaches `stop` (math.inf: never)."""
+    cands = [math.atan2(q, p) for p, q in comps]
+    for i in range(len(comps)):
+        for j in range(i + 1, len(comps)):
+            r = math.atan2(-(comps[i][0] - comps[j][0]), comps[i][1] - comps[j][1])
+            cands += [r, r + math.pi]
+    best_v, best_t = -2.0, 0.0
+    for t in cands:
+        c, s = math.cos(t), math.sin(t)
+        v = 2.0
+        for p, q in comps:
+            w = p * c + q * s
+            if w < v:
+                v = w
+                if v <= best_v:  # this candidate cannot win
+                    break
+        if v > best_v:
+            best_v, best_t = v, t
+            if best_v >= stop:
+                break
+    return best_v, best_t
 
 
 def _objective(x, side: int, inward, offsets) -> float:
@@ -310,20 +359,75 @@ def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: 
     per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
     for x0, p in starts:
         if free:  # the axis alone: the fingers' azimuths are exact for each axis
-            res = minimize(lambda y: _free_worst(y, side, inward, per_finger)[0], x0[:2], method="Nelder-Mead",
-                           options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+            res = nelder_mead(lambda y: _free_worst(y, side, inward, per_finger, True)[0], x0[:2])
             (f0, in0), (f, inner) = _free_worst(x0[:2], side, inward, per_finger), \
-                _free_worst(res.x, side, inward, per_finger)
-            x, f = (np.r_[res.x, inner], f) if f <= f0 else (np.r_[x0[:2], in0], f0)
+                _free_worst(res, side, inward, per_finger)
+            x, f = (np.r_[res, inner], f) if f <= f0 else (np.r_[x0[:2], in0], f0)
         else:
-            args = (side, per_finger, [phase + 2.0 * math.pi * int(j) / 3.0 + math.pi for j in p])
-            res = minimize(_objective, x0, args=args, method="Nelder-Mead",
-                           options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
-            f0, f = _objective(x0, *args), _objective(res.x, *args)
-            x, f = (res.x, f) if f <= f0 else (x0, f0)
+            offsets = [phase + 2.0 * math.pi * int(j) / 3.0 + math.pi for j in p]
+            res = nelder_mead(lambda y: _objective(y, side, per_finger, offsets), x0)
+            f0, f = _objective(x0, side, per_finger, offsets), _objective(res, side, per_finger, offsets)
+            x, f = (res, f) if f <= f0 else (x0, f0)
         if best is None or f < best[0] - 1e-12:
             best = (f, x, p)
     return best
+
+
+def nelder_mead(func, x0: np.ndarray, xatol: float = 1e-9, fatol: float = 1e-12, maxiter: int = 4000) -> np.ndarray:
+    """The minimiser (n,) of scipy.optimize.minimize(func, x0, method="Nelder-Mead",
+    options={"xatol", "fatol", "maxiter"}) (scipy >= 1.x, adaptive=False, no bounds), step for
+    step: the same initial simplex, the same reflection, expansion, contraction and shrink
+    arithmetic in the same order, the same stopping rule, and numpy's argsort for the
+    ordering (ties included), but on plain floats: the pose search calls it on 2 or 3
+    variables, where scipy's per-step array overhead costs more than the objective
+    (Nelder and Mead, Comput. J. 7, 1965; tests/test_buildable.py compares both bit for bit)."""
+    n = len(x0)
+    sim = [[float(v) for v in x0]]
+    for k in range(n):
+        y = list(sim[0])
+        y[k] = (1 + 0.05) * y[k] if y[k] != 0 else 0.00025
+        sim.append(y)
+    fsim = [func(v) for v in sim]
+    for _ in range(2):  # scipy sorts twice before its first step
+        order = np.argsort(np.array(fsim)).tolist()
+        sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
+    iterations = 1
+    while iterations < maxiter:
+        best, worst = sim[0], sim[-1]
+        if (max(abs(a - b) for v in sim[1:] for a, b in zip(v, best)) <= xatol
+                and max(abs(fsim[0] - f) for f in fsim[1:]) <= fatol):
+            break
+        xbar = list(sim[0])
+        for v in sim[1:-1]:
+            xbar = [a + b for a, b in zip(xbar, v)]
+        xbar = [a / n for a in xbar]
+        xr = [2 * a - b for a, b in zip(xbar, worst)]
+        fxr = func(xr)
+        if fxr < fsim[0]:
+            xe = [3 * a - 2 * b for a, b in zip(xbar, worst)]
+            fxe = func(xe)
+            sim[-1], fsim[-1] = (xe, fxe) if fxe < fxr else (xr, fxr)
+        elif fxr < fsim[-2]:
+            sim[-1], fsim[-1] = xr, fxr
+        else:
+            if fxr < fsim[-1]:  # outside contraction
+                xc = [1.5 * a - 0.5 * b for a, b in zip(xbar, worst)]
+                fxc = func(xc)
+                shrink = not fxc <= fxr
+            else:  # inside contraction
+                xc = [0.5 * a + 0.5 * b for a, b in zip(xbar, worst)]
+                fxc = func(xc)
+                shrink = not fxc < fsim[-1]
+            if not shrink:
+                sim[-1], fsim[-1] = xc, fxc
+            else:
+                for j in range(1, n + 1):
+                    sim[j] = [a + 0.5 * (b - a) for a, b in zip(sim[0], sim[j])]
+                    fsim[j] = func(sim[j])
+        iterations += 1
+        order = np.argsort(np.array(fsim)).tolist()
+        sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
+    return np.array(sim[0])
 
 
 def _rotation(side: int, x: np.ndarray, free: bool) -> np.ndarray:
@@ -412,9 +516,14 @@ class PoseSearch:
     def poses(self, min_part_z: float, min_contact_z: float, limit: int | None = None) -> list[GripperPose]:
         """The candidate GripperPoses (at most limit), placed so that no part vertex lies below
         min_part_z and no contact below min_contact_z (gripper frame, mm)."""
-        args = (self.rot, self.trans, self.normals, self.tri_pts, self.tri_verts, self.alpha, self.phase, self.free,
-                min_part_z, min_contact_z)
-        return [_assemble(side, x, perm, *args) for side, x, perm, _ in self.rows[:limit]]
+        return [self.pose(i, min_part_z, min_contact_z) for i in range(len(self.rows[:limit]))]
+
+    def pose(self, i: int, min_part_z: float, min_contact_z: float) -> GripperPose:
+        """The i-th candidate of poses(...) alone (a caller that stops at the first pose that
+        passes assembles no other)."""
+        side, x, perm, _ = self.rows[i]
+        return _assemble(side, x, perm, self.rot, self.trans, self.normals, self.tri_pts, self.tri_verts, self.alpha,
+                         self.phase, self.free, min_part_z, min_contact_z)
 
 
 def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarray], mu: float,

@@ -1,0 +1,183 @@
+"""Slow, obviously-right twins of the fast paths in the buildability checks (docs/gripper.md,
+"Performance"): each fast path must give the same bits, or the same verdict, as its twin.
+
+- engine.pose.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
+  pose search's options, on the pose search's own objectives and on objectives with
+  plateaus (ties in the simplex ordering);
+- the polish's value-only free-direction objective against the full one: the same angle;
+- the whole pose search with scipy's polish instead, on random designs of 1 to 6 parts, for
+  120-deg jaws and for free directions: the same candidate rows, bit for bit;
+- the free-direction grid's windowed argmax (engine.pose._grid_window) against the whole
+  spin grid, on random, axis-parallel, opposing and repeated normals: the same indices and
+  worst angles, bit for bit;
+- engine.collide.Swept (a sweep's planes and vertices without its hull) against the exact
+  hull of the swept piece: the hull lies inside its planes, and whenever a proof on it says
+  "apart" (against convex and concave parts, at gaps down to 1e-6 mm), the exact boolean of
+  the hull finds no overlap.
+- engine.collide.depth_bound against depth_into (the probe's boolean) on random probes about
+  convex and concave parts: never below it.
+(engine.buildable.judge with every prefilter, Swept and depth_bound included, on against every one off is
+tests/test_collide_prefilter.py's twin.)
+"""
+from __future__ import annotations
+
+import math
+
+import manifold3d as m3
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from gripdesign.engine import collide, pose as pose_mod
+from test_collide_prefilter import _parts, _place, _random_piece
+
+OPTIONS = {"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000}
+
+
+def _scipy_polish(func, x0):
+    return minimize(func, x0, method="Nelder-Mead", options=OPTIONS).x
+
+
+def _unit(rng, shape):
+    v = rng.normal(size=shape)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_nelder_mead_is_scipys_bit_for_bit(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(25):
+        m = int(rng.integers(1, 7))
+        inward = _unit(rng, (m, 3, 3))
+        per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
+        side = int(rng.choice([1, -1]))
+        x0 = np.r_[0.0 if trial % 3 == 0 else rng.uniform(0, 0.8), rng.uniform(0, 6.3), rng.uniform(0, 6.3)]
+        offsets = [float(v) for v in rng.uniform(0, 6.3, 3)]
+        cases = [(lambda y: pose_mod._free_worst(y, side, inward, per_finger)[0], x0[:2]),
+                 (lambda y: pose_mod._objective(y, side, per_finger, offsets), x0),
+                 (lambda y: math.floor(4 * (y[0] - 0.3) ** 2 + 3 * abs(y[1] - 1)), x0[:2]),  # plateaus
+                 (lambda y: round((y[0] - 1) ** 2 + (y[1] + 2) ** 2 + y[2] ** 2, 2), x0),  # ties
+                 (lambda y: 0.0, x0)]  # every vertex ties
+        for func, x in cases:
+            assert pose_mod.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
+
+
+def test_the_polishs_value_only_objective_is_the_full_one():
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        m = int(rng.integers(1, 5))
+        inward = _unit(rng, (m, 3, 3))
+        per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
+        y, side = [float(rng.uniform(0, 0.8)), float(rng.uniform(0, 6.3))], int(rng.choice([1, -1]))
+        assert (pose_mod._free_worst(y, side, inward, per_finger, True)[0]
+                == pose_mod._free_worst(y, side, inward, per_finger)[0])
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
+    rng = np.random.default_rng(7 + free)
+    runs = []
+    for _ in range(12):
+        m = int(rng.integers(1, 7))
+        base = rng.normal(size=(3, 3)) * 15.0
+        pts = base[None] + rng.normal(size=(m, 3, 3))
+        nrm = _unit(rng, (3, 3))[None] + 0.3 * rng.normal(size=(m, 3, 3))
+        nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+        verts = [np.vstack([p, p[rng.integers(0, 3, 12)] + rng.normal(size=(12, 3))]) for p in pts]
+        runs.append((pts, nrm, verts))
+    fast = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
+    monkeypatch.setattr(pose_mod, "nelder_mead", _scipy_polish)
+    slow = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
+    for a, b in zip(fast, slow):
+        assert len(a.rows) == len(b.rows)
+        for ra, rb in zip(a.rows, b.rows):
+            assert ra[0] == rb[0] and ra[3] == rb[3] and np.asarray(ra[1]).tobytes() == np.asarray(rb[1]).tobytes()
+            assert (ra[2] is None and rb[2] is None) or np.array_equal(ra[2], rb[2])
+
+
+def _part(name):
+    """(Manifold, its hull's vertices (V,3), its collide.Triangles) of a test part."""
+    part = _parts()[name]
+    verts = collide.vertices(part)
+    return part, collide.vertices(part.hull()), collide.Triangles(verts[np.asarray(part.to_mesh64().tri_verts,
+                                                                                    dtype=np.int64)])
+
+
+def _full_grid_free(ua, ub):
+    cos = pose_mod._min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]
+    idx = np.argmax(cos, axis=2)
+    least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
+    return np.arccos(np.clip(least, -1.0, 1.0)), idx
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_windowed_free_grid_is_the_whole_grid(seed):
+    rng = np.random.default_rng(seed)
+    windowed = 0
+    for trial in range(30):
+        m = int(rng.integers(1, 7))
+        inward = _unit(rng, (m, 3, 3))
+        kind = trial % 5
+        if kind == 1:  # near-identical parts
+            inward = inward[:1] + 1e-7 * rng.normal(size=(m, 3, 3))
+        elif kind == 2:  # a normal along the grid's axis (no in-plane direction)
+            inward[0, 0] = [0.0, 0.0, 1.0]
+        elif kind == 3:  # opposing normals on one finger
+            inward[-1, 1] = -inward[0, 1]
+        elif kind == 4:  # on the spin grid exactly
+            t = np.radians(rng.integers(0, 360, (m, 3)).astype(float))
+            inward = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=-1)
+        tilt, azim, axes = pose_mod._grid_axes(int(rng.choice([1, -1])))
+        ua, ub = pose_mod._components(inward, axes)
+        fast, slow = pose_mod._grid_free(ua, ub), _full_grid_free(ua, ub)
+        assert fast[0].tobytes() == slow[0].tobytes() and np.array_equal(fast[1], slow[1])
+        windowed += int((~np.isnan(pose_mod._grid_window(ua, ub)[0])).sum())
+    assert windowed > 1000  # most rows are decided by the window
+
+
+def _exact_sweep(piece, a, b):
+    return m3.Manifold.batch_hull([piece.translate(list(map(float, a))), piece.translate(list(map(float, b)))])
+
+
+@pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
+def test_a_swept_bound_holds_the_sweep_and_proves_only_what_the_boolean_agrees(name):
+    part, hull_verts, mesh = _part(name)
+    rng = np.random.default_rng(11)
+    proven = 0
+    for trial in range(120):
+        piece = _random_piece(rng)
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        a, b = rng.normal(0.0, 1.0, 3) * (trial % 2), d * rng.uniform(0.5, 40.0)
+        gap = [2.0, 0.3, 1e-3, 1e-6, 0.0, -0.5][trial % 6]
+        # the sweep placed near the part, then its piece moved back by the same shift
+        exact = _place(_exact_sweep(piece, a, b), part, rng, gap)
+        shift = np.asarray(exact.bounding_box()[:3]) - np.asarray(_exact_sweep(piece, a, b).bounding_box()[:3])
+        piece = piece.translate(list(map(float, shift)))
+        exact = _exact_sweep(piece, a, b)
+        bound = collide.Swept(collide.Convex(piece), a, b)
+        hull = collide.vertices(exact)
+        assert ((hull @ bound.normals.T - bound.offsets) <= 1e-9).all()  # the sweep lies in its planes
+        for tris in (None, mesh):
+            if collide.swept_apart([collide.Convex(piece)], a, b, hull_verts, tris):
+                proven += 1
+                assert collide.overlap(exact, part) == 0.0
+    assert proven >= 20  # the bound decides many of these without the hull
+
+
+@pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
+def test_the_depth_bound_is_never_below_the_probes_boolean(name):
+    from gripdesign.engine.fingers import pad_disc
+
+    part, hull_verts, mesh = _part(name)
+    rng = np.random.default_rng(5)
+    decided = 0
+    for _ in range(150):
+        normal = _unit(rng, 3)
+        centre = rng.uniform(-18.0, 18.0, 3)
+        radius, length = float(rng.uniform(1.0, 8.0)), float(rng.choice([5.0, 50.0]))
+        bound = collide.depth_bound(mesh, hull_verts, centre, normal, radius, length)
+        depth = collide.depth_into(pad_disc(centre, normal, radius, length), part, centre, normal)
+        assert depth <= bound
+        decided += bound < length
+    assert decided >= 30
