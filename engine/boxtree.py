@@ -90,6 +90,23 @@ class BoxTree:
         while len(level[0]) > 1:
             level = _parents(*level)
             self.levels.append(level)
+        self._flat = None
+
+    def flat(self, features: np.ndarray, q: np.ndarray) -> tuple:
+        """The tree as engine._boxq takes it: node boxes ``(N, 9)`` low and high, best Q ``(N,)`` and
+        best row ``(N,) i8`` of every level (leaves first), level offsets ``(L + 1,) i8``, the leaves'
+        scaled points ``(leaves * LEAF, 9)`` and rows ``(leaves * LEAF,) i8`` (n: padding), with the
+        part's ``features (n, 9)`` and ``q (n,)`` by row (for the exact test) and the periods ``(9,)``."""
+        if self._flat is None:
+            lv = self.levels
+            cat = [np.ascontiguousarray(np.concatenate([v[i] for v in lv])) for i in range(4)]
+            off = np.concatenate([[0], np.cumsum([len(v[0]) for v in lv])]).astype(np.int64)
+            self._flat = (cat[0], cat[1], cat[2], cat[3].astype(np.int64), off,
+                          np.ascontiguousarray(self.leaf_u.reshape(-1, self.leaf_u.shape[-1])),
+                          np.ascontiguousarray(self.leaf_rows.ravel(), dtype=np.int64),
+                          np.ascontiguousarray(features, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64),
+                          np.ascontiguousarray(self.period))
+        return self._flat
 
     def _relation(self, lo_n, hi_n, cl, ch):
         """(meets, inside) ``(f,)`` of nodes ``lo_n, hi_n (f, 9)`` and boxes ``cl, ch (f, 9)``."""

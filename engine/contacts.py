@@ -27,6 +27,7 @@ from .errors import GripError
 from .mesh import PartMesh
 
 TIE_TOL_MM = 1e-9  # closest_surface: distances within this of the minimum tie -> lowest face id
+CLOSEST_PAIRS = 1 << 18  # (query, face) pairs closest_surface handles at a time
 _INDEX: "weakref.WeakKeyDictionary[PartMesh, tuple]" = weakref.WeakKeyDictionary()
 
 
@@ -167,18 +168,37 @@ def closest_surface(mesh: PartMesh, points: np.ndarray) -> Contacts:
     tri, live, centre, radius, vertex_tree, centre_tree = _surface_index(mesh)
     upper = vertex_tree.query(q)[0]
     balls = centre_tree.query_ball_point(q, upper + radius.max() + TIE_TOL_MM)
+    sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(q))
     out_p = np.empty_like(q)
     out_f = np.empty(len(q), dtype=np.int64)
-    for i, cand in enumerate(balls):
-        cand = np.asarray(cand, dtype=np.int64)
-        near = np.linalg.norm(centre[cand] - q[i], axis=1) - radius[cand] <= upper[i] + TIE_TOL_MM
-        ids = live[cand[near]]
-        cp = closest_on_triangles(np.broadcast_to(q[i], (len(ids), 3)), tri[ids])
-        dist = np.linalg.norm(cp - q[i], axis=1)
-        tie = dist <= dist.min() + TIE_TOL_MM
-        j = int(np.argmin(np.where(tie, ids, np.iinfo(np.int64).max)))
-        out_p[i], out_f[i] = cp[j], ids[j]
+    ends = np.cumsum(sizes)
+    a = 0
+    while a < len(q):  # queries in batches of about CLOSEST_PAIRS (query, face) pairs
+        b = max(a + 1, int(np.searchsorted(ends, (ends[a - 1] if a else 0) + CLOSEST_PAIRS, side="right")))
+        out_p[a:b], out_f[a:b] = _closest_batch(q, a, b, balls, sizes, tri, live, centre, radius, upper)
+        a = b
     return _contacts(mesh, out_p, out_f)
+
+
+def _closest_batch(q, a: int, b: int, balls, sizes, tri, live, centre, radius, upper):
+    """closest_surface for queries a..b-1: every (query, candidate face) pair at once. Returns the
+    points ``(b - a, 3)`` and face ids ``(b - a,)``: per query the closest of its faces whose bounding
+    sphere is near enough, ties within TIE_TOL_MM to the lowest face id."""
+    import itertools
+
+    qi = np.repeat(np.arange(a, b), sizes[a:b])
+    cand = np.fromiter(itertools.chain.from_iterable(balls[a:b]), dtype=np.int64, count=len(qi))
+    near = np.linalg.norm(centre[cand] - q[qi], axis=1) - radius[cand] <= upper[qi] + TIE_TOL_MM
+    qi, ids = qi[near], live[cand[near]]
+    cp = closest_on_triangles(q[qi], tri[ids])
+    dist = np.linalg.norm(cp - q[qi], axis=1)
+    start = np.searchsorted(qi, np.arange(a, b))
+    if len(qi) == 0 or (np.diff(np.append(start, len(qi))) == 0).any():
+        raise ValueError("a query point has no candidate face (a mesh vertex on no face of positive area)")
+    lowest = np.minimum.reduceat(dist, start)
+    key = np.where(dist <= lowest[qi - a] + TIE_TOL_MM, ids, np.iinfo(np.int64).max)
+    pick = np.lexsort((key, qi))[start]  # per query (sorted) its smallest key
+    return cp[pick], ids[pick]
 
 
 def _surface_index(mesh: PartMesh):

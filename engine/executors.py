@@ -39,6 +39,11 @@ _INSTALL = "the ray executor needs the ray extra: pip install 'gripdesign[ray]'"
 _RAY_FAILURES = (ConnectionError, RuntimeError, TimeoutError, ValueError)  # what ray.init raises when it cannot
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS has one, else the core count)."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
 class ThreadExecutor:
     """The default, embedded executor: ``workers`` threads in this process (the kernel releases the GIL).
 

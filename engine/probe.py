@@ -8,30 +8,16 @@ ln(1 + eps_d), theta over eps_theta on a circle of period P = 2 pi / eps_theta):
 ``c`` = the hull's midpoint (the arc's midpoint for theta) and half-width
 ``w = 2 - span / 2`` per dimension, so 1 <= w <= 2 (span = the hull's extent, <= 2).
 Dense parts put thousands of labelings in such a box; the search asks whether one exists
-(and for a good one), never for the list.
+(and for a good one), and lists a box only where it must branch.
 
-A ``PartIndex`` answers in two tiers, each exact where it decides:
-1. Cells (sufficient, vectorised): three grids of the scaled space, of cell width W = 2,
-   W = 2 shifted by half a cell, and W = 1 (theta: P split into ceil(P / W) equal cells,
-   so no wider than W), asked in that order. When the cell holding ``c`` lies inside the
-   box (always so for W = 1, since w >= 1; for W = 2 only when ``c`` sits well inside its
-   cell), every labeling of that cell is inside the box; the cell's best one (highest
-   stored Q, then lowest row) is the candidate. Cells are found by a 64-bit hash of the nine cell
-   numbers; every candidate is checked with hull_add, so a hash collision can only cost a
-   candidate, never admit a wrong one. A grid is built when a batch of probes is large
-   enough to pay for it (BUILD_RATIO); a part whose first
-   grid answers under 1 % of its first CELLS_TRIAL probes (labelings on a thin manifold,
-   such as a sphere's, leave the centre cells empty) asks only the tree from then on.
-2. A packed bounding-box tree (engine/boxtree.py): exact; it stops at the first node
-   inside the box (existence), or lists a box's labelings. A point's box (the pairwise
-   reduction's) is a Chebyshev ball of radius 2; large batches of those go to scipy's
-   cKDTree, whose nearest-neighbour query with that distance bound rejects an empty box
-   in compiled code (on every core: the answers do not depend on how many); the nearest
-   labeling, checked exactly, answers it, and a nearest one within the bound that does
-   not fit (a boundary case) goes to the box tree.
-``find`` answers existence with a row (tier 1's when it has one); ``estimate`` bounds a
-box's labelings and ``members`` lists them (by box, in descending Q) with the tree, for the
-few states the search must branch on.
+A ``PartIndex`` keeps the part's packed box tree (engine/boxtree.py) and asks it through
+the compiled queries of engine/_boxq.c, each exact (pruning in the scaled space with a
+margin, every answer decided by hull_add's test written in C operation for operation):
+``first`` (a fitting row, or the best one by stored Q), ``pair`` (a row of this part and
+one of another that complete a hull together: the search's last two parts at once).
+``members`` lists a box's labelings and ``estimate`` bounds their number, with the tree's
+numpy walk. Large batches run on every core this process may use (the queries are
+independent: the answers do not depend on how many). docs/search.md gives the stages.
 """
 from __future__ import annotations
 
@@ -39,17 +25,12 @@ import math
 
 import numpy as np
 
-from gripdesign.engine.boxtree import BoxTree, morton
+from gripdesign.engine import _boxq
+from gripdesign.engine.boxtree import BoxTree
+from gripdesign.engine.executors import usable_cores
 from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, scaled, wrap
 
-GRIDS = ((2.0, 0.0), (2.0, 0.5), (1.0, 0.0))  # (cell width W in tolerances, offset in cells)
-MARGIN = 1e-6  # tolerances: a cell counts as inside the box only this far within it (far above rounding)
-KD_RATIO = 20  # point boxes go to a cKDTree, built when at least 1/20 as many come as the part has labelings
-BUILD_RATIO = 20  # a grid is built for a batch of at least 1/20 as many probes as the part has labelings
-CELLS_TRIAL = 1000  # tier 1 is dropped for a part once its first grid answered under 1 % of this many probes
-_MIX = np.array([0x9E3779B97F4A7C15, 0xC2B2AE3D27D4EB4F, 0x165667B19E3779F9, 0xD6E8FEB86659FD93,
-                 0xFF51AFD7ED558CCD, 0xC4CEB9FE1A85EC53, 0x94D049BB133111EB, 0xBF58476D1CE4E5B9,
-                 0x2545F4914F6CDD1D], dtype=np.uint64)  # odd multipliers of the cell hash
+PARALLEL_MIN = 1 << 11  # a batch of queries at least this long is split over the cores
 
 
 def box_of(lo: np.ndarray, hi: np.ndarray, tol) -> tuple[np.ndarray, np.ndarray]:
@@ -70,6 +51,27 @@ def box_of(lo: np.ndarray, hi: np.ndarray, tol) -> tuple[np.ndarray, np.ndarray]
     return c, 2.0 - span / 2.0
 
 
+def _split(run, m: int) -> None:
+    """``run(slice)`` over 0..m-1: in one piece, or for a long batch in one contiguous piece per core
+    at once (the compiled queries release the GIL and write only their own slice of the output)."""
+    cores = usable_cores()
+    if m < PARALLEL_MIN or cores < 2:
+        run(slice(0, m))
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    cut = np.linspace(0, m, cores + 1).astype(int)
+    with ThreadPoolExecutor(cores) as pool:
+        list(pool.map(run, [slice(int(a), int(b)) for a, b in zip(cut[:-1], cut[1:])]))
+
+
+def tol_args(tol) -> tuple:
+    """The tolerances as engine._boxq takes them, each computed as engine.match.hull_add computes it:
+    2 eps for the five gamma / phi dimensions, (1 + eps_d)^2, 2 eps_theta, 2 pi."""
+    return (*([2.0 * tol.eps_gamma] * 2 + [2.0 * tol.eps_phi] * 3), (1.0 + tol.eps_d) ** 2, 2.0 * tol.eps_theta,
+            TWO_PI)
+
+
 class PartIndex:
     """One part's labelings, indexed for box probes.
 
@@ -85,47 +87,7 @@ class PartIndex:
         self.n = len(self.q)
         u, box = scaled(self.features, tol, normalized=True)
         self.period = box
-        self._widths = [self._cell_widths(w) for w, _ in GRIDS]
-        self._cells: list = [None] * len(GRIDS)  # built on first use
-        self._by_q = None
-        self._asked = self._answered = 0  # tier 1's record on its first grid
-        self._cells_useful = True
-        self._kd = None
         self.tree = BoxTree(u, box, self.q)  # keeps the scaled points, in its own order
-
-    def _grid(self, g: int):
-        """(sorted cell keys, best row of each cell) of grid ``g`` (built on first use)."""
-        if self._cells[g] is None:
-            if self._by_q is None:
-                self._by_q = np.argsort(-self.q, kind="stable")  # descending Q, ties the lower row
-            by_q, t = self._by_q, self.tree
-            keys = np.empty(self.n, dtype=np.uint64)
-            keys[t.perm] = self._keys(t.leaf_u.reshape(-1, 9)[:self.n], self._widths[g], GRIDS[g][1])
-            keys = keys[by_q]
-            order = np.argsort(keys, kind="stable")
-            ks = keys[order]
-            first = np.flatnonzero(np.concatenate([[True], ks[1:] != ks[:-1]])) if self.n else np.zeros(0, np.int64)
-            self._cells[g] = (ks[first], by_q[order[first]])
-        return self._cells[g]
-
-    def _cell_widths(self, w: float) -> np.ndarray:
-        out = np.full(9, w)
-        per = self.period[THETA]
-        out[THETA] = per / np.ceil(per / w)
-        return out
-
-    def _keys(self, u: np.ndarray, width: np.ndarray, off: float) -> np.ndarray:
-        """64-bit hashes ``(n,) u8`` of the cells (of ``width``, shifted by ``off`` cells) holding ``u``."""
-        cell = np.floor(u / width + off)
-        nt = np.round(self.period[THETA] / width[THETA])
-        cell[:, THETA] = np.mod(cell[:, THETA], nt)
-        cell = cell.astype(np.int64).view(np.uint64)
-        h = np.zeros(len(u), dtype=np.uint64)
-        with np.errstate(over="ignore"):
-            for k in range(cell.shape[1]):
-                h ^= cell[:, k]
-                h *= _MIX[k]
-        return h
 
     def fits(self, lo: np.ndarray, hi: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """hull_add's ok ``(m,)`` of row ``rows[i]`` joined to hull i (rows < 0: False)."""
@@ -135,76 +97,29 @@ class PartIndex:
             ok[have] = hull_add(lo[have], hi[have], self.features[rows[have]], self.tol)[2]
         return ok
 
-    def cell_candidates(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Tier 1: per hull, the best row (highest Q) of the first grid whose cell at the centre lies
-        inside the box and holds a row that fits, else -1 ``(m,)``."""
-        c, w = box_of(lo, hi, self.tol)
+    def first(self, lo: np.ndarray, hi: np.ndarray, best: bool = False) -> np.ndarray:
+        """Exact, compiled (engine._boxq.find): per hull ``lo, hi (m, 9)`` a row that fits it, or -1 when
+        none does ``(m,) i8``; ``best``: the fitting row of highest stored Q (ties: the lower row)."""
         out = np.full(len(lo), -1, dtype=np.int64)
-        todo = np.arange(len(lo))
-        for g, ((_, off), width) in enumerate(zip(GRIDS, self._widths)):
-            if self.n == 0 or len(todo) == 0 or not self._cells_useful:
-                break
-            if self._cells[g] is None and len(todo) * BUILD_RATIO < self.n:
-                break  # too few probes to pay for building this grid: the tree answers them
-            keys, rows = self._grid(g)
-            ct, wt = c[todo], w[todo]
-            start = (np.floor(ct / width + off) - off) * width
-            inside = np.all((start >= ct - wt + MARGIN) & (start + width <= ct + wt - MARGIN), axis=1)
-            at = todo[inside]
-            k = self._keys(ct[inside], width, off)
-            pos = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
-            cand = np.where(keys[pos] == k, rows[pos], -1)
-            ok = self.fits(lo[at], hi[at], cand)
-            out[at[ok]] = cand[ok]
-            if g == 0:
-                self._asked += len(todo)
-                self._answered += int(ok.sum())
-                if self._asked >= CELLS_TRIAL and self._answered * 100 < self._asked:
-                    self._cells_useful = False  # data on a thin manifold: centre cells stay empty
-            todo = todo[out[todo] < 0]
+        if len(lo) and self.n:
+            lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
+            c, w = box_of(lo, hi, self.tol)
+            flat, tol = self.tree.flat(self.features, self.q), tol_args(self.tol)
+            _split(lambda s: _boxq.find(flat, tol, lo[s], hi[s], c[s], w[s], best, out[s]), len(lo))
         return out
 
-    def find(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Exact: per hull a row that fits it (tier 1's when it has one), or -1 when none does ``(m,)``."""
-        out = self.cell_candidates(lo, hi)
-        todo = np.flatnonzero(out < 0)
-        if len(todo) == 0 or self.n == 0:
-            return out
-        c, w = box_of(lo[todo], hi[todo], self.tol)
-        near = np.argsort(morton(c, self.period), kind="stable")  # nearby boxes in turn: the trees stay in cache
-        todo, c, w = todo[near], c[near], w[near]
-        lt, ht = lo[todo], hi[todo]
-        cube = np.all(w >= 2.0, axis=1)  # a point's box: the Chebyshev ball of radius 2 about it
-        if cube.any() and (self._kd is not None or cube.sum() * KD_RATIO >= self.n):
-            got = self._kd_find(lt[cube], ht[cube], c[cube])
-            out[todo[cube]] = got
-            ask = ~cube
-            ask[np.flatnonzero(cube)[got == -2]] = True  # a boundary case: the box tree decides
-            lt, ht, c, w, todo = lt[ask], ht[ask], c[ask], w[ask], todo[ask]
-        out[todo] = self.tree.query(c, w, lambda qi, rows: self.fits(lt[qi], ht[qi], rows))
-        return out
-
-    def expect_points(self, count: int) -> None:
-        """``count`` point boxes are coming (the reduction): build the cKDTree for them if they pay for it."""
-        if self._kd is None and self.n and count * KD_RATIO >= self.n:
-            from scipy.spatial import cKDTree
-
-            self._kd = cKDTree(self.tree.leaf_u.reshape(-1, 9)[:self.n], boxsize=self.period)
-
-    def drop_kd(self) -> None:
-        """Free the cKDTree of point boxes (built again if asked again)."""
-        self._kd = None
-
-    def _kd_find(self, lo, hi, c) -> np.ndarray:
-        """Point boxes by nearest neighbour (Chebyshev, periodic theta; a cKDTree built on first use): a
-        row that fits, -1 when none is within radius 2 + MARGIN (so none fits), -2 when the nearest
-        one does not fit though it lies that close (left to the box tree)."""
-        self.expect_points(len(c))
-        dist, near = self._kd.query(c, k=1, p=np.inf, distance_upper_bound=2.0 + MARGIN, workers=-1)
-        some = np.isfinite(dist)
-        rows = np.where(some, self.tree.perm[np.minimum(near, self.n - 1)], -1)
-        ok = self.fits(lo, hi, rows)
-        return np.where(ok, rows, np.where(some, -2, -1))
+    def pair(self, other: "PartIndex", lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact, compiled (engine._boxq.pair): per hull ``lo, hi (m, 9)`` a row a of this part and a row b
+        of ``other`` such that the hull grown by a, then by b, fits, or (-1, -1) when no pair does
+        ``(m,) i8, (m,) i8``."""
+        a, b = np.full(len(lo), -1, dtype=np.int64), np.full(len(lo), -1, dtype=np.int64)
+        if len(lo) and self.n and other.n:
+            lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
+            c, w = box_of(lo, hi, self.tol)
+            mine, theirs = self.tree.flat(self.features, self.q), other.tree.flat(other.features, other.q)
+            tol = tol_args(self.tol)
+            _split(lambda s: _boxq.pair(mine, theirs, tol, lo[s], hi[s], c[s], w[s], a[s], b[s]), len(lo))
+        return a, b
 
     def estimate(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """An upper bound ``(m,)`` on the rows fitting each hull (BoxTree.estimate), for choosing

@@ -40,7 +40,9 @@ from gripdesign.engine.match import hull_add
 from gripdesign.engine.probe import PartIndex
 
 CHUNK = 1 << 15  # pivot labelings handled at a time by the reduction and the greedy stage
-LIST_LIMIT = 1 << 14  # a part with more labelings than this in a pivot labeling's box is probed, not listed
+GREEDY_PASSES = ((1, True), (-1, True), (1, False), (-1, False))  # (part order: 1 as searched, -1 reversed;
+# the best labeling in each box, else the first found) of the greedy passes, each over the chains that died
+ROUND_CHUNK = 1 << 10  # pivot rows asked at a time in an exhaustive round (the progress bar moves per chunk)
 
 
 @dataclass(frozen=True)
@@ -155,13 +157,11 @@ def _reduce(indexes, tick, total, grasp):
     order = sorted(range(1, len(indexes)), key=lambda j: (indexes[j].n, j))  # smallest first
     first = np.zeros(0, np.int64)
     for n, j in enumerate(order):
-        indexes[j].expect_points(len(rows))
-        c = np.concatenate([indexes[j].find(piv.features[rows[s]], piv.features[rows[s]])
+        c = np.concatenate([indexes[j].first(piv.features[rows[s]], piv.features[rows[s]])
                             for s in _chunks(len(rows))] or [np.zeros(0, np.int64)])
         keep = c >= 0
         rows = rows[keep]
         first = c[keep] if n == 0 else first[keep]
-        indexes[j].drop_kd()  # the later stages ask about hulls, not points
         tick("reduce", total - len(_distinct(grasp[rows])), total)
     return rows, order, first
 
@@ -170,12 +170,13 @@ def _greedy(indexes, order, rows, first, grasp, tol, found: _Found, stats, tick,
     """Stage 2: one chain per surviving pivot labeling in the search order; the labelings whose
     chain died get one more in the reverse order (a dense part first finds a partner where a
     sparse one cannot, and the other way round)."""
-    _greedy_chains(indexes, order, rows, first, grasp, tol, found, stats, tick, decided, total)
-    again = ~np.isin(grasp[rows], found.taking())
-    _greedy_chains(indexes, order[::-1], rows[again], None, grasp, tol, found, stats, tick, decided, total)
+    for k, (way, best) in enumerate(GREEDY_PASSES):
+        left = rows if k == 0 else rows[~np.isin(grasp[rows], found.taking())]
+        _greedy_chains(indexes, order[::way], left, first if k == 0 else None, grasp, tol, found, stats, tick,
+                       decided, total, best)
 
 
-def _greedy_chains(indexes, order, rows, first, grasp, tol, found: _Found, stats, tick, decided, total):
+def _greedy_chains(indexes, order, rows, first, grasp, tol, found: _Found, stats, tick, decided, total, best):
     """Greedy chains of pivot rows ``rows`` through the parts in ``order`` (``first``: their partners in
     order[0] when known), chunk by chunk; the complete ones go to ``found``."""
     piv = indexes[0]
@@ -185,7 +186,7 @@ def _greedy_chains(indexes, order, rows, first, grasp, tol, found: _Found, stats
         score, path = piv.q[r].copy(), [r]
         stats.max_states = max(stats.max_states, len(r))
         for k, j in enumerate(order):
-            nxt = first[s] if k == 0 and first is not None else indexes[j].find(lo, hi)
+            nxt = first[s] if k == 0 and first is not None else indexes[j].first(lo, hi, best=best)
             live = nxt >= 0
             lo, hi, _ = hull_add(lo[live], hi[live], indexes[j].features[nxt[live]], tol)
             score = np.minimum(score[live], indexes[j].q[nxt[live]])
@@ -195,103 +196,99 @@ def _greedy_chains(indexes, order, rows, first, grasp, tol, found: _Found, stats
 
 
 def _exhaustive(indexes, order, rows, grasp, tol, found: _Found, stats, tick, decided0, total):
-    """Stage 3 (module docstring) over the pivot rows ``rows`` of the undecided pivot grasps: each
-    grasp's labelings in descending Q until one is in a solution."""
+    """Stage 3 (module docstring) over the pivot rows ``rows`` of the undecided pivot grasps, in rounds:
+    round k asks about the k-th best labeling (descending stored Q, ties the lower row) of every pivot
+    grasp still undecided, all at once; a grasp is decided by its first labeling in a solution, or by
+    its last labeling's failing."""
     piv = indexes[0]
-    done = 0
-    for g in _distinct(grasp[rows]):
-        lab = rows[grasp[rows] == g]
-        for r in lab[np.lexsort((lab, -piv.q[lab]))]:
-            got = _dfs(indexes, int(r), tol, stats)
-            if got is not None:
-                path = np.array([[got[1][j] for j in range(len(indexes))]])
-                found.add(np.array([g]), np.array([got[0]]), path)
-                break
-        done += 1
-        tick("exhaustive", decided0 + done, total)
+    rows = rows[np.lexsort((rows, -piv.q[rows], grasp[rows]))]  # by grasp, then descending Q
+    g = grasp[rows]
+    start = np.flatnonzero(np.concatenate([[True], g[1:] != g[:-1]]))
+    rank = np.arange(len(rows)) - np.repeat(start, np.diff(np.concatenate([start, [len(rows)]])))
+    open_ = np.ones(len(start), dtype=bool)  # per grasp (in start's order): still undecided
+    owner = np.repeat(np.arange(len(start)), np.diff(np.concatenate([start, [len(rows)]])))
+    decided = 0
+    for k in range(int(rank.max()) + 1 if len(rank) else 0):
+        ask = np.flatnonzero((rank == k) & open_[owner])
+        for s in _chunks(len(ask), ROUND_CHUNK):
+            r = rows[ask[s]]
+            score, path = _complete(indexes, order, r, tol, stats)
+            ok = path[:, 0] >= 0
+            found.add(grasp[r[ok]], score[ok], path[ok])
+            open_[owner[ask[s][ok]]] = False
+            last = open_[owner[ask[s]]] & (rank[ask[s]] == np.diff(np.concatenate([start, [len(rows)]]))[owner[ask[s]]] - 1)
+            open_[owner[ask[s][last]]] = False
+            decided = int((~open_).sum())
+            tick("exhaustive", decided0 + decided, total)
 
 
-def _dfs(indexes, r: int, tol, stats):
-    """(score, {part: row}) of the first solution found through pivot row ``r``, or None when none exists.
+def _complete(indexes, order, r: np.ndarray, tol, stats):
+    """Solutions through pivot rows ``r (k,)``: ``(score (k,), path (k, m))`` (path rows by part, column 0
+    the pivot; -1 rows where no solution goes through the pivot row)."""
+    piv = indexes[0]
+    m = len(indexes)
+    path = np.full((len(r), m), -1, dtype=np.int64)
+    score = np.zeros(len(r))
+    if m <= 3:  # the other parts at once: one compiled query per pivot row
+        f = piv.features[r]
+        if m == 1:
+            return piv.q[r].astype(np.float64), r[:, None].copy()
+        if m == 2:
+            o = order[0]
+            ro = indexes[o].first(f, f, best=True)
+            ok = ro >= 0
+            path[ok, 0], path[ok, o] = r[ok], ro[ok]
+            score[ok] = np.minimum(piv.q[r[ok]], indexes[o].q[ro[ok]])
+            return score, path
+        a, b = order[-1], order[0]
+        ra, rb = indexes[a].pair(indexes[b], f, f)
+        ok = ra >= 0
+        path[ok, 0], path[ok, a], path[ok, b] = r[ok], ra[ok], rb[ok]
+        score[ok] = np.minimum(piv.q[r[ok]], np.minimum(indexes[a].q[ra[ok]], indexes[b].q[rb[ok]]))
+        return score, path
+    for i, row in enumerate(r):
+        f = piv.features[row:row + 1]
+        got = _dfs(indexes, list(order), f, f, float(piv.q[row]), {0: int(row)}, tol, stats)
+        if got is not None:
+            score[i] = got[0]
+            path[i] = [got[1][j] for j in range(m)]
+    return score, path
 
-    Every other part whose box about the pivot labeling holds at most LIST_LIMIT labelings (by the
-    index's estimate) lists them (its candidates); the others are probed only. The search picks
-    the part with the fewest candidates left (most constrained first), tries them in descending
-    Q, and after each choice keeps only the candidates that still fit the grown hull (forward
-    checking); every probed part must still have a labeling in the grown box, and once nothing
-    is left to list, the probed parts are listed in the (now narrow) box or, the last one, probed.
+
+def _dfs(indexes, todo: list, lo, hi, score: float, chosen: dict, tol, stats):
+    """(score, {part: row}) of the first solution found that extends the hull ``lo, hi (1, 9)`` (the
+    rows ``chosen`` so far) with a labeling of each part in ``todo``, or None when none exists.
+
+    With two parts left, their index answers at once (PartIndex.pair); else the part with the fewest
+    labelings in the box (by the index's bound) lists them in descending stored Q, every other
+    part in ``todo`` must still have a labeling in each grown box (forward checking, one compiled
+    query per box), and the search goes on from each grown box that passes, in that order.
     """
-    piv = indexes[0]
-    f = piv.features[r:r + 1]
-    cols: list = [[], [], [], []]  # rows, part, features, Q of the listed candidates
-    probe = []
-    for j in range(1, len(indexes)):
-        ix = indexes[j]
-        if ix.estimate(f, f)[0] > LIST_LIMIT:
-            probe.append(j)
-            continue
-        rows = ix.members(f, f)[1]
-        if len(rows) == 0:
-            return None
-        for col, v in zip(cols, (rows, np.full(len(rows), j), ix.features[rows], ix.q[rows])):
-            col.append(v)
-    if cols[0]:
-        rows, part, feats, q = (np.concatenate(c) for c in cols)
-    else:
-        rows, part, feats, q = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 9)), np.zeros(0)
-    stats.max_candidates = max(stats.max_candidates, len(rows))
-    return _visit(indexes, tol, f, f, float(piv.q[r]), rows, part, feats, q, np.arange(len(rows)), probe, {0: r})
-
-
-def _visit(indexes, tol, lo, hi, score, rows, part, feats, q, idx, probe: list, chosen: dict):
-    """One node of _dfs: ``idx`` the candidates still fitting the hull ``lo, hi (1, 9)``."""
-    left = np.unique(part[idx])
-    if len(left) == 0:
-        if not probe:
+    if len(todo) < 2:
+        if not todo:
             return score, chosen
-        if len(probe) == 1:
-            row = int(indexes[probe[0]].find(lo, hi)[0])
-            return None if row < 0 else (min(score, float(indexes[probe[0]].q[row])), {**chosen, probe[0]: row})
-        j = min(probe, key=lambda p: (int(indexes[p].estimate(lo, hi)[0]), p))  # list the smallest probed part
-        new = indexes[j].members(lo, hi)[1]
-        if len(new) == 0:
+        row = int(indexes[todo[0]].first(lo, hi, best=True)[0])
+        return None if row < 0 else (min(score, float(indexes[todo[0]].q[row])), {**chosen, todo[0]: row})
+    if len(todo) == 2:
+        a, b = indexes[todo[1]].pair(indexes[todo[0]], lo, hi)
+        if a[0] < 0:
             return None
-        rest = [p for p in probe if p != j]
-        return _visit(indexes, tol, lo, hi, score, new, np.full(len(new), j), indexes[j].features[new],
-                      indexes[j].q[new], np.arange(len(new)), rest, chosen)
-    counts = np.bincount(part[idx], minlength=len(indexes))
-    j = int(min(left, key=lambda p: (counts[p], p)))  # the most constrained part
-    mine, others = idx[part[idx] == j], idx[part[idx] != j]
-    lo2, hi2, _ = hull_add(np.repeat(lo, len(mine), 0), np.repeat(hi, len(mine), 0), feats[mine], tol)
-    live = np.arange(len(mine))
-    for p in probe:  # each probed part must keep a labeling in the grown box
-        live = live[indexes[p].find(lo2[live], hi2[live]) >= 0]
-    if len(left) == 2 and not probe:  # one part after j: ask its index about every grown box at once
-        return _last_part(indexes, int(left[left != j][0]), lo2[live], hi2[live], score, q[mine[live]],
-                          rows[mine[live]], j, chosen)
+        qa, qb = float(indexes[todo[1]].q[a[0]]), float(indexes[todo[0]].q[b[0]])
+        return min(score, qa, qb), {**chosen, todo[1]: int(a[0]), todo[0]: int(b[0])}
+    j = min(todo, key=lambda p: (int(indexes[p].estimate(lo, hi)[0]), p))
+    cand = indexes[j].members(lo, hi)[1]
+    stats.max_candidates = max(stats.max_candidates, len(cand))
+    rest = [p for p in todo if p != j]
+    lo2, hi2, _ = hull_add(np.repeat(lo, len(cand), 0), np.repeat(hi, len(cand), 0), indexes[j].features[cand], tol)
+    live = np.arange(len(cand))
+    for p in rest:  # forward checking: each part to come keeps a labeling in the grown box
+        live = live[indexes[p].first(lo2[live], hi2[live]) >= 0]
     for i in live:
-        _, _, ok = hull_add(np.repeat(lo2[i:i + 1], len(others), 0), np.repeat(hi2[i:i + 1], len(others), 0),
-                            feats[others], tol)
-        keep = others[ok]
-        if len(np.unique(part[keep])) < len(left) - 1:
-            continue  # some part has no candidate left: no solution below
-        got = _visit(indexes, tol, lo2[i:i + 1], hi2[i:i + 1], min(score, float(q[mine[i]])), rows, part, feats, q,
-                     keep, probe, {**chosen, j: int(rows[mine[i]])})
+        got = _dfs(indexes, rest, lo2[i:i + 1], hi2[i:i + 1], min(score, float(indexes[j].q[cand[i]])),
+                   {**chosen, j: int(cand[i])}, tol, stats)
         if got is not None:
             return got
     return None
-
-
-def _last_part(indexes, o: int, lo, hi, score: float, q, rows, j: int, chosen: dict):
-    """_visit's last level, batched: the first of the grown boxes ``lo, hi (k, 9)`` (j's candidates
-    ``rows``, Q ``q``, in the loop's order) in which part ``o`` has a labeling (the index decides
-    exactly), as (score, chosen); None when part o has a labeling in none of them."""
-    hit = indexes[o].find(lo, hi) if len(rows) else np.zeros(0, np.int64)
-    ok = np.flatnonzero(hit >= 0)
-    if len(ok) == 0:
-        return None
-    i, row = int(ok[0]), int(hit[ok[0]])
-    return min(score, float(q[i]), float(indexes[o].q[row])), {**chosen, j: int(rows[i]), o: row}
 
 
 def _in_order(path: list, order) -> np.ndarray:

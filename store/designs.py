@@ -198,13 +198,32 @@ def simulations(con) -> dict[int, list[dict]]:
     return by_design
 
 
+_ARROW = {"BIGINT": "int64", "INTEGER": "int32", "DOUBLE": "float64", "BOOLEAN": "bool_", "VARCHAR": "string"}
+
+
+def _arrow_type(duck: str):
+    """The arrow type of a column's DuckDB type (``T`` or ``T[]``)."""
+    import pyarrow as pa
+
+    if duck.endswith("[]"):
+        return pa.list_(_arrow_type(duck[:-2]))
+    return getattr(pa, _ARROW[duck])()
+
+
 def _insert(con, table: str, cols, rows: list[dict]) -> None:
+    """Insert ``rows`` (dicts by column name; missing columns NULL) into ``table`` in one statement,
+    through an arrow table typed as the columns are (DuckDB's executemany goes row by row)."""
     if not rows:
         return
+    import pyarrow as pa
+
     names = [c for c, _ in cols]
-    marks = ", ".join("?" for _ in names)
-    con.executemany(f"INSERT INTO {table} ({', '.join(names)}) VALUES ({marks})",
-                    [[_plain(r.get(c)) for c in names] for r in rows])
+    data = pa.table({c: pa.array([_plain(r.get(c)) for r in rows], type=_arrow_type(t)) for c, t in cols})
+    con.register("_insert_rows", data)
+    try:
+        con.execute(f"INSERT INTO {table} ({', '.join(names)}) SELECT {', '.join(names)} FROM _insert_rows")
+    finally:
+        con.unregister("_insert_rows")
 
 
 def _plain(v):

@@ -68,7 +68,9 @@ def project_lock(path: Path, message=None):
 
 def duckdb_threads() -> int:
     """DuckDB worker threads for every connection gripdesign opens: the cores this process may use."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    from gripdesign.engine.executors import usable_cores
+
+    return usable_cores()
 
 
 _HELD_BY = re.compile(r"Conflicting lock is held in (.*?) \(PID (\d+)\)")

@@ -240,3 +240,37 @@ def test_closest_surface_deterministic(lumpy):
     a, b = closest_surface(lumpy, q), closest_surface(lumpy, q)
     for name in FIELDS:
         assert getattr(a, name).tobytes() == getattr(b, name).tobytes()
+
+
+def _closest_one_at_a_time(mesh, q):
+    """The per-point loop closest_surface replaced (its slow twin): each query's candidate faces alone."""
+    from gripdesign.engine.contacts import TIE_TOL_MM, _surface_index
+
+    tri, live, centre, radius, vertex_tree, centre_tree = _surface_index(mesh)
+    upper = vertex_tree.query(q)[0]
+    balls = centre_tree.query_ball_point(q, upper + radius.max() + TIE_TOL_MM)
+    pts, faces = np.empty_like(q), np.empty(len(q), dtype=np.int64)
+    for i, cand in enumerate(balls):
+        cand = np.asarray(cand, dtype=np.int64)
+        near = np.linalg.norm(centre[cand] - q[i], axis=1) - radius[cand] <= upper[i] + TIE_TOL_MM
+        ids = live[cand[near]]
+        cp = closest_on_triangles(np.broadcast_to(q[i], (len(ids), 3)), tri[ids])
+        dist = np.linalg.norm(cp - q[i], axis=1)
+        j = int(np.argmin(np.where(dist <= dist.min() + TIE_TOL_MM, ids, np.iinfo(np.int64).max)))
+        pts[i], faces[i] = cp[j], ids[j]
+    return pts, faces
+
+
+@pytest.mark.parametrize("pairs", [1, 7, 1 << 18])
+def test_closest_surface_batched_equals_one_at_a_time(lumpy, box, monkeypatch, pairs):
+    """Every (query, face) pair at once, in batches of any size, gives the loop's points and faces bit for bit."""
+    import gripdesign.engine.contacts as contacts
+
+    monkeypatch.setattr(contacts, "CLOSEST_PAIRS", pairs)
+    rng = np.random.default_rng(11)
+    for mesh, scale in ((lumpy, 9.0), (box, 4.0)):
+        q = rng.normal(size=(200, 3)) * scale
+        q[:20] = mesh.vertices[rng.integers(0, len(mesh.vertices), 20)]  # on vertices: ties
+        got = closest_surface(mesh, q)
+        pts, faces = _closest_one_at_a_time(mesh, q)
+        assert got.points.tobytes() == pts.tobytes() and (got.face_ids == faces).all()

@@ -3,8 +3,8 @@ a scan of every point (every labeling with engine.match.hull_add) gives.
 
 Random data with periodic dimensions (theta) and boxes across the seam, dense blobs and sparse
 clouds, points exactly on a box's boundary (dyadic tolerances), duplicates, empty parts; hulls
-of one to several labelings; batches large enough to build the cells and the cKDTree, and
-small ones that take the tree only; a thin-manifold part whose cells are dropped.
+of one to several labelings; the compiled queries (first, best, pair) against scans of every row
+and every pair, and against the tree's numpy walk; long batches split over the cores.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from hypothesis import given, settings, strategies as st
 
 from gripdesign.engine.boxtree import BoxTree
 from gripdesign.engine.match import hull_add, normalize_theta
-from gripdesign.engine.probe import PartIndex
+from gripdesign.engine.probe import PARALLEL_MIN, PartIndex, box_of
 from gripdesign.store.settings import Tolerances
 
 PER = np.array([0, 0, 0, 0, 0, 0, 10.0, 10.0, 10.0])
@@ -101,48 +101,86 @@ def hulls(rng, f: np.ndarray, m: int, size: int):
     return lo[ok], hi[ok]
 
 
+def scan(ix: PartIndex, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The slow twin: hull_add's ok ``(n,)`` of every row of ``ix`` on hull ``lo, hi (1, 9)``."""
+    n = ix.n
+    return hull_add(np.repeat(lo, n, 0), np.repeat(hi, n, 0), ix.features, TOL)[2] if n else np.zeros(0, bool)
+
+
 @pytest.mark.parametrize("n, spread, thin, m", [(2000, 1.5, False, 400), (2000, 8.0, False, 400),
-                                                (3000, 6.0, True, 500), (500, 3.0, False, 10), (0, 1.0, False, 5)])
+                                                (3000, 6.0, True, 500), (500, 3.0, False, 10), (0, 1.0, False, 5),
+                                                (1, 1.0, False, 20), (33, 0.5, False, 50)])
 @pytest.mark.parametrize("size", [1, 2, 4])
-def test_part_index_find_and_members_match_a_scan(n, spread, thin, m, size):
+def test_part_index_first_best_and_members_match_a_scan(n, spread, thin, m, size):
+    """The compiled find (first and best), the tree's listing and its bound, against a scan of every row."""
     rng = np.random.default_rng(n + size)
     f, q = labelings(rng, n, spread, thin)
     ix = PartIndex(f, q, TOL)
     lo, hi = hulls(rng, f if n else labelings(rng, 10, 1.0)[0], m, size)
-    found = ix.find(lo, hi)
+    first, best = ix.first(lo, hi), ix.first(lo, hi, best=True)
+    walk = ix.tree.query(*box_of(lo, hi, TOL), lambda qi, rows: ix.fits(lo[qi], hi[qi], rows))  # numpy twin
     qi, rows = ix.members(lo, hi)
     for i in range(len(lo)):
-        ok = hull_add(np.repeat(lo[i:i + 1], n, 0), np.repeat(hi[i:i + 1], n, 0), f, TOL)[2]
+        ok = scan(ix, lo[i:i + 1], hi[i:i + 1])
         truth = np.flatnonzero(ok)
-        assert (found[i] >= 0) == (len(truth) > 0), i
-        if found[i] >= 0:
-            assert ok[found[i]]
+        assert (first[i] >= 0) == (best[i] >= 0) == (walk[i] >= 0) == (len(truth) > 0), i
+        if len(truth):
+            assert ok[first[i]] and ok[best[i]]
+            assert best[i] == min(truth, key=lambda r: (-q[r], r))  # the highest Q, then the lowest row
         mine = rows[qi == i]
-        assert sorted(mine.tolist()) == truth.tolist()
         assert mine.tolist() == sorted(truth.tolist(), key=lambda r: (-q[r], r))  # descending Q, then row
         assert ix.estimate(lo[i:i + 1], hi[i:i + 1])[0] >= len(truth)
 
 
-def test_thin_manifold_drops_the_cells_and_stays_exact():
-    """Labelings on a curve leave the centre cells empty: after its trial the part asks the tree only."""
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 31 - 1), n=st.sampled_from([0, 1, 40, 400]), k=st.sampled_from([1, 40, 300]),
+       spread=st.sampled_from([0.7, 2.0, 5.0]), size=st.sampled_from([1, 2, 3]))
+def test_pair_matches_all_pairs(seed, n, k, spread, size):
+    """PartIndex.pair against every (a, b): a fits the hull, b fits the hull grown by a (hull_add, in that
+    order); random clouds, duplicates, theta across the seam, dyadic values on the boundaries."""
+    rng = np.random.default_rng(seed)
+    fa, qa = labelings(rng, n, spread)
+    fb, qb = labelings(rng, k, spread)
+    if n and k:
+        fb[: k // 4] = fa[rng.integers(0, n, k // 4)]  # shared labelings
+    a_ix, b_ix = PartIndex(fa, qa, TOL), PartIndex(fb, qb, TOL)
+    lo, hi = hulls(rng, np.concatenate([fa, fb]) if n + k else labelings(rng, 10, 1.0)[0], 25, size)
+    ra, rb = a_ix.pair(b_ix, lo, hi)
+    for i in range(len(lo)):
+        fit_a = np.flatnonzero(scan(a_ix, lo[i:i + 1], hi[i:i + 1]))
+        exists = False
+        for a in fit_a:
+            lo2, hi2, _ = hull_add(lo[i:i + 1], hi[i:i + 1], fa[a:a + 1], TOL)
+            if scan(b_ix, lo2, hi2).any():
+                exists = True
+                break
+        assert (ra[i] >= 0) == (rb[i] >= 0) == exists, i
+        if exists:
+            lo2, hi2, ok1 = hull_add(lo[i:i + 1], hi[i:i + 1], fa[ra[i]:ra[i] + 1], TOL)
+            assert ok1[0] and hull_add(lo2, hi2, fb[rb[i]:rb[i] + 1], TOL)[2][0]
+
+
+def test_a_long_batch_on_two_cores_answers_as_one():
+    """Batches past PARALLEL_MIN run one piece per core: the answers are those of one piece at a time."""
+    rng = np.random.default_rng(5)
+    f, q = labelings(rng, 3000, 4.0)
+    ix = PartIndex(f, q, TOL)
+    lo, hi = hulls(rng, f, 3 * PARALLEL_MIN, 2)
+    assert len(lo) >= PARALLEL_MIN
+    whole = ix.first(lo, hi, best=True)
+    pieces = np.concatenate([ix.first(lo[i:i + 500], hi[i:i + 500], best=True) for i in range(0, len(lo), 500)])
+    assert (whole == pieces).all() and (whole >= 0).any() and (whole < 0).any()
+    pa, pb = ix.pair(ix, lo, hi)
+    qa = np.concatenate([ix.pair(ix, lo[i:i + 500], hi[i:i + 500])[0] for i in range(0, len(lo), 500)])
+    assert (pa == qa).all()
+
+
+def test_thin_manifold_stays_exact():
+    """Labelings on a curve (a sphere's are on a thin manifold): answers as a scan, on a large part."""
     rng = np.random.default_rng(9)
     f, q = labelings(rng, 40_000, 20.0, thin=True)
     ix = PartIndex(f, q, TOL)
     lo, hi = hulls(rng, f, 3000, 2)
-    found = ix.find(lo, hi)
-    assert not ix._cells_useful
-    truth = np.array([hull_add(np.repeat(lo[i:i + 1], len(f), 0), np.repeat(hi[i:i + 1], len(f), 0), f, TOL)[2].any()
-                      for i in range(0, len(lo), 10)])
+    found = ix.first(lo, hi, best=True)
+    truth = np.array([scan(ix, lo[i:i + 1], hi[i:i + 1]).any() for i in range(0, len(lo), 10)])
     assert ((found[::10] >= 0) == truth).all() and truth.any() and not truth.all()
-
-
-def test_point_boxes_by_the_cKDTree_agree_with_the_box_tree():
-    """A large batch of point boxes (the reduction's) takes the cKDTree path; a small one the box tree."""
-    rng = np.random.default_rng(3)
-    f, q = labelings(rng, 4000, 4.0)
-    pts = np.concatenate([labelings(rng, 1500, 4.0)[0], labelings(rng, 1500, 12.0)[0]])
-    big = PartIndex(f, q, TOL).find(pts, pts)  # 3000 * 20 >= 4000: the cKDTree
-    small = np.concatenate([PartIndex(f, q, TOL).find(pts[i:i + 100], pts[i:i + 100]) for i in range(0, 3000, 100)])
-    assert ((big >= 0) == (small >= 0)).all() and (big >= 0).any() and (big < 0).any()
-    ok = hull_add(pts[big >= 0], pts[big >= 0], f[big[big >= 0]], TOL)[2]
-    assert ok.all()

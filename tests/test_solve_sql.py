@@ -207,12 +207,22 @@ def test_greedy_traps_are_left_to_the_exhaustive_stage():
         assert ("greedy" in stages) == greedy
 
 
-def test_exhaustive_stage_tries_lower_q_candidates_first_after_the_best():
-    """With the greedy stage off, the exhaustive stage lists part 2 in descending Q: the trap
-    (Q 0.5) dies at part 3's forward check, the way out (Q 0.2) completes."""
-    res, _ = solve_both(trap_tables(), greedy=False)
+def test_exhaustive_stage_finds_the_way_out_past_the_trap():
+    """With the greedy stage off, the exhaustive stage decides every pivot grasp: with three parts
+    by one paired query of parts 2 and 3 per pivot row (nothing listed), with a fourth part (a copy
+    of part 3) by listing part 2 in descending Q: the trap (Q 0.5) dies at the forward check, the
+    way out (Q 0.2) completes."""
+    tables = trap_tables()
+    res, _ = solve_both(tables, greedy=False)
     assert res.stats.rounds[-1][0] == "exhaustive" and res.stats.rounds[-1][2] == 4
-    assert res.stats.max_candidates >= 2  # both candidates were listed for some state
+    assert res.stats.max_candidates == 0
+    four = tables + [{**tables[2], "part_id": np.full(12, 4, np.int32)}]
+    res, brute = solve_both(four, greedy=False)
+    assert sorted(brute) == [0, 1, 2, 3] and sorted(w.pivot_grasp for w in res.witnesses) == [0, 1, 2, 3]
+    assert res.stats.max_candidates >= 2  # both of part 2's candidates were listed for some state
+    for w in res.witnesses:
+        assert w.rows[2].q == 0.2
+        check_witness(w, four, TOL, res.pivot)
 
 
 def test_random_parts_agree_greedy_or_not():

@@ -180,7 +180,9 @@ def default_workers() -> int:
     module (a script without an ``if __name__ == "__main__"`` guard, an embedding interpreter)."""
     if Path(getattr(sys.modules.get("__main__"), "__file__", None) or "").name != "gripdesign":
         return 1
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    from gripdesign.engine.executors import usable_cores
+
+    return usable_cores()
 
 
 def _compute_pieces(args: list, workers: int):
