@@ -6,9 +6,9 @@
    Two questions, each for a batch of hulls (lo, hi) with their boxes (centre c, half-widths w):
 
    - find: a row of the part that fits the hull (engine.match.hull_add's ok), or -1 when none does;
-     mode FIRST stops at the first one found (children visited best stored Q first), mode BEST
-     returns the fitting row of highest stored Q (ties: the lower row), by branch and bound on the
-     nodes' best Q.
+     mode 0 stops at the first one found (children visited best stored Q first), mode 1 returns the
+     fitting row of highest stored Q (ties: the lower row), by branch and bound on the nodes' best Q.
+   - suppress: non-maximum suppression of configurations (engine.match.suppress), over a tree of them.
    - pair: a row a of part A and a row b of part B such that the hull grown by a, then by b, fits
      (so the three together are in a solution), or -1, -1 when no such pair exists: a traversal of
      the two trees at once that drops a pair of nodes when either misses the box or when they lie
@@ -327,17 +327,18 @@ static int64_t find_one(const Tree *T, const Tol *t, const double *lo, const dou
     return got;
 }
 
-static const char find_doc[] = "find(tree, tol, lo, hi, c, w, best, out): per hull i a fitting row, or -1 (module docstring).";
+static const char find_doc[] = "find(tree, tol, lo, hi, c, w, mode, out): per hull i a fitting row, or -1; mode 0 the "
+                               "first found, 1 the best by stored Q (module docstring).";
 
 static PyObject *py_find(PyObject *self, PyObject *args)
 {
     PyObject *to, *tolo, *loo, *hio, *co, *wo, *outo;
-    int best;
+    int mode;
     Held h = {.n = 0};
     Tree T;
     Tol t;
     Py_ssize_t m, m2, m3, m4, m5;
-    if (!PyArg_ParseTuple(args, "OOOOOOpO:find", &to, &tolo, &loo, &hio, &co, &wo, &best, &outo))
+    if (!PyArg_ParseTuple(args, "OOOOOOiO:find", &to, &tolo, &loo, &hio, &co, &wo, &mode, &outo))
         return NULL;
     const double *lo, *hi, *c, *w;
     int64_t *out;
@@ -358,7 +359,7 @@ static PyObject *py_find(PyObject *self, PyObject *args)
     }
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < m; i++)
-        out[i] = find_one(&T, &t, lo + i * DIM, hi + i * DIM, c + i * DIM, w + i * DIM, best, stack);
+        out[i] = find_one(&T, &t, lo + i * DIM, hi + i * DIM, c + i * DIM, w + i * DIM, mode == 1, stack);
     Py_END_ALLOW_THREADS
     free(stack);
     release(&h);
@@ -539,9 +540,136 @@ static PyObject *py_pair(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+/* Non-maximum suppression (engine.match.suppress): in ``order``, each row not yet owned starts a design and
+   takes every free row within the tolerances of it: |f_r - f_s| <= eps per dimension, ln d (lnd) for d,
+   the shorter way round for theta (engine.match.within, operation for operation). The tree is over the
+   rows' scaled points; alive[node] counts the free rows under a node, so taken subtrees are skipped. */
+typedef struct {
+    const Tree *T;
+    const double *f, *lnd, *eps;
+    const int64_t *slot; /* row -> its place in the leaves */
+    int64_t *alive, *owner;
+    double two_pi;
+} Nms;
+
+static void nms_take(Nms *S, int64_t row, int64_t s)
+{
+    const Tree *T = S->T;
+    S->owner[row] = s;
+    int64_t i = S->slot[row] / LEAF;
+    for (Py_ssize_t j = 0; j < T->levels; j++, i /= 2)
+        S->alive[T->off[j] + i]--;
+}
+
+static inline int nms_within(const Nms *S, int64_t a, int64_t b)
+{
+    const double *fa = S->f + a * DIM, *fb = S->f + b * DIM;
+    for (int k = 0; k < DIM; k++) {
+        double d = k == DD ? fabs(S->lnd[a] - S->lnd[b]) : fabs(fa[k] - fb[k]);
+        if (k >= THETA[0] && S->two_pi - d < d)
+            d = S->two_pi - d;
+        if (!(d <= S->eps[k]))
+            return 0;
+    }
+    return 1;
+}
+
+static void nms_start(Nms *S, int64_t s, int64_t *stack)
+{
+    const Tree *T = S->T;
+    double c[DIM], w[DIM];
+    memcpy(c, T->leaf_u + S->slot[s] * DIM, sizeof c);
+    for (int k = 0; k < DIM; k++)
+        w[k] = 1.0 + 1e-7;
+    nms_take(S, s, s);
+    Py_ssize_t top = 0;
+    stack[top++] = T->off[T->levels] - 1;
+    while (top) {
+        int64_t g = stack[--top];
+        int inside;
+        if (S->alive[g] == 0 || !relation(T->period, T->nlo + g * DIM, T->nhi + g * DIM, c, w, &inside))
+            continue;
+        Py_ssize_t j = level_of(T, g);
+        if (j == 0) {
+            int64_t leaf = g - T->off[0];
+            for (int p = 0; p < LEAF; p++) {
+                int64_t row = T->leaf_rows[leaf * LEAF + p];
+                if (row < T->n && S->owner[row] < 0 && nms_within(S, s, row))
+                    nms_take(S, row, s);
+            }
+            continue;
+        }
+        int64_t kid[2];
+        int nk = children(T, j, g, kid);
+        for (int i = 0; i < nk; i++)
+            stack[top++] = kid[i];
+    }
+}
+
+static const char suppress_doc[] = "suppress(tree, lnd, eps, two_pi, order, owner): non-maximum suppression of the "
+                                   "tree's rows in order (module docstring); owner[r] = the row that took r.";
+
+static PyObject *py_suppress(PyObject *self, PyObject *args)
+{
+    PyObject *to, *lo_, *eo, *oo, *ow;
+    double two_pi;
+    Held h = {.n = 0};
+    Tree T;
+    Py_ssize_t n1, ne, no, nw;
+    if (!PyArg_ParseTuple(args, "OOOdOO:suppress", &to, &lo_, &eo, &two_pi, &oo, &ow))
+        return NULL;
+    const double *lnd, *eps;
+    const int64_t *order;
+    int64_t *owner;
+    if (hold_tree(&h, to, &T) < 0 || !(lnd = hold(&h, lo_, "lnd", 'd', 0, 1, -1, &n1))
+        || !(eps = hold(&h, eo, "eps", 'd', 0, 1, -1, &ne)) || !(order = hold(&h, oo, "order", 'q', 0, 1, -1, &no))
+        || !(owner = hold(&h, ow, "owner", 'q', 1, 1, -1, &nw))) {
+        release(&h);
+        return NULL;
+    }
+    if (n1 != T.n || ne != DIM || no != T.n || nw != T.n) {
+        release(&h);
+        return PyErr_Format(PyExc_ValueError, "lnd, order and owner must have the tree's rows, eps 9 values");
+    }
+    for (Py_ssize_t i = 0; i < T.n; i++)
+        if (order[i] < 0 || order[i] >= T.n) {
+            release(&h);
+            return PyErr_Format(PyExc_ValueError, "order out of range");
+        }
+    Py_ssize_t N = T.off[T.levels], P = T.off[1] * LEAF;
+    int64_t *alive = calloc(N, sizeof(int64_t)), *slot = malloc(sizeof(int64_t) * (T.n + 1));
+    int64_t *stack = malloc(sizeof(int64_t) * (2 * T.levels + 4));
+    if (!alive || !slot || !stack) {
+        free(alive), free(slot), free(stack);
+        release(&h);
+        return PyErr_NoMemory();
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t p = 0; p < P; p++) {
+        int64_t row = T.leaf_rows[p];
+        if (row < T.n) {
+            slot[row] = p;
+            int64_t i = p / LEAF;
+            for (Py_ssize_t j = 0; j < T.levels; j++, i /= 2)
+                alive[T.off[j] + i]++;
+        }
+    }
+    for (Py_ssize_t i = 0; i < T.n; i++)
+        owner[i] = -1;
+    Nms S = {&T, T.feats, lnd, eps, slot, alive, owner, two_pi};
+    for (Py_ssize_t i = 0; i < T.n; i++)
+        if (owner[order[i]] < 0)
+            nms_start(&S, order[i], stack);
+    Py_END_ALLOW_THREADS
+    free(alive), free(slot), free(stack);
+    release(&h);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"find", py_find, METH_VARARGS, find_doc},
     {"pair", py_pair, METH_VARARGS, pair_doc},
+    {"suppress", py_suppress, METH_VARARGS, suppress_doc},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {

@@ -243,94 +243,34 @@ def nms_order(score: np.ndarray, key: np.ndarray) -> np.ndarray:
     return np.lexsort((np.asarray(key), -np.asarray(score, dtype=np.float64)))
 
 
-def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol, pairs_budget: int = 1_000_000):
+def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol) -> np.ndarray:
     """Non-maximum suppression of configurations ``features (m, 9)``.
 
     In :func:`nms_order` (``score (m,)`` descending, ties ``key (m,)`` ascending), each
     configuration not yet suppressed starts a design and suppresses every one still free that
     is within the tolerances of it (:func:`within`: ln d, angle differences, circular theta).
     Returns ``owner (m,) i8``: the index of the configuration that started each one's design
-    (a starter owns itself). Memory O(m), no pair list: a starter whose design is large (a
-    dense family) tests every free configuration at once and the free list shrinks by what
-    it takes; while designs are small, a periodic Chebyshev cKDTree of the free ones
-    (:func:`scaled`) answers batched ball queries (at most ``pairs_budget`` listed
-    neighbours at a time), each neighbour checked exactly, the tree rebuilt on the free ones
-    once half of it is taken.
+    (a starter owns itself). Compiled (engine._boxq.suppress): a packed box tree of the
+    configurations in the scaled space (:func:`scaled`), each starter's box (half-width 1 + 1e-7
+    tolerances) walked with every candidate checked by :func:`within`'s test, written in C
+    operation for operation; each node counts its free configurations, so what is taken is
+    not visited again. Memory O(m), no pair list.
     """
+    from gripdesign.engine import _boxq
+    from gripdesign.engine.boxtree import BoxTree
+
     m = len(features)
     owner = np.full(m, -1, dtype=np.int64)
-    f = normalize_theta(features)
+    if m == 0:
+        return owner
+    f = np.ascontiguousarray(normalize_theta(features), dtype=np.float64)
     u, box = scaled(f, tol)
-    box = np.concatenate([box, np.argsort(-np.ptp(u, axis=0)) if m else np.arange(9)])  # periods, then dims
-    free = nms_order(score, key)  # the free ones, in order
-    while len(free):
-        free = _suppress_dense(f, u, box, free, owner, tol)
-        free = _suppress_sparse(f, u, box, free, owner, tol, pairs_budget)
+    sc = np.asarray(score, dtype=np.float64)
+    flat = BoxTree(u, box, sc).flat(f, sc)
+    order = np.ascontiguousarray(nms_order(score, key), dtype=np.int64)
+    eps = np.ascontiguousarray(eps_vector(tol) * 1.0 + 0.0)
+    _boxq.suppress(flat, np.ascontiguousarray(np.log(f[:, D])), eps, TWO_PI, order, owner)
     return owner
-
-
-def _take(f, s: int, cand: np.ndarray, owner: np.ndarray, tol, u=None, box=None) -> np.ndarray:
-    """Starter ``s`` takes the free ``cand`` within the tolerances of it; returns the taken mask.
-    With the scaled coordinates ``u`` (and periods ``box``), a dimension-by-dimension prefilter
-    (a difference above 1 + 1e-7 tolerances is far outside) leaves the exact test few rows."""
-    keep = np.arange(len(cand))
-    if u is not None:
-        for k in box[9:].astype(np.int64):  # dimensions, widest spread first
-            dk = np.abs(u[cand[keep], k] - u[s, k])
-            if box[k] > 0:
-                dk = np.minimum(dk, box[k] - dk)
-            keep = keep[dk <= 1.0 + 1e-7]
-    hit = np.zeros(len(cand), dtype=bool)
-    hit[keep] = within(np.broadcast_to(f[s], (len(keep), 9)), f[cand[keep]], tol)
-    owner[cand[hit]] = s
-    owner[s] = s
-    return hit
-
-
-def _suppress_dense(f, u, box, free: np.ndarray, owner: np.ndarray, tol) -> np.ndarray:
-    """Starters that each test every free configuration, while each takes at least 1/1000 of them."""
-    while len(free):
-        hit = _take(f, int(free[0]), free, owner, tol, u, box)
-        hit[0] = True
-        free = free[~hit]
-        if hit.sum() * 1000 < len(hit):
-            break
-    return free
-
-
-def _suppress_sparse(f, u, box, free: np.ndarray, owner: np.ndarray, tol, budget: int) -> np.ndarray:
-    """Starters answered by ball queries, while designs stay small; returns the free ones left."""
-    from scipy.spatial import cKDTree
-
-    if len(free) == 0:
-        return free
-    ids = np.sort(free)
-    box, per = box[:9], box
-    tree, taken, at, batch = cKDTree(u[ids], boxsize=box), 0, 0, 16
-    while at < len(free):
-        window = free[at:at + 4 * batch]
-        idle = np.flatnonzero(owner[window] < 0)[:batch]
-        if len(idle) == 0:
-            at += len(window)
-            continue
-        block = window[idle]  # the next free ones, in order
-        at += int(idle[-1]) + 1
-        listed = 0
-        for s, nb in zip(block, tree.query_ball_point(u[block], 1.0 + 1e-7, p=np.inf, return_sorted=False)):
-            if owner[s] >= 0:
-                continue
-            nb = ids[np.asarray(nb, dtype=np.int64)]
-            listed += len(nb)
-            nb = nb[owner[nb] < 0]
-            taken += int(_take(f, int(s), nb, owner, tol, u, per).sum()) + 1
-        if listed * 100 > len(ids) * len(block):  # large designs again: back to testing every free one
-            break
-        if taken * 2 > len(ids):
-            ids = np.sort(free[at:][owner[free[at:]] < 0])
-            tree, taken = cKDTree(u[ids] if len(ids) else u[:1], boxsize=box), 0
-        batch = int(min(4096, max(1, budget * len(block) / max(1, listed))))
-    rest = free[at:]
-    return rest[owner[rest] < 0]
 
 
 @dataclass(frozen=True)

@@ -104,8 +104,8 @@ class PartIndex:
         if len(lo) and self.n:
             lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
             c, w = box_of(lo, hi, self.tol)
-            flat, tol = self.tree.flat(self.features, self.q), tol_args(self.tol)
-            _split(lambda s: _boxq.find(flat, tol, lo[s], hi[s], c[s], w[s], best, out[s]), len(lo))
+            flat, tol, mode = self.tree.flat(self.features, self.q), tol_args(self.tol), int(best)
+            _split(lambda s: _boxq.find(flat, tol, lo[s], hi[s], c[s], w[s], mode, out[s]), len(lo))
         return out
 
     def pair(self, other: "PartIndex", lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

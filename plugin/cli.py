@@ -126,6 +126,13 @@ def _fc_text(n_fc, short: bool = False) -> str:
     return "-" if short else "not counted (add-part --count-fc counts it)"
 
 
+def _count_text(n: int) -> str:
+    """A count for a narrow table column: exact below 100,000, else in k or M to 3 figures."""
+    if n < 100_000:
+        return f"{n:,}"
+    return f"{n / 1e3:.0f}k" if n < 999_500 else f"{n / 1e6:.3g}M"
+
+
 def _best_text(res: dict) -> str:
     """best Q, with the contacts reaching it when known."""
     if res["best_q"] is None:
@@ -172,12 +179,12 @@ def parts(project: Optional[Path] = ProjectOpt, as_json: bool = JsonOpt):
     table = Table(*heads, box=box.SIMPLE_HEAD, pad_edge=False, padding=(0, 1))
     for r in rows:
         best = "-" if r["best_q"] is None else f"{r['best_q']:.4f}"
-        fc = [_fc_text(r["n_fc"], short=True)] if counted else []
-        table.add_row(str(r["part_id"]), r["name"], f"{r['n_contacts']:,}", *fc, f"{r['n_grasps']:,}", best,
+        fc = [_count_text(r["n_fc"]) if r["n_fc"] is not None else _fc_text(None, short=True)] if counted else []
+        table.add_row(str(r["part_id"]), r["name"], f"{r['n_contacts']:,}", *fc, _count_text(r["n_grasps"]), best,
                       f"{r['q_part']:.3g}", r["torque_scale"], f"{r['seconds']:.1f}")
     for c in table.columns[2:]:
-        c.justify = "right"
-    table.columns[1].overflow = "fold"
+        c.justify, c.no_wrap = "right", True
+    table.columns[1].overflow = "fold"  # a long name folds; the figures stay whole
     out_console.print(table)
     few = [r["name"] for r in rows if r["advice"]]
     if few:

@@ -131,9 +131,10 @@ def test_paper_demo_runs_on_the_papers_scale_with_real_size_parts(paper_demo):
     assert rep["torque_scale"] == "paper"
     assert [p["name"] for p in rep["parts"]] == ["handset_real", "bottle_real", "banana_real"]
     assert rep["designs"] >= rep["paper"]["solutions"] == 16
-    # the search's witnesses (the first solution found per pivot grasp, greedy in stored Q) reach about
-    # 0.21 here; the SQL search's top-k rounds reached 0.31 (docs/search.md, "Witnesses")
-    assert 0.15 < rep["best_worst_q"] < 0.6
+    # the witnesses (per pivot grasp the best of the chains taking the highest-Q labeling in each box)
+    # reach 0.28 here; the first solution found reached 0.21, the SQL search's top-k rounds 0.31
+    # (docs/search.md, "Witnesses")
+    assert 0.25 < rep["best_worst_q"] < 0.6
     con = duckdb.connect(str(out / "project" / "gripdesign.duckdb"), read_only=True)
     assert {r[0] for r in con.execute("SELECT torque_scale FROM parts").fetchall()} == {"paper"}
     # every complete design is verified on every part: verified Q above the part's bound

@@ -179,17 +179,35 @@ def test_suppress_matches_its_definition(seed, m, spread, ties):
     assert suppress(f, score, key, TOL).tolist() == suppress_brute(f, score, key, TOL).tolist()
 
 
-@pytest.mark.parametrize("budget", [1, 50, 1_000_000])
-def test_suppress_dense_then_sparse_matches_its_definition(budget):
-    """A dense blob (testing every free one) then scattered singletons (ball queries, a rebuilt
-    tree, batches sized by the neighbour budget): the same owners as the definition."""
+def test_suppress_dense_then_sparse_matches_its_definition():
+    """A dense blob (one starter takes most of it) then scattered singletons (many designs of one):
+    the same owners as the definition."""
     rng = np.random.default_rng(4)
     f = np.concatenate([family(rng, 1500, 1.5, centres=1), family(rng, 1500, 400.0, centres=3)])
     score = np.concatenate([rng.uniform(0.5, 0.6, 1500), rng.uniform(0.1, 0.5, 1500)])
     key = np.arange(3000)
-    got = suppress(f, score, key, TOL, pairs_budget=budget)
+    got = suppress(f, score, key, TOL)
     assert got.tolist() == suppress_brute(f, score, key, TOL).tolist()
     assert len(np.unique(got)) > 100  # the sparse part made many designs
+
+
+def test_suppress_on_the_boundaries_matches_its_definition():
+    """Configurations exactly eps apart (dyadic tolerances: the test is <=) in each dimension, and
+    across the theta seam: suppress takes exactly what the definition takes."""
+    rows = []
+    for k in range(9):
+        for step in (0.0, 1.0, 1.0000001, 2.0):
+            v = BASE.copy()
+            if k == 2:
+                v[2] = BASE[2] * math.exp(step * EPS[2])
+            else:
+                v[k] = BASE[k] + step * EPS[k]
+            rows.append(v)
+    f = np.stack(rows)
+    f[:, 6:] = np.mod(f[:, 6:] + math.pi, 2 * math.pi) - math.pi
+    for score in (np.linspace(1.0, 0.1, len(f)), np.linspace(0.1, 1.0, len(f)), np.full(len(f), 0.3)):
+        key = np.arange(len(f))
+        assert suppress(f, score, key, TOL).tolist() == suppress_brute(f, score, key, TOL).tolist()
 
 
 def test_suppress_is_not_single_linkage():

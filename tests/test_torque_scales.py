@@ -111,7 +111,7 @@ def test_same_scale_reuses_another_scale_recomputes(project, part_files, run_cli
 def test_parts_shows_scales_in_80_columns_and_solve_refuses_to_mix(project, part_files, run_cli):
     ok(run_cli("add-part", part_files["sphere"], "-p", project, "-c", N, "--name", "sphere_with_a_rather_long_name"))
     _set_scale(project, '"paper"')
-    ok(run_cli("add-part", part_files["box"], "-p", project, "-c", N))
+    ok(run_cli("add-part", part_files["box"], "-p", project, "-c", N, "--count-fc"))  # the FC column too
     env = dict(os.environ, COLUMNS="80", GRIPDESIGN_PROGRESS="0")  # a fresh process: rich reads COLUMNS at start
     got = subprocess.run([sys.executable, "-m", "gripdesign.plugin.cli", "parts", "-p", str(project)], env=env,
                          capture_output=True, text=True, timeout=120)
@@ -120,7 +120,7 @@ def test_parts_shows_scales_in_80_columns_and_solve_refuses_to_mix(project, part
     lines = out.splitlines()
     assert all(len(ln) <= 80 for ln in lines), out
     head = next(ln for ln in lines if "name" in ln)
-    for h in ("id", "name", "contacts", "kept", "best Q", "q_part", "scale"):
+    for h in ("id", "name", "contacts", "FC", "kept", "best Q", "q_part", "scale"):
         assert f" {h} " in f" {head} ", (h, head)
     assert "…" not in out and " rho " in out and " paper " in out
     line = error_line(run_cli("solve", "-p", project), "torque scales", "sphere_with_a_rather_long_name", "box")
