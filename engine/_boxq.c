@@ -6,7 +6,7 @@
    Two questions, each for a batch of hulls (lo, hi) with their boxes (centre c, half-widths w):
 
    - find: a row of the part that fits the hull (engine.match.hull_add's ok), or -1 when none does;
-     mode 0 stops at the first one found (children visited best stored Q first), mode 1 returns the
+     mode 0 stops at the first one found (the child nearer the box's centre visited first), mode 1 the
      fitting row of highest stored Q (ties: the lower row), by branch and bound on the nodes' best Q.
    - suppress: non-maximum suppression of configurations (engine.match.suppress), over a tree of them.
    - pair: a row a of part A and a row b of part B such that the hull grown by a, then by b, fits
@@ -119,17 +119,7 @@ static int hold_tree(Held *h, PyObject *t, Tree *T)
         PyErr_SetString(PyExc_ValueError, "inconsistent tree arrays (BoxTree.flat())");
         return -1;
     }
-    for (Py_ssize_t i = 0; i < P; i++)
-        if (T->leaf_rows[i] < 0 || T->leaf_rows[i] > n) {
-            PyErr_SetString(PyExc_ValueError, "leaf_rows out of range");
-            return -1;
-        }
-    for (Py_ssize_t i = 0; i < N; i++)
-        if (T->nbest[i] < 0 || T->nbest[i] > n) {
-            PyErr_SetString(PyExc_ValueError, "nbest out of range");
-            return -1;
-        }
-    return 0;
+    return 0; /* the row indices are BoxTree.flat()'s, checked there once (0 <= row <= n) */
 }
 
 static int parse_tol(PyObject *o, Tol *t)
@@ -276,6 +266,22 @@ static inline int better(const Tree *T, int64_t row, int64_t cur)
     return cur < 0 || T->q[row] > T->q[cur] || (T->q[row] == T->q[cur] && row < cur);
 }
 
+/* A lower bound of the Chebyshev distance in the scaled space from c to node box [a, b]. */
+static inline double node_dist(const double *per, const double *a, const double *b, const double *c)
+{
+    double m = 0.0;
+    for (int k = 0; k < DIM; k++) {
+        double g = HUGE_VAL;
+        for (int s = 0; s < (per[k] > 0 ? 3 : 1); s++) {
+            double x = c[k] + (s == 0 ? 0.0 : s == 1 ? -per[k] : per[k]);
+            double e = x < a[k] ? a[k] - x : x > b[k] ? x - b[k] : 0.0;
+            g = e < g ? e : g;
+        }
+        m = g > m ? g : m;
+    }
+    return m;
+}
+
 /* One find query (module docstring). stack: room for 2 (levels + 1) node indices. */
 static int64_t find_one(const Tree *T, const Tol *t, const double *lo, const double *hi, const double *c,
                         const double *w, int best, int64_t *stack)
@@ -320,8 +326,14 @@ static int64_t find_one(const Tree *T, const Tol *t, const double *lo, const dou
             continue;
         }
         int64_t kid[2];
-        int nk = children(T, j, g, kid);
-        for (int i = nk - 1; i >= 0; i--) /* the best child popped first */
+        int nk = children(T, j, g, kid); /* best Q first */
+        if (!best && nk == 2 && node_dist(T->period, T->nlo + kid[1] * DIM, T->nhi + kid[1] * DIM, c)
+                                    < node_dist(T->period, T->nlo + kid[0] * DIM, T->nhi + kid[0] * DIM, c)) {
+            int64_t x = kid[0]; /* existence: the child nearer the box's centre first */
+            kid[0] = kid[1];
+            kid[1] = x;
+        }
+        for (int i = nk - 1; i >= 0; i--)
             stack[top++] = kid[i];
     }
     return got;

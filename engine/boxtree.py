@@ -106,6 +106,11 @@ class BoxTree:
                           np.ascontiguousarray(self.leaf_rows.ravel(), dtype=np.int64),
                           np.ascontiguousarray(features, dtype=np.float64), np.ascontiguousarray(q, dtype=np.float64),
                           np.ascontiguousarray(self.period))
+            for rows in (self._flat[3], self._flat[6]):  # the compiled queries index with these unchecked
+                if len(rows) and (rows.min() < 0 or rows.max() > self.n):
+                    raise ValueError("box tree rows out of range")
+            if len(self._flat[7]) != self.n or len(self._flat[8]) != self.n:
+                raise ValueError("features and q must have the tree's rows")
         return self._flat
 
     def _relation(self, lo_n, hi_n, cl, ch):
