@@ -75,11 +75,6 @@ def relation(con, name: str, params=None, **fill):
     return con.sql(statement(name, **fill), params=params)
 
 
-def run_many(con, name: str, rows, **fill) -> None:
-    """executemany of statement ``name`` over ``rows`` (lists of ``?`` values)."""
-    con.executemany(statement(name, **fill), rows)
-
-
 def union_all(selects) -> str:
     """The UNION ALL of SELECT texts (a view over several shards)."""
     return " UNION ALL ".join(selects)

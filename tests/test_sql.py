@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LAYERS = ("engine", "store", "workflows", "plugin")
 LOADER = ROOT / "store" / "statements.py"
 # calls that take a statement name: (function name, index of the name argument)
-NAMED = {"statement": 0, "slots": 0, "run_statement": 1, "run_many": 1, "relation": 1, "_rows": 1}
+NAMED = {"statement": 0, "slots": 0, "run_statement": 1, "relation": 1, "_rows": 1}
 SQL_START = re.compile(r"\s*(SELECT|INSERT|CREATE|DELETE|UPDATE|DROP|ALTER|COPY|ATTACH|DETACH|WITH|PRAGMA|SET|"
                        r"BEGIN|COMMIT|ROLLBACK|UNION|FROM|WHERE|AND|OR|VALUES|EXPLAIN|CHECKPOINT)\b")
 
@@ -59,7 +59,7 @@ def test_every_statement_name_used_exists_with_its_slots_and_every_statement_is_
             problems.append(f"{where}: no statement {arg.value!r}")
             continue
         used.add(arg.value)
-        if fname in ("statement", "run_statement", "run_many", "relation") and keywords != statements.slots(arg.value):
+        if fname in ("statement", "run_statement", "relation") and keywords != statements.slots(arg.value):
             problems.append(f"{where}: {arg.value!r} fills {sorted(keywords)}, takes {sorted(statements.slots(arg.value))}")
     used |= {"begin", "commit", "rollback"} & set(known)  # the loader's own transaction()
     assert problems == []

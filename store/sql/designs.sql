@@ -1,6 +1,10 @@
 -- The designs of the last solve and their simulations (store/designs.py): written by solve
 -- and simulate, read by designs, export and the FreeCAD plugin. {table}, {columns}: from the
--- column tuples of store/designs.py (rows are written with catalog.sql's insert_row).
+-- column tuples of store/designs.py.
+
+-- name: insert_rows
+-- Every row of {source} (an arrow table registered for this statement) into {table}: {columns}.
+INSERT INTO {table} ({columns}) SELECT {columns} FROM {source}
 
 -- name: create_table
 CREATE TABLE IF NOT EXISTS {table} ({columns})
