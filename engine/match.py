@@ -256,7 +256,7 @@ def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol) -> n
     operation for operation; each node counts its free configurations, so what is taken is
     not visited again. Memory O(m), no pair list.
     """
-    from gripdesign.engine import _boxq
+    from gripdesign.engine._boxq import suppress as box_suppress
     from gripdesign.engine.boxtree import BoxTree
 
     m = len(features)
@@ -269,7 +269,7 @@ def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol) -> n
     flat = BoxTree(u, box, sc).flat(f, sc)
     order = np.ascontiguousarray(nms_order(score, key), dtype=np.int64)
     eps = np.ascontiguousarray(eps_vector(tol) * 1.0 + 0.0)
-    _boxq.suppress(flat, np.ascontiguousarray(np.log(f[:, D])), eps, TWO_PI, order, owner)
+    box_suppress(flat, np.ascontiguousarray(np.log(f[:, D])), eps, TWO_PI, order, owner)
     return owner
 
 

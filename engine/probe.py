@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from gripdesign.engine import _boxq
+from gripdesign.engine._boxq import find as box_find, pair as box_pair
 from gripdesign.engine.boxtree import BoxTree
 from gripdesign.engine.executors import usable_cores
 from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, scaled, wrap
@@ -105,7 +105,7 @@ class PartIndex:
             lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
             c, w = box_of(lo, hi, self.tol)
             flat, tol, mode = self.tree.flat(self.features, self.q), tol_args(self.tol), int(best)
-            _split(lambda s: _boxq.find(flat, tol, lo[s], hi[s], c[s], w[s], mode, out[s]), len(lo))
+            _split(lambda s: box_find(flat, tol, lo[s], hi[s], c[s], w[s], mode, out[s]), len(lo))
         return out
 
     def pair(self, other: "PartIndex", lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -118,7 +118,7 @@ class PartIndex:
             c, w = box_of(lo, hi, self.tol)
             mine, theirs = self.tree.flat(self.features, self.q), other.tree.flat(other.features, other.q)
             tol = tol_args(self.tol)
-            _split(lambda s: _boxq.pair(mine, theirs, tol, lo[s], hi[s], c[s], w[s], a[s], b[s]), len(lo))
+            _split(lambda s: box_pair(mine, theirs, tol, lo[s], hi[s], c[s], w[s], a[s], b[s]), len(lo))
         return a, b
 
     def estimate(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
