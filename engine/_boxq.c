@@ -67,8 +67,8 @@ static void release(Held *h)
     h->n = 0;
 }
 
-/* A C-contiguous array of the struct format letter fmt ('d' or 'q'), ndim dims and at least `min0`
-   rows (shape[0]), or NULL with an error. *len gets shape[0]; cols (if >= 0) must equal shape[1]. */
+/* A C-contiguous array of the struct format letter fmt ('d' or 'q') and ndim dims, or NULL with an
+   error. *len gets shape[0]; cols (if >= 0) must equal shape[1]. */
 static void *hold(Held *h, PyObject *obj, const char *name, char fmt, int writable, int ndim, Py_ssize_t cols,
                   Py_ssize_t *len)
 {
