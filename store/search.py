@@ -29,6 +29,7 @@ import duckdb
 import numpy as np
 
 from gripdesign.engine.errors import GripError
+from gripdesign.store.locks import duckdb_threads
 from gripdesign.store.statements import run_statement
 
 MEMORY_ENV = "GRIPDESIGN_SOLVE_MEMORY"  # the search connection's DuckDB memory_limit ('4GB', '30%')
@@ -84,7 +85,7 @@ def search_connection(root, view_sql: str, folder=None):
         tmp = folder if folder is not None else stack.enter_context(search_space(root))
         limit = memory_limit()
         try:
-            con = duckdb.connect(config={"threads": 2, "memory_limit": limit, "temp_directory": str(tmp),
+            con = duckdb.connect(config={"threads": duckdb_threads(), "memory_limit": limit, "temp_directory": str(tmp),
                                          "preserve_insertion_order": False})
         except duckdb.Error as exc:
             raise GripError(f"{MEMORY_ENV}={limit!r} is not a DuckDB memory limit such as '4GB' or '30%' "
