@@ -46,6 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine.neldermead import nelder_mead
+
 PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64)  # (6,3)
 _TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
 _AZIMUTHS = np.radians(np.arange(0.0, 360.0, 15.0))
@@ -371,63 +373,6 @@ def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: 
         if best is None or f < best[0] - 1e-12:
             best = (f, x, p)
     return best
-
-
-def nelder_mead(func, x0: np.ndarray, xatol: float = 1e-9, fatol: float = 1e-12, maxiter: int = 4000) -> np.ndarray:
-    """The minimiser (n,) of scipy.optimize.minimize(func, x0, method="Nelder-Mead",
-    options={"xatol", "fatol", "maxiter"}) (scipy >= 1.x, adaptive=False, no bounds), step for
-    step: the same initial simplex, the same reflection, expansion, contraction and shrink
-    arithmetic in the same order, the same stopping rule, and numpy's argsort for the
-    ordering (ties included), but on plain floats: the pose search calls it on 2 or 3
-    variables, where scipy's per-step array overhead costs more than the objective
-    (Nelder and Mead, Comput. J. 7, 1965; tests/test_buildable.py compares both bit for bit)."""
-    n = len(x0)
-    sim = [[float(v) for v in x0]]
-    for k in range(n):
-        y = list(sim[0])
-        y[k] = (1 + 0.05) * y[k] if y[k] != 0 else 0.00025
-        sim.append(y)
-    fsim = [func(v) for v in sim]
-    for _ in range(2):  # scipy sorts twice before its first step
-        order = np.argsort(np.array(fsim)).tolist()
-        sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
-    iterations = 1
-    while iterations < maxiter:
-        best, worst = sim[0], sim[-1]
-        if (max(abs(a - b) for v in sim[1:] for a, b in zip(v, best)) <= xatol
-                and max(abs(fsim[0] - f) for f in fsim[1:]) <= fatol):
-            break
-        xbar = list(sim[0])
-        for v in sim[1:-1]:
-            xbar = [a + b for a, b in zip(xbar, v)]
-        xbar = [a / n for a in xbar]
-        xr = [2 * a - b for a, b in zip(xbar, worst)]
-        fxr = func(xr)
-        if fxr < fsim[0]:
-            xe = [3 * a - 2 * b for a, b in zip(xbar, worst)]
-            fxe = func(xe)
-            sim[-1], fsim[-1] = (xe, fxe) if fxe < fxr else (xr, fxr)
-        elif fxr < fsim[-2]:
-            sim[-1], fsim[-1] = xr, fxr
-        else:
-            if fxr < fsim[-1]:  # outside contraction
-                xc = [1.5 * a - 0.5 * b for a, b in zip(xbar, worst)]
-                fxc = func(xc)
-                shrink = not fxc <= fxr
-            else:  # inside contraction
-                xc = [0.5 * a + 0.5 * b for a, b in zip(xbar, worst)]
-                fxc = func(xc)
-                shrink = not fxc < fsim[-1]
-            if not shrink:
-                sim[-1], fsim[-1] = xc, fxc
-            else:
-                for j in range(1, n + 1):
-                    sim[j] = [a + 0.5 * (b - a) for a, b in zip(sim[0], sim[j])]
-                    fsim[j] = func(sim[j])
-        iterations += 1
-        order = np.argsort(np.array(fsim)).tolist()
-        sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
-    return np.array(sim[0])
 
 
 def _rotation(side: int, x: np.ndarray, free: bool) -> np.ndarray:
