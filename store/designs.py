@@ -36,7 +36,7 @@ import numpy as np
 
 from gripdesign.engine.errors import GripError
 from gripdesign.engine.features import FEATURE_NAMES
-from gripdesign.store.statements import run_statement, transaction
+from gripdesign.store.statements import run_statement, statement, transaction
 
 
 SOLVE_COLUMNS = (
@@ -198,14 +198,22 @@ def _arrow_type(duck: str):
 
 
 def _insert(con, table: str, cols, rows: list[dict]) -> None:
-    """Insert ``rows`` (dicts by column name; missing columns NULL) into ``table`` in one statement,
-    through an arrow table typed as the columns are (DuckDB's executemany goes row by row)."""
+    """Insert ``rows`` (dicts by column name; missing columns NULL) into ``table``: in one statement
+    through an arrow table typed as the columns are (DuckDB's executemany goes row by row), or, where
+    a value is not of its column's arrow type (an int or float flag for a BOOLEAN), row by row with
+    DuckDB's own casts, as before."""
     if not rows:
         return
     import pyarrow as pa
 
     names = [c for c, _ in cols]
-    data = pa.table({c: pa.array([_plain(r.get(c)) for r in rows], type=_arrow_type(t)) for c, t in cols})
+    values = {c: [_plain(r.get(c)) for r in rows] for c in names}
+    try:
+        data = pa.table({c: pa.array(values[c], type=_arrow_type(t)) for c, t in cols})
+    except (pa.ArrowInvalid, pa.ArrowTypeError):
+        con.executemany(statement("insert_row", table=table, columns=", ".join(names),
+                                  marks=", ".join("?" for _ in names)), [list(v) for v in zip(*values.values())])
+        return
     con.register("_insert_rows", data)
     try:
         run_statement(con, "insert_rows", table=table, columns=", ".join(names), source="_insert_rows")
