@@ -78,7 +78,8 @@ def run_script(argv, env):
 
 def check_step_files(work: Path, tmp: Path) -> int:
     """Read back every STEP file a script listed (work/step_files.jsonl) with cascadio: as
-    many closed solids as FreeCAD wrote, each of the same volume within STEP_VOLUME_TOL.
+    many closed solids as FreeCAD wrote (closed up to 1 um), each of the same volume within
+    STEP_VOLUME_TOL.
     Returns how many files were read."""
     import cascadio  # a dependency of gripdesign (STEP parts)
     import trimesh
@@ -90,7 +91,12 @@ def check_step_files(work: Path, tmp: Path) -> int:
         cascadio.step_to_glb(row["path"], str(glb), tol_linear=0.01, tol_angular=0.1)
         meshes = trimesh.load(glb).dump()
         for mesh in meshes:
-            mesh.merge_vertices()  # cascadio splits a solid per B-rep face
+            # cascadio splits a solid per B-rep face: its vertices are merged again, within 1 um (the
+            # file is in metres), and the triangles a boolean's micron-long sliver edge leaves with no
+            # area are dropped; the volume below is still checked against FreeCAD's to 0.1 %
+            mesh.merge_vertices(digits_vertex=6)
+            mesh.update_faces(mesh.nondegenerate_faces())
+            mesh.remove_unreferenced_vertices()
         assert all(m.is_watertight for m in meshes), row["path"]
         got = sorted(m.volume * 1e9 for m in meshes)  # cascadio reads STEP in metres
         assert len(got) == len(row["volumes"]), (row["path"], got, row["volumes"])
