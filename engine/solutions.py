@@ -4,10 +4,9 @@ Definitions (docs/search.md): a solution is one admissible labeling per part who
 tolerance boxes intersect (engine.match.hull_add keeps it as a running hull); the pivot
 part is the first of the indexes; a pivot grasp takes part iff one of its labelings is in
 a solution. ``search`` finds exactly those pivot grasps (engine.match.brute_force is the
-reference), with one witness solution each, found by trying candidates in descending
-stored Q. Each part is a ``PartIndex`` (engine/probe.py): the search asks whether a part
-has a labeling in a hull's box and lists a box's labelings only where it must branch.
-No step holds more than a bounded batch of states and their listed candidates.
+reference), with one witness solution each (docs/search.md, "Witnesses"). Each part is a
+``PartIndex`` (engine/probe.py): the search asks whether a part has a labeling in a hull's
+box (compiled queries) and lists a box's labelings only where it must branch.
 
 Stages, each exact in what it decides:
 1. reduce: a pivot labeling with no partner in some other part (no labeling of it in
@@ -15,19 +14,17 @@ Stages, each exact in what it decides:
    left takes no part. The other parts are asked, and then searched, smallest first
    (fewest labelings: the cheapest to ask, and the most selective as a rule).
 2. greedy: each remaining pivot labeling grows one chain, part by part in that order,
-   with the labeling the part's index finds in the hull's box (the best of the cells at
-   the box's centre when they hold one); a chain that completes is a solution, so its
-   pivot grasp takes part. A chain that dies (its box empty) decides nothing.
-3. exhaustive: the labelings of the pivot grasps still undecided, as states (a hull and
-   the labelings chosen so far) searched depth first, vectorised over a batch of
-   states: every part still to come must have a labeling in a state's box (forward
-   checking by probes) or the state dies; with one part to come, that probe's labeling
-   completes a solution; otherwise the next part lists its labelings in the box and
-   each makes a child state. Children are pushed in bands of their rank within their
-   parent (best stored Q first: ranks 0, 1-3, 4-15, ...), so the best candidates are
-   followed to the end before the others, and a pivot grasp once decided drops all its
-   pending states. A pivot grasp whose states all die takes no part: every solution
-   through its labelings would have been reached.
+   with the labeling of highest stored Q that fits the hull (PartIndex.first, best); the
+   chains that die get a pass in the reverse order, then two more with the first fitting
+   labeling; a chain that completes is a solution, so its pivot grasp takes part. A chain
+   that dies decides nothing. With two parts the reduction's partner completes the chain.
+3. exhaustive, in rounds: round k asks about the k-th best labeling of every pivot grasp
+   still undecided, all at once. Three parts: one PartIndex.pair query per labeling (the
+   two other parts at once). More: a depth-first search per labeling (``_dfs``): the most
+   constrained part lists its labelings in the box, each grown box is forward-checked on
+   every part to come, and with two parts left ``pair`` answers. A pivot grasp is decided
+   by its first labeling in a solution; one whose labelings all fail takes no part: every
+   solution through its labelings would have been reached.
 """
 from __future__ import annotations
 
