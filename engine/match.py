@@ -53,6 +53,14 @@ def normalize_theta(features: np.ndarray) -> np.ndarray:
     return out
 
 
+def hull_bounds(tol) -> tuple:
+    """The bounds of the solution condition, as :func:`hull_add` and the compiled queries
+    (engine/_boxq.c) both test them: 2 eps for each of the five gamma / phi dimensions, then
+    (1 + eps_d)^2, 2 eps_theta and 2 pi."""
+    return (*([2.0 * tol.eps_gamma] * 2 + [2.0 * tol.eps_phi] * 3), (1.0 + tol.eps_d) ** 2, 2.0 * tol.eps_theta,
+            TWO_PI)
+
+
 def hull_add(lo: np.ndarray, hi: np.ndarray, x: np.ndarray, tol):
     """Add points ``x (m, 9)`` to hulls ``lo, hi (m, 9)``.
 
@@ -64,12 +72,13 @@ def hull_add(lo: np.ndarray, hi: np.ndarray, x: np.ndarray, tol):
     lo2, hi2 = lo.copy(), hi.copy()
     lo2[:, LIN] = np.minimum(lo[:, LIN], x[:, LIN])
     hi2[:, LIN] = np.maximum(hi[:, LIN], x[:, LIN])
-    two = np.array([2.0 * tol.eps_gamma] * 2 + [2.0 * tol.eps_phi] * 3)
+    bounds = hull_bounds(tol)
+    two = np.array(bounds[:5])
     # max - min <= 2 eps, for a hull that already fits: x - lo <= 2 eps and hi - x <= 2 eps
     ok = np.all((x[:, LIN] - lo[:, LIN] <= two) & (hi[:, LIN] - x[:, LIN] <= two), axis=1)
     lo2[:, D] = np.minimum(lo[:, D], x[:, D])
     hi2[:, D] = np.maximum(hi[:, D], x[:, D])
-    r = (1.0 + tol.eps_d) ** 2  # max <= min r, likewise: x <= lo r and hi <= x r
+    r = bounds[5]  # max <= min r, likewise: x <= lo r and hi <= x r
     ok &= (x[:, D] <= lo[:, D] * r) & (hi[:, D] <= x[:, D] * r)
     a, b, xt = lo[:, THETA], hi[:, THETA], x[:, THETA]
     length, fwd_len, bwd_len = wrap(b - a), wrap(xt - a), wrap(b - xt)
@@ -80,7 +89,7 @@ def hull_add(lo: np.ndarray, hi: np.ndarray, x: np.ndarray, tol):
     hi2[:, THETA] = np.where(fwd, xt, b)
     # the grown length is min(fwd, bwd) outside the arc; inside, min(fwd, bwd) <= fwd <= length,
     # and a valid hull has length <= 2 eps: one test for both (the SQL's)
-    ok &= np.all(np.minimum(fwd_len, bwd_len) <= 2.0 * tol.eps_theta, axis=1)
+    ok &= np.all(np.minimum(fwd_len, bwd_len) <= bounds[6], axis=1)
     return lo2, hi2, ok
 
 
@@ -268,7 +277,7 @@ def suppress(features: np.ndarray, score: np.ndarray, key: np.ndarray, tol) -> n
     sc = np.asarray(score, dtype=np.float64)
     flat = BoxTree(u, box, sc).flat(f, sc)
     order = np.ascontiguousarray(nms_order(score, key), dtype=np.int64)
-    eps = np.ascontiguousarray(eps_vector(tol) * 1.0 + 0.0)
+    eps = np.ascontiguousarray(eps_vector(tol))  # within's bounds (factor 1, no slack)
     box_suppress(flat, np.ascontiguousarray(np.log(f[:, D])), eps, TWO_PI, order, owner)
     return owner
 

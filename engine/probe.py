@@ -28,7 +28,7 @@ import numpy as np
 from gripdesign.engine._boxq import find as box_find, pair as box_pair
 from gripdesign.engine.boxtree import BoxTree
 from gripdesign.engine.executors import usable_cores
-from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, scaled, wrap
+from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, hull_bounds, scaled, wrap
 
 PARALLEL_MIN = 1 << 11  # a batch of queries at least this long is split over the cores
 
@@ -65,13 +65,6 @@ def _split(run, m: int) -> None:
         list(pool.map(run, [slice(int(a), int(b)) for a, b in zip(cut[:-1], cut[1:])]))
 
 
-def tol_args(tol) -> tuple:
-    """The tolerances as engine._boxq takes them, each computed as engine.match.hull_add computes it:
-    2 eps for the five gamma / phi dimensions, (1 + eps_d)^2, 2 eps_theta, 2 pi."""
-    return (*([2.0 * tol.eps_gamma] * 2 + [2.0 * tol.eps_phi] * 3), (1.0 + tol.eps_d) ** 2, 2.0 * tol.eps_theta,
-            TWO_PI)
-
-
 class PartIndex:
     """One part's labelings, indexed for box probes.
 
@@ -104,7 +97,7 @@ class PartIndex:
         if len(lo) and self.n:
             lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
             c, w = box_of(lo, hi, self.tol)
-            flat, tol, mode = self.tree.flat(self.features, self.q), tol_args(self.tol), int(best)
+            flat, tol, mode = self.tree.flat(self.features, self.q), hull_bounds(self.tol), int(best)
             _split(lambda s: box_find(flat, tol, lo[s], hi[s], c[s], w[s], mode, out[s]), len(lo))
         return out
 
@@ -117,7 +110,7 @@ class PartIndex:
             lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
             c, w = box_of(lo, hi, self.tol)
             mine, theirs = self.tree.flat(self.features, self.q), other.tree.flat(other.features, other.q)
-            tol = tol_args(self.tol)
+            tol = hull_bounds(self.tol)
             _split(lambda s: box_pair(mine, theirs, tol, lo[s], hi[s], c[s], w[s], a[s], b[s]), len(lo))
         return a, b
 

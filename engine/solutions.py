@@ -201,22 +201,21 @@ def _exhaustive(indexes, order, rows, grasp, tol, found: _Found, stats, tick, de
     rows = rows[np.lexsort((rows, -piv.q[rows], grasp[rows]))]  # by grasp, then descending Q
     g = grasp[rows]
     start = np.flatnonzero(np.concatenate([[True], g[1:] != g[:-1]]))
-    rank = np.arange(len(rows)) - np.repeat(start, np.diff(np.concatenate([start, [len(rows)]])))
+    size = np.diff(np.append(start, len(rows)))  # labelings per grasp
+    rank = np.arange(len(rows)) - np.repeat(start, size)
+    owner = np.repeat(np.arange(len(start)), size)
     open_ = np.ones(len(start), dtype=bool)  # per grasp (in start's order): still undecided
-    owner = np.repeat(np.arange(len(start)), np.diff(np.concatenate([start, [len(rows)]])))
-    decided = 0
     for k in range(int(rank.max()) + 1 if len(rank) else 0):
         ask = np.flatnonzero((rank == k) & open_[owner])
         for s in _chunks(len(ask), ROUND_CHUNK):
-            r = rows[ask[s]]
+            at = ask[s]
+            r = rows[at]
             score, path = _complete(indexes, order, r, tol, stats)
             ok = path[:, 0] >= 0
             found.add(grasp[r[ok]], score[ok], path[ok])
-            open_[owner[ask[s][ok]]] = False
-            last = open_[owner[ask[s]]] & (rank[ask[s]] == np.diff(np.concatenate([start, [len(rows)]]))[owner[ask[s]]] - 1)
-            open_[owner[ask[s][last]]] = False
-            decided = int((~open_).sum())
-            tick("exhaustive", decided0 + decided, total)
+            open_[owner[at[ok]]] = False
+            open_[owner[at[rank[at] == size[owner[at]] - 1]]] = False  # its last labeling asked: decided
+            tick("exhaustive", decided0 + int((~open_).sum()), total)
 
 
 def _complete(indexes, order, r: np.ndarray, tol, stats):
