@@ -208,7 +208,7 @@ def _circle(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, fl
 def evaluate(node: dict, parts: dict, segments: int = 48, arc_segments: int = 96):
     """The Manifold a tree describes (parts: {part name: Manifold in its part frame});
     cylinders get `segments` chords, outline arcs arc_segments per full turn."""
-    from gripdesign.engine.fingers import manifold_module
+    from gripdesign.engine.fingers import cylinder, manifold_module
 
     m3 = manifold_module()
     at = lambda solid: solid.transform(np.ascontiguousarray(np.asarray(node["placement"])[:3, :4]))  # noqa: E731
@@ -216,7 +216,7 @@ def evaluate(node: dict, parts: dict, segments: int = 48, arc_segments: int = 96
         return at(m3.Manifold.cube(node["box"]))
     if "cylinder" in node:
         r, h = node["cylinder"]
-        return at(m3.Manifold.cylinder(h, r, circular_segments=segments))
+        return at(cylinder(h, r, segments))
     if "polyhedron" in node:
         return m3.Manifold.hull_points(np.ascontiguousarray(node["polyhedron"]["vertices"], dtype=np.float64))
     if "extrusion" in node:

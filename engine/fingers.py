@@ -190,6 +190,20 @@ def manifold_module():
     return manifold3d
 
 
+def cylinder(height: float, radius: float, segments: int, radius_top: float | None = None):
+    """manifold3d's cylinder (base disc on the origin, axis +z; mm) with ``segments`` chords around.
+
+    The segment count goes in by position: manifold3d 3 calls it ``circular_segments``, 4 ``quality``."""
+    top = radius if radius_top is None else radius_top
+    return manifold_module().Manifold.cylinder(float(height), float(radius), float(top), int(segments))
+
+
+def sphere(radius: float, segments: int):
+    """manifold3d's sphere on the origin (mm) with ``segments`` chords per great circle (by position, as
+    ``cylinder``)."""
+    return manifold_module().Manifold.sphere(float(radius), int(segments))
+
+
 def to_manifold(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh"):
     """manifold3d.Manifold of a closed, outward-wound mesh (vertices (nv,3) mm, faces (nf,3))."""
     m3 = manifold_module()
@@ -278,7 +292,7 @@ def mount_block(spec: GripperSpec, block_x: float | None = None):
     h = spec.block_height
     x0 = spec.jaw_radius if block_x is None else float(block_x)
     plain = _box(m3, (x0, 0.0, spec.base_z + h / 2), (spec.block_length, spec.block_width, h))
-    holes = [m3.Manifold.cylinder(height, radius, circular_segments=SEGMENTS).translate([x, 0.0, z0])
+    holes = [cylinder(height, radius, SEGMENTS).translate([x, 0.0, z0])
              for x, z0, height, radius in _bolt_holes(spec, x0)]
     return plain, m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
@@ -343,8 +357,7 @@ def _beam(spec: GripperSpec, q: np.ndarray, m: np.ndarray, r_out: float, block_x
 def pad_disc(centre: np.ndarray, normal: np.ndarray, radius: float, thickness: float):
     """A pad-shaped disc (any frame): front face of `radius` centred on centre (3,), the disc
     running `thickness` mm from there along the unit normal (3,)."""
-    m3 = manifold_module()
-    disc = m3.Manifold.cylinder(float(thickness), float(radius), circular_segments=SEGMENTS)
+    disc = cylinder(thickness, radius, SEGMENTS)
     return disc.transform(_affine(_disc_frame(np.asarray(normal, dtype=np.float64)), centre))
 
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from gripdesign.engine import cad
-from gripdesign.engine.fingers import SEGMENTS, GripperSpec, manifold_module
+from gripdesign.engine.fingers import SEGMENTS, GripperSpec, cylinder, manifold_module
 
 FLANGE_RADIUS_PER_PCD = 0.63  # ISO 9409-1: a flange's outer diameter is about 1.26 x its pitch circle
 HOUSING_HEIGHT = 1.0  # a centric gripper's housing height / its radius (nominal envelope, CAD only)
@@ -67,7 +67,7 @@ def palm_plate(spec: GripperSpec, openings: np.ndarray | None = None, slides: li
     the slides' bolts; otherwise (openings (3,3)) a disc with the feet at jaw_radius."""
     m3 = manifold_module()
     outline, cuts = palm_parts(spec, openings, slides, flange_phase)
-    holes = [m3.Manifold.cylinder(h, r, circular_segments=SEGMENTS).translate([x, y, z]) for x, y, z, h, r in cuts]
+    holes = [cylinder(h, r, SEGMENTS).translate([x, y, z]) for x, y, z, h, r in cuts]
     return outline - m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
 
@@ -98,12 +98,12 @@ def palm_parts(spec: GripperSpec, openings: np.ndarray | None, slides: list | No
     m3, p = manifold_module(), spec.palm
     seg = SEGMENTS
     feet, cuts = _palm_layout(spec, openings, slides, flange_phase)
-    plate = m3.Manifold.cylinder(p.thickness, p.radius, circular_segments=2 * seg)
+    plate = cylinder(p.thickness, p.radius, 2 * seg)
     if feet is not None:
         corners = np.vstack([np.column_stack([feet, np.zeros(len(feet))]),
                              np.column_stack([feet, np.full(len(feet), p.thickness)])])
         plate = m3.Manifold.batch_hull([plate, m3.Manifold.hull_points(np.ascontiguousarray(corners))])
-    plate += m3.Manifold.cylinder(p.spigot_height, p.spigot / 2, circular_segments=2 * seg).translate(
+    plate += cylinder(p.spigot_height, p.spigot / 2, 2 * seg).translate(
         [0.0, 0.0, -p.spigot_height])
     return plate, [tuple(float(v) for v in c[1:]) for c in cuts]
 

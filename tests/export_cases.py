@@ -12,6 +12,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from gripdesign.engine import fingers
 from gripdesign.engine.mesh import mesh_from_arrays
 
 FEATURES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
@@ -82,17 +83,17 @@ def prism(name="prism", inradius=12.0, height=40.0):
 
 def spool(name="spool", core=20.0, flange=30.0, height=60.0, flange_t=5.0):
     """A cylinder with end flanges: grasped on its core, the near flange must pass the open pads."""
-    body = m3.Manifold.cylinder(height, core, circular_segments=64).translate([0, 0, -height / 2])
+    body = fingers.cylinder(height, core, 64).translate([0, 0, -height / 2])
     for z in (-height / 2, height / 2 - flange_t):
-        body += m3.Manifold.cylinder(flange_t, flange, circular_segments=64).translate([0, 0, z])
+        body += fingers.cylinder(flange_t, flange, 64).translate([0, 0, z])
     pts, nrm = radial(core)
     return name, _mesh(body), pts, nrm
 
 
 def mushroom(name="mushroom", stem=10.0, cap=22.0, gap=1.5):
     """A stem under a wide cap, grasped `gap` mm below the cap: the neck of the finger cuts the cap."""
-    body = m3.Manifold.cylinder(40.0, stem, circular_segments=64).translate([0, 0, -20.0])
-    body += m3.Manifold.cylinder(10.0, cap, circular_segments=64).translate([0, 0, 20.0])
+    body = fingers.cylinder(40.0, stem, 64).translate([0, 0, -20.0])
+    body += fingers.cylinder(10.0, cap, 64).translate([0, 0, 20.0])
     pts, nrm = radial(stem, 20.0 - gap)
     return name, _mesh(body), pts, nrm
 

@@ -7,7 +7,8 @@
 - engine.palm.palm_hull against the hull of the drilled palm plate.
 - engine.buildable.judge with every prefilter on against judge with every one off (each
   overlap decided by its boolean), on every checked design of a test project, both templates:
-  the same verdicts, and with report=True the same check figures.
+  the same verdicts, and with report=True the same check figures (to FIGURE_TOL: manifold3d 4's
+  distance queries may differ in the last bits between two evaluations of one solid).
 """
 from __future__ import annotations
 
@@ -38,8 +39,8 @@ def _concave_part():
 
 
 def _parts():
-    return {"sphere": m3.Manifold.sphere(15.0, circular_segments=32), "concave": _concave_part(),
-            "cylinder": m3.Manifold.cylinder(30.0, 10.0, circular_segments=24).translate([0.0, 0.0, -15.0])}
+    return {"sphere": fingers.sphere(15.0, 32), "concave": _concave_part(),
+            "cylinder": fingers.cylinder(30.0, 10.0, 24).translate([0.0, 0.0, -15.0])}
 
 
 def _random_piece(rng):
@@ -48,7 +49,7 @@ def _random_piece(rng):
     if kind == 0:
         piece = m3.Manifold.cube(list(rng.uniform(1.0, 12.0, 3)), center=True)
     elif kind == 1:
-        piece = m3.Manifold.cylinder(float(rng.uniform(1.0, 10.0)), float(rng.uniform(0.5, 6.0)), circular_segments=48)
+        piece = fingers.cylinder(rng.uniform(1.0, 10.0), rng.uniform(0.5, 6.0), 48)
     else:
         piece = m3.Manifold.hull_points(np.ascontiguousarray(rng.normal(0.0, 4.0, (12, 3))))
     return piece.rotate(list(rng.uniform(-180.0, 180.0, 3)))
@@ -194,13 +195,18 @@ def slow_collide(monkeypatch):
     return off
 
 
+FIGURE_TOL = 1e-9  # mm, mm^3, deg, N: how far a reported figure may differ between the two paths
+
+
 def _nan_equal(a, b):
+    """The same nested figures: keys, lengths and non-float values equal, floats both NaN or within
+    FIGURE_TOL (absolute, or relative to the larger)."""
     if isinstance(a, dict):
         return a.keys() == b.keys() and all(_nan_equal(a[k], b[k]) for k in a)
     if isinstance(a, (list, tuple)):
         return len(a) == len(b) and all(_nan_equal(x, y) for x, y in zip(a, b))
     if isinstance(a, float) and isinstance(b, float):
-        return (math.isnan(a) and math.isnan(b)) or a == b
+        return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=FIGURE_TOL, abs_tol=FIGURE_TOL)
     return a == b
 
 
@@ -218,6 +224,6 @@ def test_judge_with_the_prefilters_decides_what_the_booleans_decide(family_desig
         series = template_series(settings, template, None, None)
         assert judge(d, meshes, series, settings.grasp.mu, report=False).verdict.as_dict() == verdict
         slow = build_gripper(d, meshes, series[0], settings.grasp.mu).checks
-        assert _nan_equal(slow, checks), d.id  # report=True: every figure exactly the boolean's
+        assert _nan_equal(slow, checks), d.id  # report=True: every figure the boolean's (FIGURE_TOL)
         built += "open_approach_clear" in slow
     assert template == "centric3" or built >= 3

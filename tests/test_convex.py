@@ -17,7 +17,7 @@ from scipy.spatial import ConvexHull
 from convex_reference import exhaustive_cut_pieces, full_concavity, same_pieces
 from gripdesign.engine.convex import (concavity, convex_pieces, cut_pieces, deepest, hull_equations,
                                       mass_properties, surface_depth)
-from gripdesign.engine.fingers import to_arrays
+from gripdesign.engine.fingers import sphere, to_arrays
 
 
 def _solid_arrays(solid) -> tuple[np.ndarray, np.ndarray]:
@@ -34,7 +34,7 @@ def _dimpled_pad(radius=6.0, depth=1.5):
     """A 20 x 20 x 6 mm pad with a spherical dimple `depth` deep in its top face (a carved pad)."""
     pad = m3.Manifold.cube([20.0, 20.0, 6.0], center=True)
     r = (radius ** 2 + depth ** 2) / (2 * depth)
-    ball = m3.Manifold.sphere(r, circular_segments=64).translate([0.0, 0.0, 3.0 + r - depth])
+    ball = sphere(r, 64).translate([0.0, 0.0, 3.0 + r - depth])
     return _solid_arrays(pad - ball)
 
 

@@ -200,11 +200,11 @@ def test_palm_slide_travel_is_checked(two_parts):
 
 def _frustum(name="cone", r_mid=20.0, half_deg=15.0, height=40.0):
     """A cone frustum about z grasped on its mid circle: normals tilted half_deg up."""
-    import manifold3d as m3
+    from gripdesign.engine.fingers import cylinder
     from gripdesign.engine.mesh import mesh_from_arrays
 
     t = math.tan(math.radians(half_deg))
-    body = m3.Manifold.cylinder(height, r_mid + t * height / 2, r_mid - t * height / 2, circular_segments=96)
+    body = cylinder(height, r_mid + t * height / 2, 96, r_mid - t * height / 2)
     mesh = body.translate([0.0, 0.0, -height / 2]).to_mesh64()
     pts, nrm = radial(r_mid, 0.0, math.radians(half_deg))
     part = mesh_from_arrays(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts, dtype=np.int64))
