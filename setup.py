@@ -42,7 +42,7 @@ setup(
             sources=["engine/_qkernel.c", "engine/_qbase.c", "engine/_qbase5.c", "engine/_qavx2.c", "engine/_qavx2_5.c"],
             depends=["engine/_qlayout.h", "engine/_qscan.h", "engine/_qloop.h", "engine/_qvariant.h"],
         ),
-        Extension("gripdesign.engine._boxq", sources=["engine/_boxq.c"]),  # the search's box queries
+        Extension("gripdesign.engine._boxq", sources=["engine/_boxq.c"], depends=["engine/_boxdfs.h"]),  # the search's box queries
     ],
     cmdclass={"build_ext": BuildExt},
 )

@@ -678,8 +678,11 @@ static PyObject *py_suppress(PyObject *self, PyObject *args)
     Py_RETURN_NONE;
 }
 
+#include "_boxdfs.h" /* complete: the exhaustive walk over four parts or more */
+
 static PyMethodDef methods[] = {
     {"find", py_find, METH_VARARGS, find_doc},
+    {"complete", py_complete, METH_VARARGS, complete_doc},
     {"pair", py_pair, METH_VARARGS, pair_doc},
     {"suppress", py_suppress, METH_VARARGS, suppress_doc},
     {NULL, NULL, 0, NULL}};

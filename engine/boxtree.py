@@ -14,8 +14,8 @@ disjoint from the box is dropped; a node inside the box holds only labelings ins
 (its best row is the answer, checked by the caller's exact test); a leaf that meets the
 box has its points tested one by one. Boxes wrap around the periodic dimensions (the node
 is compared with the box shifted by -P, 0 and +P). Mode ``first`` stops a query at its
-first answer (existence), ``pairs`` lists a box's points as (box, row) pairs; ``estimate``
-bounds their number from the nodes a few levels below the root. A frontier larger than
+first answer (existence), ``pairs`` lists a box's points as (box, row) pairs (this numpy walk is
+the tests' twin of the compiled queries, engine/_boxq.c). A frontier larger than
 BUDGET pairs is split, so memory stays bounded whatever the data.
 """
 from __future__ import annotations
@@ -208,30 +208,6 @@ class BoxTree:
                 return np.zeros(0, np.int64), np.zeros(0, np.int64)
             return np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs])
         return out
-
-    def estimate(self, c: np.ndarray, w: np.ndarray, depth: int = 4) -> np.ndarray:
-        """An upper bound ``(m,)`` on the rows in each box: the rows of the nodes meeting it
-        ``depth`` levels below the root (cheap: no leaf is read)."""
-        if self.n == 0:
-            return np.zeros(len(c), dtype=np.int64)
-        top = len(self.levels) - 1
-        j, qi, nd = top, np.arange(len(c)), np.zeros(len(c), dtype=np.int64)
-        while True:
-            lo_n, hi_n = self.levels[j][0][nd], self.levels[j][1][nd]
-            meets, _ = self._relation(lo_n, hi_n, c[qi] - w[qi], c[qi] + w[qi])
-            qi, nd = qi[meets], nd[meets]
-            if j == 0 or j <= top - depth:
-                return np.bincount(qi, weights=self._size(j, nd), minlength=len(c)).astype(np.int64)
-            size = len(self.levels[j - 1][0])
-            kids = np.stack([2 * nd, 2 * nd + 1], axis=1).ravel()
-            qq = np.repeat(qi, 2)
-            ok = kids < size
-            j, qi, nd = j - 1, qq[ok], kids[ok]
-
-    def _size(self, j: int, nodes: np.ndarray) -> np.ndarray:
-        """Rows under ``nodes`` of level ``j``."""
-        span = LEAF << j
-        return np.minimum(self.n, (nodes + 1) * span) - nodes * span
 
     def _leaves(self, c, w, qi, nd, check):
         """(qi, rows) of the points of leaves ``nd`` inside boxes ``qi``: decided in the scaled space,

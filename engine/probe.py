@@ -15,8 +15,8 @@ the compiled queries of engine/_boxq.c, each exact (pruning in the scaled space 
 margin, every answer decided by hull_add's test written in C operation for operation):
 ``first`` (a fitting row, or the best one by stored Q), ``pair`` (a row of this part and
 one of another that complete a hull together: the search's last two parts at once).
-``members`` lists a box's labelings and ``estimate`` bounds their number, with the tree's
-numpy walk. Large batches run on every core this process may use (the queries are
+``complete`` walks three parts or more at once (engine/_boxdfs.h: the exhaustive search over four
+parts or more, pivot included), listing a box's labelings only where it must branch. Large batches run on every core this process may use (the queries are
 independent: the answers do not depend on how many). docs/search.md gives the stages.
 """
 from __future__ import annotations
@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from gripdesign.engine._boxq import find as box_find, pair as box_pair
+from gripdesign.engine._boxq import complete as box_complete, find as box_find, pair as box_pair
 from gripdesign.engine.boxtree import BoxTree
 from gripdesign.engine.executors import usable_cores
 from gripdesign.engine.match import D, LIN, THETA, TWO_PI, eps_vector, hull_add, hull_bounds, scaled, wrap
@@ -114,20 +114,21 @@ class PartIndex:
             _split(lambda s: box_pair(mine, theirs, tol, lo[s], hi[s], c[s], w[s], a[s], b[s]), len(lo))
         return a, b
 
-    def estimate(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """An upper bound ``(m,)`` on the rows fitting each hull (BoxTree.estimate), for choosing
-        which part to list."""
-        c, w = box_of(lo, hi, self.tol)
-        return self.tree.estimate(c, w)
 
-    def members(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every (hull, row) with the row fitting the hull ``(k,), (k,)``, by hull, then descending Q
-        (ties: lower row): every labeling of each box, for the states the search must branch on."""
-        if self.n == 0:
-            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        c, w = box_of(lo, hi, self.tol)
-        qi, rows = self.tree.query(c, w, lambda i, r: self.fits(lo[i], hi[i], r), mode="pairs")
-        ok = self.fits(lo[qi], hi[qi], rows)
-        qi, rows = qi[ok], rows[ok]
-        order = np.lexsort((rows, -self.q[rows], qi))
-        return qi[order], rows[order]
+def complete(indexes: list[PartIndex], lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, int]:
+    """Exact, compiled (engine._boxq.complete, engine/_boxdfs.h): per hull ``lo, hi (m, 9)`` one row of each
+    part of ``indexes`` (three or more, in the search's order) such that the hull grown by all of them fits,
+    ``(m, k) i8`` (column j: the row of indexes[j]), or -1 throughout where no such rows exist; and the
+    most rows the walk listed for one branch."""
+    out = np.full((len(lo), len(indexes)), -1, dtype=np.int64)
+    most = [0]
+    if len(lo) and all(p.n for p in indexes):
+        lo, hi = np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(hi, dtype=np.float64)
+        trees = tuple(p.tree.flat(p.features, p.q) for p in indexes)
+        tol, eps = hull_bounds(indexes[0].tol), eps_vector(indexes[0].tol)
+
+        def run(s):
+            most.append(box_complete(trees, tol, eps, lo[s], hi[s], out[s]))
+
+        _split(run, len(lo))
+    return out, max(most)

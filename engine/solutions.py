@@ -20,9 +20,10 @@ Stages, each exact in what it decides:
    that dies decides nothing. With two parts the reduction's partner completes the chain.
 3. exhaustive, in rounds: round k asks about the k-th best labeling of every pivot grasp
    still undecided, all at once. Three parts: one PartIndex.pair query per labeling (the
-   two other parts at once). More: a depth-first search per labeling (``_dfs``): the most
-   constrained part lists its labelings in the box, each grown box is forward-checked on
-   every part to come, and with two parts left ``pair`` answers. A pivot grasp is decided
+   two other parts at once). More: a compiled depth-first walk per labeling
+   (engine.probe.complete, engine/_boxdfs.h): the most constrained part lists its labelings
+   in the box, each grown box is forward-checked on every part to come, and with two parts
+   left ``pair`` answers. A pivot grasp is decided
    by its first labeling in a solution; one whose labelings all fail takes no part: every
    solution through its labelings would have been reached.
 """
@@ -34,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gripdesign.engine.match import hull_add
-from gripdesign.engine.probe import PartIndex
+from gripdesign.engine.probe import PartIndex, complete
 
 CHUNK = 1 << 15  # pivot labelings handled at a time by the reduction and the greedy stage
 GREEDY_PASSES = ((1, True), (-1, True), (1, False), (-1, False))  # (part order: 1 as searched, -1 reversed;
@@ -242,49 +243,14 @@ def _complete(indexes, order, r: np.ndarray, tol, stats):
         path[ok, 0], path[ok, a], path[ok, b] = r[ok], ra[ok], rb[ok]
         score[ok] = np.minimum(piv.q[r[ok]], np.minimum(indexes[a].q[ra[ok]], indexes[b].q[rb[ok]]))
         return score, path
-    for i, row in enumerate(r):
-        f = piv.features[row:row + 1]
-        got = _dfs(indexes, list(order), f, f, float(piv.q[row]), {0: int(row)}, tol, stats)
-        if got is not None:
-            score[i] = got[0]
-            path[i] = [got[1][j] for j in range(m)]
+    f = piv.features[r]
+    got, listed = complete([indexes[j] for j in order], f, f)  # four parts or more: the compiled walk
+    stats.max_candidates = max(stats.max_candidates, listed)
+    ok = got[:, 0] >= 0
+    path[ok, 0] = r[ok]
+    path[np.ix_(ok, order)] = got[ok]
+    score[ok] = np.min(np.stack([piv.q[r[ok]]] + [indexes[j].q[got[ok, i]] for i, j in enumerate(order)]), axis=0)
     return score, path
-
-
-def _dfs(indexes, todo: list, lo, hi, score: float, chosen: dict, tol, stats):
-    """(score, {part: row}) of the first solution found that extends the hull ``lo, hi (1, 9)`` (the
-    rows ``chosen`` so far) with a labeling of each part in ``todo``, or None when none exists.
-
-    With two parts left, their index answers at once (PartIndex.pair); else the part with the fewest
-    labelings in the box (by the index's bound) lists them in descending stored Q, every other
-    part in ``todo`` must still have a labeling in each grown box (forward checking, one compiled
-    query per box), and the search goes on from each grown box that passes, in that order.
-    """
-    if len(todo) < 2:
-        if not todo:
-            return score, chosen
-        row = int(indexes[todo[0]].first(lo, hi, best=True)[0])
-        return None if row < 0 else (min(score, float(indexes[todo[0]].q[row])), {**chosen, todo[0]: row})
-    if len(todo) == 2:
-        a, b = indexes[todo[1]].pair(indexes[todo[0]], lo, hi)
-        if a[0] < 0:
-            return None
-        qa, qb = float(indexes[todo[1]].q[a[0]]), float(indexes[todo[0]].q[b[0]])
-        return min(score, qa, qb), {**chosen, todo[1]: int(a[0]), todo[0]: int(b[0])}
-    j = min(todo, key=lambda p: (int(indexes[p].estimate(lo, hi)[0]), p))
-    cand = indexes[j].members(lo, hi)[1]
-    stats.max_candidates = max(stats.max_candidates, len(cand))
-    rest = [p for p in todo if p != j]
-    lo2, hi2, _ = hull_add(np.repeat(lo, len(cand), 0), np.repeat(hi, len(cand), 0), indexes[j].features[cand], tol)
-    live = np.arange(len(cand))
-    for p in rest:  # forward checking: each part to come keeps a labeling in the grown box
-        live = live[indexes[p].first(lo2[live], hi2[live]) >= 0]
-    for i in live:
-        got = _dfs(indexes, rest, lo2[i:i + 1], hi2[i:i + 1], min(score, float(indexes[j].q[cand[i]])),
-                   {**chosen, j: int(cand[i])}, tol, stats)
-        if got is not None:
-            return got
-    return None
 
 
 def _in_order(path: list, order) -> np.ndarray:

@@ -16,7 +16,7 @@ from hypothesis import given, settings, strategies as st
 
 from gripdesign.engine.boxtree import BoxTree
 from gripdesign.engine.match import hull_add, normalize_theta
-from gripdesign.engine.probe import PARALLEL_MIN, PartIndex, box_of
+from gripdesign.engine.probe import PARALLEL_MIN, PartIndex, box_of, complete
 from gripdesign.store.settings import Tolerances
 
 PER = np.array([0, 0, 0, 0, 0, 0, 10.0, 10.0, 10.0])
@@ -53,7 +53,6 @@ def test_box_tree_answers_as_a_scan(seed, n, dense):
     check = _inbox(u, c, w)
     first = tree.query(c, w, check)
     qi, rows = tree.query(c, w, check, mode="pairs")
-    est = tree.estimate(c, w)
     for i in range(m):
         d = np.abs(u - c[i])
         d[:, 6:] = np.minimum(d[:, 6:], 10.0 - d[:, 6:])
@@ -61,7 +60,6 @@ def test_box_tree_answers_as_a_scan(seed, n, dense):
         got = np.sort(rows[qi == i])
         assert got[check(np.full(len(got), i), got)].tolist() == truth.tolist()
         assert (first[i] >= 0) == (len(truth) > 0) and (first[i] < 0 or first[i] in truth)
-        assert est[i] >= len(truth)
 
 
 def labelings(rng, n: int, spread: float, thin: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -111,15 +109,14 @@ def scan(ix: PartIndex, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
                                                 (3000, 6.0, True, 500), (500, 3.0, False, 10), (0, 1.0, False, 5),
                                                 (1, 1.0, False, 20), (33, 0.5, False, 50)])
 @pytest.mark.parametrize("size", [1, 2, 4])
-def test_part_index_first_best_and_members_match_a_scan(n, spread, thin, m, size):
-    """The compiled find (first and best), the tree's listing and its bound, against a scan of every row."""
+def test_part_index_first_and_best_match_a_scan(n, spread, thin, m, size):
+    """The compiled find (first and best) and the tree's numpy walk against a scan of every row."""
     rng = np.random.default_rng(n + size)
     f, q = labelings(rng, n, spread, thin)
     ix = PartIndex(f, q, TOL)
     lo, hi = hulls(rng, f if n else labelings(rng, 10, 1.0)[0], m, size)
     first, best = ix.first(lo, hi), ix.first(lo, hi, best=True)
     walk = ix.tree.query(*box_of(lo, hi, TOL), lambda qi, rows: ix.fits(lo[qi], hi[qi], rows))  # numpy twin
-    qi, rows = ix.members(lo, hi)
     for i in range(len(lo)):
         ok = scan(ix, lo[i:i + 1], hi[i:i + 1])
         truth = np.flatnonzero(ok)
@@ -127,9 +124,6 @@ def test_part_index_first_best_and_members_match_a_scan(n, spread, thin, m, size
         if len(truth):
             assert ok[first[i]] and ok[best[i]]
             assert best[i] == min(truth, key=lambda r: (-q[r], r))  # the highest Q, then the lowest row
-        mine = rows[qi == i]
-        assert mine.tolist() == sorted(truth.tolist(), key=lambda r: (-q[r], r))  # descending Q, then row
-        assert ix.estimate(lo[i:i + 1], hi[i:i + 1])[0] >= len(truth)
 
 
 @settings(max_examples=30, deadline=None, derandomize=True)
@@ -184,3 +178,52 @@ def test_thin_manifold_stays_exact():
     found = ix.first(lo, hi, best=True)
     truth = np.array([scan(ix, lo[i:i + 1], hi[i:i + 1]).any() for i in range(0, len(lo), 10)])
     assert ((found[::10] >= 0) == truth).all() and truth.any() and not truth.all()
+
+
+def _walk_all(parts: list, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """The slow twin of complete: every row of each part in turn that keeps the hull a solution box."""
+    if not parts:
+        return True
+    ix = parts[0]
+    for r in np.flatnonzero(scan(ix, lo, hi)):
+        lo2, hi2, _ = hull_add(lo, hi, ix.features[r:r + 1], TOL)
+        if _walk_all(parts[1:], lo2, hi2):
+            return True
+    return False
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2 ** 31 - 1), k=st.sampled_from([3, 4, 5]), n=st.sampled_from([0, 1, 12, 30]),
+       spread=st.sampled_from([0.7, 1.5, 3.0]), size=st.sampled_from([1, 2]))
+def test_complete_matches_a_walk_over_every_row(seed, k, n, spread, size):
+    """probe.complete (the compiled walk over three parts or more) against trying every row of every part:
+    the same existence per hull, and rows that complete the hull (hull_add, in the parts' order); random
+    clouds with shared labelings, theta across the seam, dyadic values on the boundaries, empty parts."""
+    rng = np.random.default_rng(seed)
+    clouds = [labelings(rng, n if j else max(n, 1), spread) for j in range(k)]
+    for j in range(1, k):  # shared labelings: solutions exist
+        f = clouds[j][0]
+        f[: len(f) // 3] = clouds[0][0][rng.integers(0, len(clouds[0][0]), len(f) // 3)]
+    parts = [PartIndex(f, q, TOL) for f, q in clouds]
+    lo, hi = hulls(rng, clouds[0][0], 12, size)
+    rows, most = complete(parts, lo, hi)
+    assert rows.shape == (len(lo), k) and most >= 0
+    for i in range(len(lo)):
+        exists = _walk_all(parts, lo[i:i + 1], hi[i:i + 1])
+        assert bool((rows[i] >= 0).all()) == exists and ((rows[i] >= 0).all() or (rows[i] < 0).all()), i
+        if exists:
+            a, b = lo[i:i + 1], hi[i:i + 1]
+            for ix, r in zip(parts, rows[i]):
+                a, b, ok = hull_add(a, b, ix.features[r:r + 1], TOL)
+                assert ok[0], i
+
+
+def test_complete_on_two_cores_answers_as_one():
+    """A batch past PARALLEL_MIN split over the cores: complete's rows are those of small pieces."""
+    rng = np.random.default_rng(11)
+    clouds = [labelings(rng, 400, 2.5) for _ in range(3)]
+    parts = [PartIndex(f, q, TOL) for f, q in clouds]
+    lo, hi = hulls(rng, clouds[0][0], 2 * PARALLEL_MIN + 7, 1)
+    whole, _ = complete(parts, lo, hi)
+    pieces = np.concatenate([complete(parts, lo[i:i + 700], hi[i:i + 700])[0] for i in range(0, len(lo), 700)])
+    assert (whole == pieces).all() and (whole[:, 0] >= 0).any() and (whole[:, 0] < 0).any()
