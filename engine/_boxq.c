@@ -9,6 +9,8 @@
      mode 0 stops at the first one found (the child nearer the box's centre visited first), mode 1 the
      fitting row of highest stored Q (ties: the lower row), by branch and bound on the nodes' best Q.
    - suppress: non-maximum suppression of configurations (engine.match.suppress), over a tree of them.
+   - complete (engine/_boxdfs.h, included at the end): the exhaustive search's depth-first walk over
+     three other parts or more, built on find and pair.
    - pair: a row a of part A and a row b of part B such that the hull grown by a, then by b, fits
      (so the three together are in a solution), or -1, -1 when no such pair exists: a traversal of
      the two trees at once that drops a pair of nodes when either misses the box or when they lie
