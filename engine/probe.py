@@ -16,8 +16,9 @@ margin, every answer decided by hull_add's test written in C operation for opera
 ``first`` (a fitting row, or the best one by stored Q), ``pair`` (a row of this part and
 one of another that complete a hull together: the search's last two parts at once).
 ``complete`` walks three parts or more at once (engine/_boxdfs.h: the exhaustive search over four
-parts or more, pivot included), listing a box's labelings only where it must branch. Large batches run on every core this process may use (the queries are
-independent: the answers do not depend on how many). docs/search.md gives the stages.
+parts or more, pivot included), listing a box's labelings only where it must branch. Large batches
+run on every core this process may use (the queries are independent: the answers do not depend on
+how many). docs/search.md gives the stages.
 """
 from __future__ import annotations
 
