@@ -81,8 +81,8 @@ class Convex:
         keep = norm > 1e-12
         n = n[keep] / norm[keep, None]
         d = np.einsum("fc,fc->f", n, tri[keep, 0])
-        _, first = np.unique(np.round(np.column_stack([n, d]), 9), axis=0, return_index=True)
-        n, d = n[np.sort(first)], d[np.sort(first)]  # coplanar triangles: one plane
+        first = _first_of_each(np.round(np.column_stack([n, d]), 9))
+        n, d = n[first], d[first]  # coplanar triangles: one plane
         self.solid, self.verts, self.normals = solid, verts, n
         self.offsets = d + np.maximum(0.0, (verts @ n.T - d).max(axis=0)) if len(verts) else d
 
@@ -91,6 +91,17 @@ class Convex:
         shift = np.asarray(shift, dtype=np.float64)
         return Convex(self.solid.translate([float(v) for v in shift]),
                       (self.verts + shift, self.normals, self.offsets + self.normals @ shift))
+
+
+def _first_of_each(rows: np.ndarray) -> list[int]:
+    """Indices, ascending, of the first occurrence of each distinct row of rows (F,k) float64:
+    np.sort(np.unique(rows, axis=0, return_index=True)[1]) (rows equal by value, -0.0 == 0.0,
+    as numpy compares them) without numpy's structured sort, which costs more than the few
+    dozen rows of a convex piece."""
+    first = {}
+    for i, row in enumerate(map(tuple, rows.tolist())):
+        first.setdefault(row, i)
+    return list(first.values())
 
 
 class Swept:
@@ -464,12 +475,14 @@ class _Lazy:
 def check_fixed(parts: list, fixed: list, tol: float = VOLUME_TOL, verts: list | None = None) -> dict:
     """Fixed convex solids (a palm's hull, slide bodies) clear every part along the approach
     (each swept down like a finger piece). Returns {ok, overlap_mm3 (m, len(fixed))}; verts
-    as check_closed."""
+    as check_closed. Each solid's Swept bound is tried before its exact swept hull is built."""
     depth = _sweep_depth(parts)
-    hulls = [swept_hulls([e], np.zeros(3), 0.0, depth) for e in fixed]
+    down = np.array([0.0, 0.0, -depth])
+    convex = _Lazy(lambda j: Convex(fixed[j]))
+    hulls = _Lazy(lambda j: swept_hulls([fixed[j]], np.zeros(3), 0.0, depth))
     verts = verts or [vertices(p) for p in parts]
-    vol = np.array([[pieces_overlap(h, p, v) for h in hulls] for p, v in zip(parts, verts)]).reshape(
-        len(parts), len(fixed))
+    vol = np.array([[0.0 if swept_apart([convex[j]], np.zeros(3), down, v) else pieces_overlap(hulls[j], p, v)
+                     for j in range(len(fixed))] for p, v in zip(parts, verts)]).reshape(len(parts), len(fixed))
     return {"ok": bool((vol <= tol).all()), "tolerance_mm3": tol, "overlap_mm3": vol.tolist(),
             "worst_overlap_mm3": float(vol.max(initial=0.0))}
 

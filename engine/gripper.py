@@ -56,7 +56,8 @@ class GripperBuild:
 
     pose: the seated GripperPose; strokes: (m,3) mm finger k's travel past its nominal
     pad along its closing direction to close on part P (centric: the same for the three
-    jaws); fingers: three engine.fingers.Finger; palm: Manifold or None; slides: the
+    jaws); fingers: three engine.fingers.Finger; palm: Manifold or None (no palm; or a
+    report=False build, which no writer reads: full_build rebuilds it); slides: the
     palm's engine.fingers.Slide bodies ([] for a centric gripper); parts: posed part
     Manifolds; checks: {name: dict with "ok"}, in CHECK_ORDER; search: how the pose was chosen.
     """
@@ -329,10 +330,10 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     if spec.slide is not None:
         slides = [slide_body(spec, f, float(strokes[:, f.index].max()) + spec.grip_reserve) for f in fingers]
         phase = flange_phase_for(spec, slides)
-        palm = palm_plate(spec, slides=slides, flange_phase=phase)
+        palm = palm_plate(spec, slides=slides, flange_phase=phase) if report else None
         hull = palm_hull(spec, slides=slides, flange_phase=phase)
-    elif spec.palm is not None:
-        palm, hull = palm_plate(spec, openings), palm_hull(spec, openings)
+    elif spec.palm is not None:  # the checks read the palm's hull only; the plate is for export
+        palm, hull = palm_plate(spec, openings) if report else None, palm_hull(spec, openings)
     solid = _solid_checks(spec, pose, strokes, fingers, hull, slides, parts, rel, report, moved)
     out = {k: (solid[k] if k in solid else checks[k]) for k in CHECK_ORDER if k in solid or k in checks}
     if slides:
@@ -386,19 +387,29 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
     footprint, the larger of the pad radius and the beam's half diagonal, plus the clearance).
     seen: the parts' hulls and meshes as each finger sees them (_seen): where an upper bound of
     the depth (collide.depth_bound) already needs no more than the least thickness, that is
-    the answer without the probe's booleans."""
+    the answer without the probe's booleans; and as the thickness needed grows with the depth,
+    a part whose bound needs no more than the least thickness cannot raise it, so only the
+    other parts' depths are measured."""
     out = np.empty(3)
     for k in range(3):
         reach = max(float(radii[k]), math.hypot(spec.beam_width, spec.beam_thickness) / 2) + spec.clearance
+        deep = range(len(rel[k]))
         if seen is not None:
-            bound = max(collide.depth_bound(t, h, centres[k], normals[k], reach, PAD_PROBE) for h, t in seen[k])
-            if bound < PAD_PROBE and _thickness_need(spec, bound) <= spec.pad_thickness:
-                out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
-                continue
+            deep = [i for i, (h, t) in enumerate(seen[k]) if not _bound_needs_no_more(
+                spec, collide.depth_bound(t, h, centres[k], normals[k], reach, PAD_PROBE))]
+        if not deep:  # every part's bound needs no more: the least thickness
+            out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
+            continue
         probe = pad_disc(centres[k], normals[k], reach, PAD_PROBE)
-        depth = max(collide.depth_into(probe, p, centres[k], normals[k]) for p in rel[k])
+        depth = max(collide.depth_into(probe, rel[k][i], centres[k], normals[k]) for i in deep)
         out[k] = min(max(_thickness_need(spec, depth), spec.pad_thickness), spec.pad_thickness_max)
     return out
+
+
+def _bound_needs_no_more(spec, bound: float) -> bool:
+    """Whether a part whose depth behind a pad face is at most `bound` mm (collide.depth_bound)
+    needs no more than the template's least pad thickness."""
+    return bound < PAD_PROBE and _thickness_need(spec, bound) <= spec.pad_thickness
 
 
 def _thickness_need(spec, depth: float) -> float:

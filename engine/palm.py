@@ -160,15 +160,12 @@ def flange_bolts_covered(spec: GripperSpec, slides: list, flange_phase: float = 
     """Flange bolts (1-based, as palm_plate numbers them) whose counterbore a slide body
     covers (the palm must then be bolted to the flange before that slide is fitted)."""
     p = spec.palm
+    frames = [_slide_frame(s) for s in slides]  # the same numbers for every bolt
     out = []
     for i in range(p.flange_bolts):
         a = flange_phase + 2 * math.pi * i / p.flange_bolts
         xy = p.flange_pcd / 2 * np.array([math.cos(a), math.sin(a)])
-        for s in slides:
-            c = s.footprint.mean(axis=0)
-            u = (s.footprint[1] - s.footprint[0]) / np.linalg.norm(s.footprint[1] - s.footprint[0])
-            v = np.array([-u[1], u[0]])
-            half = np.linalg.norm([s.footprint[1] - s.footprint[0], s.footprint[2] - s.footprint[1]], axis=1) / 2
+        for c, u, v, half in frames:
             d = np.abs([(xy - c) @ u, (xy - c) @ v]) - half
             if np.linalg.norm(np.maximum(d, 0.0)) < p.flange_counterbore / 2:
                 out.append(i + 1)
@@ -176,10 +173,25 @@ def flange_bolts_covered(spec: GripperSpec, slides: list, flange_phase: float = 
     return out
 
 
+def _slide_frame(slide) -> tuple:
+    """(centre (2,), unit long axis u (2,), unit cross axis v (2,), half sizes (2,)) of a slide's
+    rectangular footprint (gripper xy, mm)."""
+    f = slide.footprint
+    u = (f[1] - f[0]) / np.linalg.norm(f[1] - f[0])
+    return f.mean(axis=0), u, np.array([-u[1], u[0]]), np.linalg.norm([f[1] - f[0], f[2] - f[1]], axis=1) / 2
+
+
 def flange_phase_for(spec: GripperSpec, slides: list, steps: int = 18) -> float:
     """The flange pattern's azimuth (rad): 45 deg, or the first of `steps` turns through one
     bolt pitch from there that leaves every flange bolt free of the slides (fewest covered
     when none does, earliest first)."""
     pitch = 2 * math.pi / spec.palm.flange_bolts
-    phases = [math.pi / 4 + pitch * j / steps for j in range(steps)]
-    return min(phases, key=lambda a: len(flange_bolts_covered(spec, slides, a)))
+    best, fewest = None, math.inf
+    for j in range(steps):  # the first phase with no bolt covered is the answer: none can beat it
+        a = math.pi / 4 + pitch * j / steps
+        n = len(flange_bolts_covered(spec, slides, a))
+        if n < fewest:
+            best, fewest = a, n
+        if n == 0:
+            break
+    return best

@@ -181,3 +181,118 @@ def test_the_depth_bound_is_never_below_the_probes_boolean(name):
         assert depth <= bound
         decided += bound < length
     assert decided >= 30
+
+
+def _slow_pad_thickness(spec, centres, normals, radii, rel, seen):
+    """engine.gripper._pad_thickness as it was: one bound over every part, else every part's boolean."""
+    from gripdesign.engine.fingers import pad_disc
+    from gripdesign.engine.gripper import PAD_PROBE, _thickness_need
+
+    out = np.empty(3)
+    for k in range(3):
+        reach = max(float(radii[k]), math.hypot(spec.beam_width, spec.beam_thickness) / 2) + spec.clearance
+        bound = max(collide.depth_bound(t, h, centres[k], normals[k], reach, PAD_PROBE) for h, t in seen[k])
+        if bound < PAD_PROBE and _thickness_need(spec, bound) <= spec.pad_thickness:
+            out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
+            continue
+        probe = pad_disc(centres[k], normals[k], reach, PAD_PROBE)
+        depth = max(collide.depth_into(probe, p, centres[k], normals[k]) for p in rel[k])
+        out[k] = min(max(_thickness_need(spec, depth), spec.pad_thickness), spec.pad_thickness_max)
+    return out
+
+
+@pytest.mark.parametrize("size", ["6", "8", "12", "16"])
+def test_pad_thickness_measuring_only_the_parts_a_bound_leaves_is_the_all_parts_measure(size):
+    """A part whose depth bound needs no more than the least thickness is not measured: the same
+    thicknesses as the one-bound-for-all rule with every part's boolean behind it, and as every
+    part's boolean alone, on three parts (convex and concave) in random places about three pads."""
+    from gripdesign.engine.gripper import _pad_thickness
+    from gripdesign.store.templates import template_series
+
+    spec = template_series(None, "palm3", size)[0].spec
+    base = [_part(n) for n in ("sphere", "concave", "cylinder")]
+    rng = np.random.default_rng(int(size))
+    kinds = set()
+    for _ in range(40):
+        shifts = rng.uniform(-40.0, 40.0, (3, 3, 3))  # per finger, per part
+        centres, normals = rng.uniform(-10.0, 10.0, (3, 3)), _unit(rng, (3, 3))
+        radii = rng.uniform(spec.pad_radius, spec.pad_radius_max, 3)
+        rel = [[p.translate(list(map(float, s))) for (p, _, _), s in zip(base, shifts[k])] for k in range(3)]
+        seen = [[(h + s, t.moved(s)) for (_, h, t), s in zip(base, shifts[k])] for k in range(3)]
+        fast = _pad_thickness(spec, centres, normals, radii, rel, seen)
+        assert fast.tobytes() == _slow_pad_thickness(spec, centres, normals, radii, rel, seen).tobytes()
+        assert fast.tobytes() == _pad_thickness(spec, centres, normals, radii, rel, None).tobytes()
+        kinds.update(float(x) for x in fast)
+    assert len(kinds) >= 2  # both the least thickness and grown ones occur
+
+
+def _slow_flange_bolts_covered(spec, slides, phase):
+    """engine.palm.flange_bolts_covered as it was: each slide's frame computed per bolt."""
+    p, out = spec.palm, []
+    for i in range(p.flange_bolts):
+        a = phase + 2 * math.pi * i / p.flange_bolts
+        xy = p.flange_pcd / 2 * np.array([math.cos(a), math.sin(a)])
+        for s in slides:
+            c = s.footprint.mean(axis=0)
+            u = (s.footprint[1] - s.footprint[0]) / np.linalg.norm(s.footprint[1] - s.footprint[0])
+            v = np.array([-u[1], u[0]])
+            half = np.linalg.norm([s.footprint[1] - s.footprint[0], s.footprint[2] - s.footprint[1]], axis=1) / 2
+            d = np.abs([(xy - c) @ u, (xy - c) @ v]) - half
+            if np.linalg.norm(np.maximum(d, 0.0)) < p.flange_counterbore / 2:
+                out.append(i + 1)
+                break
+    return out
+
+
+@pytest.mark.parametrize("size", ["6", "12"])
+def test_flange_phase_stopping_at_the_first_free_phase_is_the_min_over_every_phase(size):
+    """engine.palm.flange_phase_for stops at the first phase with no bolt covered: the same phase as
+    min over all 18 phases (first of the fewest), and flange_bolts_covered the same bolts as its
+    twin, on random slide footprints, from none covered to several covered at every phase."""
+    from types import SimpleNamespace
+
+    from gripdesign.engine import palm
+    from gripdesign.store.templates import template_series
+
+    spec = template_series(None, "palm3", size)[0].spec
+    rng = np.random.default_rng(7)
+    r = spec.palm.flange_pcd / 2
+    counts = set()
+    for _ in range(200):
+        slides = []
+        for _ in range(int(rng.integers(1, 4))):
+            ang, centre = rng.uniform(0, 2 * math.pi), rng.uniform(-r, r, 2)
+            u, hl, hw = np.array([math.cos(ang), math.sin(ang)]), rng.uniform(2, r), rng.uniform(1, r / 2)
+            v = np.array([-u[1], u[0]])
+            foot = np.array([centre - hl * u - hw * v, centre + hl * u - hw * v, centre + hl * u + hw * v,
+                             centre - hl * u + hw * v])
+            slides.append(SimpleNamespace(footprint=foot))
+        phases = [math.pi / 4 + 2 * math.pi / spec.palm.flange_bolts * j / 18 for j in range(18)]
+        for a in phases:
+            assert palm.flange_bolts_covered(spec, slides, a) == _slow_flange_bolts_covered(spec, slides, a)
+        slow = min(phases, key=lambda a: len(_slow_flange_bolts_covered(spec, slides, a)))
+        assert palm.flange_phase_for(spec, slides) == slow
+        counts.add(min(len(_slow_flange_bolts_covered(spec, slides, a)) for a in phases))
+    assert 0 in counts and max(counts) >= 1
+
+
+def test_the_convex_pieces_planes_keep_the_first_of_each_as_numpys_unique():
+    """collide._first_of_each (Convex's coplanar-triangle dedupe) against np.unique(axis=0,
+    return_index=True), on the rounded planes of random boxes, cylinders and hulls (rotated,
+    axis-aligned: signed zeros and repeated planes), and on rows with -0.0 against 0.0."""
+    rng = np.random.default_rng(11)
+    repeated = 0
+    for _ in range(150):
+        piece = _random_piece(rng) if rng.random() < 0.7 else m3.Manifold.cube(list(rng.uniform(1, 9, 3)))
+        mesh = piece.to_mesh64()
+        verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+        tri = verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n /= np.linalg.norm(n, axis=1)[:, None]
+        rows = np.round(np.column_stack([n, np.einsum("fc,fc->f", n, tri[:, 0])]), 9)
+        slow = np.sort(np.unique(rows, axis=0, return_index=True)[1])
+        assert collide._first_of_each(rows) == slow.tolist()
+        repeated += len(slow) < len(rows)
+    assert repeated >= 50
+    signed = np.array([[0.0, 1.0], [-0.0, 1.0], [1.0, -0.0], [1.0, 0.0], [0.0, 1.0], [2.0, 2.0]])
+    assert collide._first_of_each(signed) == np.sort(np.unique(signed, axis=0, return_index=True)[1]).tolist()
