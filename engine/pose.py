@@ -499,10 +499,18 @@ def pose_search(points: np.ndarray, normals: np.ndarray, vertices: list[np.ndarr
     rows = [(s, sols[s][2], sols[s][3], sols[s][0]) for s in (first, -first)]
     if grid and free_directions:
         rows += _free_grid(inward, alpha, grids)
-        score = [round(r[3] - TILT_COST * r[1][0], 9) for r in rows]
-        rows = [rows[i] for i in sorted(range(len(rows)), key=lambda i: -score[i])]
+        rows = _rank(rows)
     return PoseSearch(rot=rot, trans=trans, normals=normals, tri_pts=tri_pts, tri_verts=tri_verts, alpha=alpha,
                       phase=jaw_phase, free=free_directions, rows=tuple(rows))
+
+
+def _rank(rows: list) -> list:
+    """The candidate rows [(side, x, perm, margin rad)] by descending margin - TILT_COST * tilt
+    (x[0]), rounded to 1e-9 (numpy's rounding), ties in the given order (a stable sort)."""
+    margin = np.array([r[3] for r in rows], dtype=np.float64)
+    tilt = np.array([r[1][0] for r in rows], dtype=np.float64)
+    order = np.argsort(-np.round(margin - TILT_COST * tilt, 9), kind="stable")
+    return [rows[i] for i in order.tolist()]
 
 
 def _free_grid(inward: np.ndarray, alpha: float, grids: dict) -> list[tuple]:
@@ -519,8 +527,8 @@ def _free_grid(inward: np.ndarray, alpha: float, grids: dict) -> list[tuple]:
         theta = _best_directions(ua[keep], ub[keep], _SPINS[idx[keep]])  # (n,3)
         cos = ua[keep] * np.cos(theta)[:, None, :] + ub[keep] * np.sin(theta)[:, None, :]
         worst = np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0))
-        rows += [(alpha - float(worst[j]), tilt[e], side, np.r_[tilt[e], azim[e], theta[j]])
-                 for j, e in enumerate(keep)]
+        xs = np.column_stack([tilt[keep], azim[keep], theta])  # (n,5) each row one candidate's x
+        rows += [(alpha - w, t, side, x) for w, t, x in zip(worst.tolist(), tilt[keep], xs)]
     rows.sort(key=lambda r: (-round(r[0], 9), r[1]))
     return [(side, x, None, margin) for margin, _, side, x in rows]
 

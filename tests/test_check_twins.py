@@ -296,3 +296,59 @@ def test_the_convex_pieces_planes_keep_the_first_of_each_as_numpys_unique():
     assert repeated >= 50
     signed = np.array([[0.0, 1.0], [-0.0, 1.0], [1.0, -0.0], [1.0, 0.0], [0.0, 1.0], [2.0, 2.0]])
     assert collide._first_of_each(signed) == np.sort(np.unique(signed, axis=0, return_index=True)[1]).tolist()
+
+
+def _slow_free_grid(inward, alpha, grids):
+    """engine.pose._free_grid as it was: each row's x by np.r_, each margin by float()."""
+    rows = []
+    for side in (1, -1):
+        tilt, azim, ua, ub, value, idx = grids[side]
+        keep = np.flatnonzero(value < alpha)
+        if keep.size == 0:
+            continue
+        theta = pose_mod._best_directions(ua[keep], ub[keep], pose_mod._SPINS[idx[keep]])
+        cos = ua[keep] * np.cos(theta)[:, None, :] + ub[keep] * np.sin(theta)[:, None, :]
+        worst = np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0))
+        rows += [(alpha - float(worst[j]), tilt[e], side, np.r_[tilt[e], azim[e], theta[j]])
+                 for j, e in enumerate(keep)]
+    rows.sort(key=lambda r: (-round(r[0], 9), r[1]))
+    return [(side, x, None, margin) for margin, _, side, x in rows]
+
+
+def _slow_rank(rows):
+    """pose_search's ranking as it was: Python's round on each numpy score, a stable sorted()."""
+    score = [round(r[3] - pose_mod.TILT_COST * r[1][0], 9) for r in rows]
+    return [rows[i] for i in sorted(range(len(rows)), key=lambda i: -score[i])]
+
+
+def _same_rows(a, b):
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b):
+        assert ra[0] == rb[0] and ra[2] is rb[2] and ra[3] == rb[3] and type(ra[3]) is type(rb[3])
+        assert np.asarray(ra[1]).tobytes() == np.asarray(rb[1]).tobytes()
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_free_grid_rows_and_their_ranking_are_the_old_ones_bit_for_bit(seed):
+    """engine.pose._free_grid (x rows stacked at once) and _rank (numpy's rounding and stable
+    argsort) against the per-row np.r_ / Python sorted() they replace, on random designs of
+    1 to 5 parts with friction from tight to loose (few to hundreds of grid rows), and on
+    rows built to tie (the same margin and tilt: the given order must stay)."""
+    rng = np.random.default_rng(seed)
+    sizes = []
+    for _ in range(12):
+        m = int(rng.integers(1, 6))
+        inward = _unit(rng, (m, 3, 3))
+        inward[:, :, 2] = np.abs(inward[:, :, 2]) * rng.choice([0.0, 1.0])  # some flat, some tilted
+        inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
+        grids = {side: pose_mod._free_side_grid(side, inward) for side in (1, -1)}
+        alpha = math.atan(float(rng.uniform(0.3, 3.0)))
+        fast, slow = pose_mod._free_grid(inward, alpha, grids), _slow_free_grid(inward, alpha, grids)
+        _same_rows(fast, slow)
+        sides = [(1, np.r_[float(rng.uniform(0, 0.5)), 0.0, 0.0], None, alpha - 0.1)] * 2
+        _same_rows(pose_mod._rank(sides + fast), _slow_rank(sides + slow))
+        sizes.append(len(fast))
+    tie = [(1, np.r_[0.2, 0.0, 0.0], None, 0.3), (-1, np.r_[0.2, 1.0, 0.0], None, 0.3),
+           (1, np.r_[0.0, 0.0, 0.0], None, 0.3 - pose_mod.TILT_COST * 0.2), (1, np.r_[0.3, 0.0, 0.0], None, 0.5)]
+    _same_rows(pose_mod._rank(tie), _slow_rank(tie))
+    assert max(sizes) >= 50 and min(sizes) <= 5
