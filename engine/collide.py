@@ -136,14 +136,17 @@ class Triangles:
 
     __slots__ = ("tris", "lo", "hi", "box_lo", "box_hi")
 
-    def __init__(self, tris: np.ndarray, boxes: tuple | None = None):
+    def __init__(self, tris: np.ndarray, boxes: tuple | None = None, box: tuple | None = None):
         self.tris = tris
         self.lo, self.hi = boxes if boxes is not None else (tris.min(axis=1), tris.max(axis=1))
-        self.box_lo, self.box_hi = self.lo.min(axis=0), self.hi.max(axis=0)
+        self.box_lo, self.box_hi = box if box is not None else (self.lo.min(axis=0), self.hi.max(axis=0))
 
     def moved(self, shift: np.ndarray) -> "Triangles":
-        """The mesh translated by shift (3,) mm."""
-        return Triangles(self.tris + shift, (self.lo + shift, self.hi + shift))
+        """The mesh translated by shift (3,) mm. The whole mesh's box is its box moved: rounding
+        x + s is monotone in x, so the least (largest) of the moved values is the least
+        (largest) value moved, bit for bit."""
+        return Triangles(self.tris + shift, (self.lo + shift, self.hi + shift),
+                         (self.box_lo + shift, self.box_hi + shift))
 
 
 def winding(point: np.ndarray, tris: np.ndarray) -> float:

@@ -352,3 +352,18 @@ def test_the_free_grid_rows_and_their_ranking_are_the_old_ones_bit_for_bit(seed)
            (1, np.r_[0.0, 0.0, 0.0], None, 0.3 - pose_mod.TILT_COST * 0.2), (1, np.r_[0.3, 0.0, 0.0], None, 0.5)]
     _same_rows(pose_mod._rank(tie), _slow_rank(tie))
     assert max(sizes) >= 50 and min(sizes) <= 5
+
+
+@pytest.mark.parametrize("name", ["sphere", "concave", "cylinder"])
+def test_a_moved_meshs_box_is_the_box_of_the_moved_mesh(name):
+    """collide.Triangles.moved moves the whole mesh's box instead of reducing the moved
+    triangles' boxes again: the same bits as a fresh Triangles of the moved triangles, for
+    shifts from 1e-12 mm to 1e4 mm (where the rounding of x + s matters)."""
+    _, _, mesh = _part(name)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        shift = rng.normal(size=3) * 10.0 ** rng.uniform(-12, 4, 3)
+        fast, slow = mesh.moved(shift), collide.Triangles(mesh.tris + shift)
+        for a in ("tris", "lo", "hi", "box_lo", "box_hi"):
+            assert getattr(fast, a).tobytes() == getattr(slow, a).tobytes()
+        mesh = fast if rng.random() < 0.3 else mesh  # moved copies moved again
