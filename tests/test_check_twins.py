@@ -16,6 +16,13 @@
   the hull finds no overlap.
 - engine.collide.depth_bound against depth_into (the probe's boolean) on random probes about
   convex and concave parts: never below it.
+- engine.gripper._pad_thickness (only the parts a depth bound leaves go through the probe's
+  boolean) against the one-bound-for-all rule and against every part's boolean: the same bits.
+- engine.palm.flange_phase_for (stops at the first free phase) and flange_bolts_covered against
+  the min over every phase and the per-bolt slide frames: the same phase and bolts.
+- engine.collide._first_of_each (Convex's plane dedupe) against np.unique(axis=0, return_index=True).
+- engine.pose._free_grid and _rank against the per-row np.r_ and Python sort they replace, bit
+  for bit; collide.Triangles.moved's box against a fresh Triangles of the moved mesh.
 (engine.buildable.judge with every prefilter, Swept and depth_bound included, on against every one off is
 tests/test_collide_prefilter.py's twin.)
 """
