@@ -7,7 +7,7 @@
    through the pivot labeling), or proves that none exists:
 
    - one part left: its fitting row of highest stored Q (find, mode 1);
-   - two parts left: pair (the later part of the two as A, as the Python search did);
+   - two parts left: pair (the later part of the two in the search's order as A);
    - more: the part with the fewest fitting rows in the hull's box (listed exactly, each listing
      capped at the fewest found so far; ties: the earlier part) is the branch; its rows are tried
      in descending stored Q (ties: the lower row); each grown hull must still have a fitting row in
@@ -24,8 +24,8 @@ typedef struct {
     int64_t row;
 } Cand;
 
-/* One level of the walk: the branch part's fitting rows (cand), a scratch listing (tmp), the parts
-   still to search (todo, in order) and the grown hull. */
+/* One level of the walk: the branch part's fitting rows (cand), a scratch listing (tmp) and the
+   parts left after the branch (todo, in order). */
 typedef struct {
     Cand *cand, *tmp;
     Py_ssize_t cap_cand, cap_tmp;
