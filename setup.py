@@ -1,4 +1,5 @@
-"""The compiled quality kernel, gripdesign.engine._qkernel (C99); everything else is in pyproject.toml.
+"""The compiled modules (C99): the quality kernel gripdesign.engine._qkernel, the search's box queries
+_boxq and the pose search's polish _polish; everything else is in pyproject.toml.
 
 `pip install .` compiles engine/_qkernel.c (the CPython module), engine/_qbase.c and engine/_qavx2.c
 (the kernel of engine/_qscan.h, _qloop.h and _qvariant.h, once for the target's baseline and once
@@ -43,6 +44,7 @@ setup(
             depends=["engine/_qlayout.h", "engine/_qscan.h", "engine/_qloop.h", "engine/_qvariant.h"],
         ),
         Extension("gripdesign.engine._boxq", sources=["engine/_boxq.c"], depends=["engine/_boxdfs.h"]),  # the search's box queries
+        Extension("gripdesign.engine._polish", sources=["engine/_polish.c"]),  # the pose search's Nelder-Mead polish
     ],
     cmdclass={"build_ext": BuildExt},
 )

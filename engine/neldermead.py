@@ -1,4 +1,5 @@
-"""Nelder-Mead on plain floats: the pose search's polish (engine/pose.py), step for step as scipy's.
+"""Nelder-Mead on plain floats: the pose search's polish (engine/pose.py), step for step as scipy's
+(engine/_polish.c is the same in C, used for up to four parts).
 
 The pose search minimises over 2 or 3 variables, where scipy.optimize.minimize's per-step array
 overhead costs more than the objective; this is the same method with the same arithmetic in the
@@ -13,10 +14,14 @@ def nelder_mead(func, x0: np.ndarray, xatol: float = 1e-9, fatol: float = 1e-12,
     """The minimiser (n,) of scipy.optimize.minimize(func, x0, method="Nelder-Mead",
     options={"xatol", "fatol", "maxiter"}) (scipy >= 1.x, adaptive=False, no bounds), step for
     step: the same initial simplex, the same reflection, expansion, contraction and shrink
-    arithmetic in the same order, the same stopping rule, and numpy's argsort for the
-    ordering (ties included), but on plain floats: the pose search calls it on 2 or 3
-    variables, where scipy's per-step array overhead costs more than the objective
-    (Nelder and Mead, Comput. J. 7, 1965; tests/test_buildable.py compares both bit for bit)."""
+    arithmetic in the same order and the same stopping rule, but on plain floats: the pose
+    search calls it on 2 or 3 variables, where scipy's per-step array overhead costs more than
+    the objective (Nelder and Mead, Comput. J. 7, 1965). The simplex is ordered by a stable
+    sort (equal values keep their order, NaN last): scipy orders it with np.argsort, whose
+    order of equal values depends on the CPU (numpy's AVX-512 and AVX2 sorts are not
+    stable), so the polish would otherwise differ between machines on ties.
+    tests/test_check_twins.py compares it bit for bit with scipy's method given a stable
+    argsort, and engine/_polish.c (the compiled polish) with it."""
     n = len(x0)
     sim = [[float(v) for v in x0]]
     for k in range(n):
@@ -25,7 +30,7 @@ def nelder_mead(func, x0: np.ndarray, xatol: float = 1e-9, fatol: float = 1e-12,
         sim.append(y)
     fsim = [func(v) for v in sim]
     for _ in range(2):  # scipy sorts twice before its first step
-        order = np.argsort(np.array(fsim)).tolist()
+        order = np.argsort(np.array(fsim), kind="stable").tolist()
         sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
     iterations = 1
     while iterations < maxiter:
@@ -61,6 +66,6 @@ def nelder_mead(func, x0: np.ndarray, xatol: float = 1e-9, fatol: float = 1e-12,
                     sim[j] = [a + 0.5 * (b - a) for a, b in zip(sim[0], sim[j])]
                     fsim[j] = func(sim[j])
         iterations += 1
-        order = np.argsort(np.array(fsim)).tolist()
+        order = np.argsort(np.array(fsim), kind="stable").tolist()
         sim, fsim = [sim[i] for i in order], [fsim[i] for i in order]
     return np.array(sim[0])

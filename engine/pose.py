@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine import _polish
 from gripdesign.engine.neldermead import nelder_mead
 
 PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64)  # (6,3)
@@ -54,6 +55,7 @@ _AZIMUTHS = np.radians(np.arange(0.0, 360.0, 15.0))
 _SPINS = np.radians(np.arange(0.0, 360.0, 1.0))
 _COS, _SIN = np.cos(_SPINS), np.sin(_SPINS)
 TILT_COST = 0.1  # rad of closing margin a candidate axis gives up per rad of tilt (candidate ranking)
+COMPILED_POLISH = True  # the polish in C (engine/_polish.c) for up to _polish.MAXM parts; False: nelder_mead here
 
 
 @dataclass(frozen=True)
@@ -361,18 +363,34 @@ def _solve_side(side: int, inward: np.ndarray, phase: float, free: bool, seeds: 
     per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
     for x0, p in starts:
         if free:  # the axis alone: the fingers' azimuths are exact for each axis
-            res = nelder_mead(lambda y: _free_worst(y, side, inward, per_finger, True)[0], x0[:2])
+            res = _polish_of(x0[:2], side, per_finger, None)
+            if res is None:
+                res = nelder_mead(lambda y: _free_worst(y, side, inward, per_finger, True)[0], x0[:2])
             (f0, in0), (f, inner) = _free_worst(x0[:2], side, inward, per_finger), \
                 _free_worst(res, side, inward, per_finger)
             x, f = (np.r_[res, inner], f) if f <= f0 else (np.r_[x0[:2], in0], f0)
         else:
             offsets = [phase + 2.0 * math.pi * int(j) / 3.0 + math.pi for j in p]
-            res = nelder_mead(lambda y: _objective(y, side, per_finger, offsets), x0)
+            res = _polish_of(x0, side, per_finger, offsets)
+            if res is None:
+                res = nelder_mead(lambda y: _objective(y, side, per_finger, offsets), x0)
             f0, f = _objective(x0, side, per_finger, offsets), _objective(res, side, per_finger, offsets)
             x, f = (res, f) if f <= f0 else (x0, f0)
         if best is None or f < best[0] - 1e-12:
             best = (f, x, p)
     return best
+
+
+def _polish_of(x0: np.ndarray, side: int, per_finger: list, offsets: list | None):
+    """The compiled polish's minimiser (engine/_polish.c: nelder_mead on _free_worst's value
+    only, or on _objective with the jaw offsets, the same bits), or None where the Python one
+    runs (more than _polish.MAXM parts, or COMPILED_POLISH off)."""
+    m = len(per_finger[0])
+    if not COMPILED_POLISH or m > _polish.MAXM:
+        return None
+    flat = [c for us in per_finger for u in us for c in u]
+    x = _polish.free(x0, side, flat, m) if offsets is None else _polish.centric(x0, side, flat, m, offsets)
+    return np.array(x)
 
 
 def _rotation(side: int, x: np.ndarray, free: bool) -> np.ndarray:

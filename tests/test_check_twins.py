@@ -2,10 +2,11 @@
 "Performance"): each fast path must give the same bits, or the same verdict, as its twin.
 
 - engine.pose.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
-  pose search's options, on the pose search's own objectives and on objectives with
-  plateaus (ties in the simplex ordering);
+  pose search's options and a stable ordering of ties, on the pose search's own objectives
+  and on objectives with plateaus (ties in the simplex ordering);
+- the compiled polish (engine/_polish.c) against engine.pose.nelder_mead on both objectives;
 - the polish's value-only free-direction objective against the full one: the same angle;
-- the whole pose search with scipy's polish instead, on random designs of 1 to 6 parts, for
+- the whole pose search (compiled polish) with scipy's polish instead, on random designs of 1 to 6 parts, for
   120-deg jaws and for free directions: the same candidate rows, bit for bit;
 - the free-direction grid's windowed argmax (engine.pose._grid_window) against the whole
   spin grid, on random, axis-parallel, opposing and repeated normals: the same indices and
@@ -33,16 +34,35 @@ import math
 import manifold3d as m3
 import numpy as np
 import pytest
+import scipy.optimize._optimize as scipy_optimize
 from scipy.optimize import minimize
 
-from gripdesign.engine import collide, pose as pose_mod
+from gripdesign.engine import _polish, collide, pose as pose_mod
 from test_collide_prefilter import _parts, _place, _random_piece
 
 OPTIONS = {"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000}
 
 
+class _StableNumpy:
+    """numpy, with argsort stable: scipy's Nelder-Mead orders its simplex with np.argsort, whose
+    order of ties depends on the CPU (numpy's AVX-512 and AVX2 sorts are not stable); the polish
+    orders ties by a stable sort, the same on every machine."""
+
+    def __getattr__(self, name):
+        return getattr(np, name)
+
+    @staticmethod
+    def argsort(a, *args, **kwargs):
+        return np.argsort(a, kind="stable")
+
+
 def _scipy_polish(func, x0):
-    return minimize(func, x0, method="Nelder-Mead", options=OPTIONS).x
+    """scipy.optimize.minimize's Nelder-Mead with its simplex ordered by a stable sort."""
+    saved, scipy_optimize.np = scipy_optimize.np, _StableNumpy()
+    try:
+        return minimize(func, x0, method="Nelder-Mead", options=OPTIONS).x
+    finally:
+        scipy_optimize.np = saved
 
 
 def _unit(rng, shape):
@@ -67,6 +87,45 @@ def test_nelder_mead_is_scipys_bit_for_bit(seed):
                  (lambda y: 0.0, x0)]  # every vertex ties
         for func, x in cases:
             assert pose_mod.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
+
+
+def _polish_cases(rng, trials):
+    """(side, inward (m,3,3), per_finger, x0 (3,), offsets) of random, repeated, in-plane and
+    axis-parallel contact normals, 1 to _polish.MAXM parts."""
+    for trial in range(trials):
+        m = int(rng.integers(1, _polish.MAXM + 1))
+        inward = _unit(rng, (m, 3, 3))
+        kind = trial % 5
+        if kind == 1:  # near-identical and identical parts
+            inward = inward[:1] + (1e-9 if trial % 2 else 0.0) * rng.normal(size=(m, 3, 3))
+            inward /= np.linalg.norm(inward, axis=-1, keepdims=True)
+        elif kind == 2:  # every normal in the triangle's plane
+            inward[..., 2] = 0.0
+            inward /= np.linalg.norm(inward, axis=-1, keepdims=True)
+        elif kind == 3:  # a normal along the axis at tilt 0 (no in-plane direction)
+            inward[0, 0] = (0.0, 0.0, 1.0)
+        per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
+        x0 = np.r_[0.0 if trial % 3 == 0 else rng.uniform(0, 0.8), rng.uniform(0, 6.3), rng.uniform(0, 6.3)]
+        yield int(rng.choice([1, -1])), inward, per_finger, x0, [float(v) for v in rng.uniform(0, 6.3, 3)]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_compiled_polish_is_nelder_mead_bit_for_bit(seed):
+    """engine/_polish.c against engine.neldermead.nelder_mead on the pose search's two
+    objectives (free directions: the value-only _free_worst; 120-deg jaws: _objective)."""
+    rng = np.random.default_rng(100 + seed)
+    for side, inward, per_finger, x0, offsets in _polish_cases(rng, 150):
+        free = pose_mod.nelder_mead(lambda y: pose_mod._free_worst(y, side, inward, per_finger, True)[0], x0[:2])
+        assert pose_mod._polish_of(x0[:2], side, per_finger, None).tobytes() == free.tobytes()
+        jaws = pose_mod.nelder_mead(lambda y: pose_mod._objective(y, side, per_finger, offsets), x0)
+        assert pose_mod._polish_of(x0, side, per_finger, offsets).tobytes() == jaws.tobytes()
+
+
+def test_the_compiled_polish_leaves_more_parts_to_python():
+    per_finger = [[(0.0, 0.0, 1.0)] * (_polish.MAXM + 1)] * 3
+    assert pose_mod._polish_of(np.zeros(2), 1, per_finger, None) is None
+    with pytest.raises(ValueError, match="parts"):
+        _polish.free((0.0, 0.0), 1, [0.0] * 9 * (_polish.MAXM + 1), _polish.MAXM + 1)
 
 
 def test_the_polishs_value_only_objective_is_the_full_one():
@@ -94,6 +153,7 @@ def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
         runs.append((pts, nrm, verts))
     fast = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
     monkeypatch.setattr(pose_mod, "nelder_mead", _scipy_polish)
+    monkeypatch.setattr(pose_mod, "COMPILED_POLISH", False)
     slow = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
     for a, b in zip(fast, slow):
         assert len(a.rows) == len(b.rows)

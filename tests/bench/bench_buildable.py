@@ -4,6 +4,9 @@
     python tests/bench/bench_buildable.py --family small   # the 45 mm family of tests/small_family.py
     python tests/bench/bench_buildable.py --reps 5
     python tests/bench/bench_buildable.py --base /tmp/main-copy   # before (that copy) and after, alternating
+    python tests/bench/bench_buildable.py --calls 10      # the checks alone, 10 calls in one process
+    python tests/bench/bench_buildable.py --calls 10 --base /tmp/main-copy --reps 5   # ... both versions
+    python tests/bench/bench_buildable.py --cold 5        # `gripdesign solve` in fresh processes, with / without
 
 Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to warm up, then
 alternates solves without the checks (workflows.buildable.BUILDABLE_WANTED = 0: no design is
@@ -62,9 +65,17 @@ def main(argv=None) -> int:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--base", default=None, help="a folder holding another version as gripdesign/: compare")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    ap.add_argument("--calls", type=int, default=0, metavar="N",
+                    help="time N repeated check_designs calls instead (the checks alone, without the solve's noise)")
+    ap.add_argument("--cold", type=int, default=0, metavar="N",
+                    help="time N `gripdesign solve` processes with and without the checks, alternately")
     args = ap.parse_args(argv)
     if args.base:
         return _compare(args)
+    if args.cold:
+        return _cold(args)
+    if args.calls:
+        return _calls(args)
     from gripdesign.workflows import buildable
     from gripdesign.workflows.solve import SolveRequest, solve
 
@@ -129,12 +140,104 @@ def _print_summary(s: dict, label: str = "") -> None:
           f"+{100 * s['buildable_seconds'] / (s['seconds'][1] - s['buildable_seconds']):.0f} % (load {s['load']:.2f})")
 
 
+def _captured(proj):
+    """(args, kwargs) of the check_designs call of one solve of proj (its designs, meshes, settings)."""
+    from gripdesign.workflows import buildable
+    from gripdesign.workflows.solve import SolveRequest, solve
+
+    got, judge = {}, buildable.check_designs
+
+    def grab(*a, **k):
+        got["call"] = (a, k)
+        return judge(*a, **k)
+
+    buildable.check_designs = grab
+    try:
+        solve(proj, SolveRequest())
+    finally:
+        buildable.check_designs = judge
+    return got["call"]
+
+
+def _calls(args) -> int:
+    """--calls N: the checks of one solve's designs, N times in this process: wall, process CPU
+    (manifold3d's worker thread included) and main-thread CPU per call, medians; beside them the
+    median wall and CPU of solves without the checks (as the default mode measures them)."""
+    from gripdesign.workflows import buildable
+    from gripdesign.workflows.solve import SolveRequest, solve
+
+    proj = _project(args.family, args.contacts or (400 if args.family == "demo" else 250))
+    a, k = _captured(proj)
+    k = {key: v for key, v in k.items() if key != "tick"}
+    rows, base = [], []
+    wanted = buildable.BUILDABLE_WANTED
+    for _ in range(args.calls):
+        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+        n = len(buildable.check_designs(*a, **k))
+        rows.append((time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0))
+        buildable.BUILDABLE_WANTED = 0
+        try:
+            t0, c0 = time.perf_counter(), time.process_time()
+            solve(proj, SolveRequest())
+            base.append((time.perf_counter() - t0, time.process_time() - c0))
+        finally:
+            buildable.BUILDABLE_WANTED = wanted
+    med = lambda xs, i: statistics.median(x[i] for x in xs)  # noqa: E731
+    out = {"load": os.getloadavg()[0], "designs": n, "checks_wall": med(rows, 0), "checks_cpu": med(rows, 1),
+           "checks_main_cpu": med(rows, 2), "solve_wall": med(base, 0), "solve_cpu": med(base, 1)}
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{args.family} family: check_designs x {args.calls} ({n} designs checked), load {out['load']:.2f}")
+    print(f"  checks: wall {out['checks_wall']:.3f} s, cpu {out['checks_cpu']:.3f} s, main thread "
+          f"{out['checks_main_cpu']:.3f} s; solve without checks: wall {out['solve_wall']:.3f} s, cpu "
+          f"{out['solve_cpu']:.3f} s; checks / solve: wall +{100 * out['checks_wall'] / out['solve_wall']:.0f} %, "
+          f"cpu +{100 * out['checks_cpu'] / out['solve_cpu']:.0f} %")
+    return 0
+
+
+_SOLVE = ("import sys\nfrom gripdesign.workflows import buildable\nbuildable.BUILDABLE_WANTED = {wanted}\n"
+          "from gripdesign.plugin.cli import main\nsys.argv = ['gripdesign', 'solve', '-p', {proj!r}, '--json']\nmain()")
+
+
+def _cold(args) -> int:
+    """--cold N: `gripdesign solve` as a user runs it (a fresh process each time, imports
+    included) on the bench project, with the checks and without them (BUILDABLE_WANTED = 0),
+    alternately, N each: wall seconds and the processes' CPU, medians, and what the checks add."""
+    from gripdesign.workflows import buildable
+
+    proj = _project(args.family, args.contacts or (400 if args.family == "demo" else 250))
+    times, cpus = {True: [], False: []}, {True: [], False: []}
+    for _ in range(args.cold):
+        for checks in (True, False):
+            code = _SOLVE.format(wanted=buildable.BUILDABLE_WANTED if checks else 0, proj=str(proj))
+            t0, c0 = time.perf_counter(), os.times()
+            subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+            c1 = os.times()
+            times[checks].append(time.perf_counter() - t0)
+            cpus[checks].append(c1.children_user - c0.children_user + c1.children_system - c0.children_system)
+    med = {k: (statistics.median(times[k]), statistics.median(cpus[k])) for k in (True, False)}
+    if args.json:
+        print(json.dumps({"load": os.getloadavg()[0], "with": med[True], "without": med[False]}))
+        return 0
+    print(f"{args.family} family: `gripdesign solve` in a fresh process x {args.cold}, load {os.getloadavg()[0]:.2f}")
+    for i, what in ((0, "wall"), (1, "cpu")):
+        runs = times if i == 0 else cpus
+        print(f"  {what}: with the checks {med[True][i]:.2f} s ({', '.join(f'{t:.2f}' for t in runs[True])}), "
+              f"without {med[False][i]:.2f} s ({', '.join(f'{t:.2f}' for t in runs[False])}): "
+              f"+{100 * (med[True][i] / med[False][i] - 1):.0f} %")
+    return 0
+
+
 def _compare(args) -> int:
     """--base: this script once per rep on each version, alternately, then both summaries."""
     runs = {"base": [], "this": []}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--family", args.family, "--reps", "1", "--json"]
     if args.contacts:
         cmd += ["--contacts", str(args.contacts)]
+    if args.calls:
+        cmd += ["--calls", str(args.calls)]
+        return _compare_calls(args, cmd)
     for _ in range(args.reps):
         for which in ("base", "this"):
             env = dict(os.environ)
@@ -151,6 +254,26 @@ def _compare(args) -> int:
         solve = statistics.median(s["cpu"][0] for s in runs[which])
         print(f"{which:4s}: median checks' cpu {cpu:.3f} s, solve cpu without checks {solve:.3f} s "
               f"(+{100 * cpu / solve:.0f} %)")
+    return 0
+
+
+def _compare_calls(args, cmd) -> int:
+    """--base with --calls: one --calls process per version and rep, alternately; the medians."""
+    runs = {"base": [], "this": []}
+    for _ in range(args.reps):
+        for which in ("base", "this"):
+            env = dict(os.environ)
+            if which == "base":
+                env["PYTHONPATH"] = os.pathsep.join([str(Path(args.base).resolve()), env.get("PYTHONPATH", "")])
+            out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+            runs[which].append(json.loads(out.strip().splitlines()[-1]))
+    print(f"{args.family} family, check_designs x {args.calls} per process, {args.reps} processes per version, "
+          f"alternating; base = {args.base}")
+    for which in ("base", "this"):
+        med = {k: statistics.median(r[k] for r in runs[which]) for k in runs[which][0] if k != "designs"}
+        print(f"  {which:4s}: checks wall {med['checks_wall']:.3f} s, cpu {med['checks_cpu']:.3f} s, main thread "
+              f"{med['checks_main_cpu']:.3f} s; solve without checks wall {med['solve_wall']:.3f} s, cpu "
+              f"{med['solve_cpu']:.3f} s (load {med['load']:.2f})")
     return 0
 
 
