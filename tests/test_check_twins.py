@@ -1,14 +1,14 @@
 """Slow, obviously-right twins of the fast paths in the buildability checks (docs/gripper.md,
 "Performance"): each fast path must give the same bits, or the same verdict, as its twin.
 
-- engine.pose.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
+- engine.axisgrid.nelder_mead against scipy.optimize.minimize(method="Nelder-Mead") with the
   pose search's options and a stable ordering of ties, on the pose search's own objectives
   and on objectives with plateaus (ties in the simplex ordering);
-- the compiled polish (engine/_polish.c) against engine.pose.nelder_mead on both objectives;
+- the compiled polish (engine/_polish.c) against engine.axisgrid.nelder_mead on both objectives;
 - the polish's value-only free-direction objective against the full one: the same angle;
 - the whole pose search (compiled polish) with scipy's polish instead, on random designs of 1 to 6 parts, for
   120-deg jaws and for free directions: the same candidate rows, bit for bit;
-- the free-direction grid's windowed argmax (engine.pose._grid_window) against the whole
+- the free-direction grid's windowed argmax (engine.axisgrid._grid_window) against the whole
   spin grid, on random, axis-parallel, opposing and repeated normals: the same indices and
   worst angles, bit for bit;
 - engine.collide.Swept (a sweep's planes and vertices without its hull) against the exact
@@ -22,7 +22,7 @@
 - engine.palm.flange_phase_for (stops at the first free phase) and flange_bolts_covered against
   the min over every phase and the per-bolt slide frames: the same phase and bolts.
 - engine.collide._first_of_each (Convex's plane dedupe) against np.unique(axis=0, return_index=True).
-- engine.pose._free_grid and _rank against the per-row np.r_ and Python sort they replace, bit
+- engine.axisgrid.free_grid and _rank against the per-row np.r_ and Python sort they replace, bit
   for bit; collide.Triangles.moved's box against a fresh Triangles of the moved mesh.
 (engine.buildable.judge with every prefilter, Swept and depth_bound included, on against every one off is
 tests/test_collide_prefilter.py's twin.)
@@ -37,7 +37,7 @@ import pytest
 import scipy.optimize._optimize as scipy_optimize
 from scipy.optimize import minimize
 
-from gripdesign.engine import _polish, collide, pose as pose_mod
+from gripdesign.engine import _polish, axisgrid, collide, pose as pose_mod
 from test_collide_prefilter import _parts, _place, _random_piece
 
 OPTIONS = {"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000}
@@ -80,13 +80,13 @@ def test_nelder_mead_is_scipys_bit_for_bit(seed):
         side = int(rng.choice([1, -1]))
         x0 = np.r_[0.0 if trial % 3 == 0 else rng.uniform(0, 0.8), rng.uniform(0, 6.3), rng.uniform(0, 6.3)]
         offsets = [float(v) for v in rng.uniform(0, 6.3, 3)]
-        cases = [(lambda y: pose_mod._free_worst(y, side, inward, per_finger)[0], x0[:2]),
-                 (lambda y: pose_mod._objective(y, side, per_finger, offsets), x0),
+        cases = [(lambda y: axisgrid._free_worst(y, side, inward, per_finger)[0], x0[:2]),
+                 (lambda y: axisgrid._objective(y, side, per_finger, offsets), x0),
                  (lambda y: math.floor(4 * (y[0] - 0.3) ** 2 + 3 * abs(y[1] - 1)), x0[:2]),  # plateaus
                  (lambda y: round((y[0] - 1) ** 2 + (y[1] + 2) ** 2 + y[2] ** 2, 2), x0),  # ties
                  (lambda y: 0.0, x0)]  # every vertex ties
         for func, x in cases:
-            assert pose_mod.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
+            assert axisgrid.nelder_mead(func, x).tobytes() == _scipy_polish(func, x).tobytes()
 
 
 def _polish_cases(rng, trials):
@@ -115,15 +115,15 @@ def test_the_compiled_polish_is_nelder_mead_bit_for_bit(seed):
     objectives (free directions: the value-only _free_worst; 120-deg jaws: _objective)."""
     rng = np.random.default_rng(100 + seed)
     for side, inward, per_finger, x0, offsets in _polish_cases(rng, 150):
-        free = pose_mod.nelder_mead(lambda y: pose_mod._free_worst(y, side, inward, per_finger, True)[0], x0[:2])
-        assert pose_mod._polish_of(x0[:2], side, per_finger, None).tobytes() == free.tobytes()
-        jaws = pose_mod.nelder_mead(lambda y: pose_mod._objective(y, side, per_finger, offsets), x0)
-        assert pose_mod._polish_of(x0, side, per_finger, offsets).tobytes() == jaws.tobytes()
+        free = axisgrid.nelder_mead(lambda y: axisgrid._free_worst(y, side, inward, per_finger, True)[0], x0[:2])
+        assert axisgrid._polish_of(x0[:2], side, per_finger, None).tobytes() == free.tobytes()
+        jaws = axisgrid.nelder_mead(lambda y: axisgrid._objective(y, side, per_finger, offsets), x0)
+        assert axisgrid._polish_of(x0, side, per_finger, offsets).tobytes() == jaws.tobytes()
 
 
 def test_the_compiled_polish_leaves_more_parts_to_python():
     per_finger = [[(0.0, 0.0, 1.0)] * (_polish.MAXM + 1)] * 3
-    assert pose_mod._polish_of(np.zeros(2), 1, per_finger, None) is None
+    assert axisgrid._polish_of(np.zeros(2), 1, per_finger, None) is None
     with pytest.raises(ValueError, match="parts"):
         _polish.free((0.0, 0.0), 1, [0.0] * 9 * (_polish.MAXM + 1), _polish.MAXM + 1)
 
@@ -135,8 +135,8 @@ def test_the_polishs_value_only_objective_is_the_full_one():
         inward = _unit(rng, (m, 3, 3))
         per_finger = [[tuple(map(float, u)) for u in inward[:, k]] for k in range(3)]
         y, side = [float(rng.uniform(0, 0.8)), float(rng.uniform(0, 6.3))], int(rng.choice([1, -1]))
-        assert (pose_mod._free_worst(y, side, inward, per_finger, True)[0]
-                == pose_mod._free_worst(y, side, inward, per_finger)[0])
+        assert (axisgrid._free_worst(y, side, inward, per_finger, True)[0]
+                == axisgrid._free_worst(y, side, inward, per_finger)[0])
 
 
 @pytest.mark.parametrize("free", [False, True])
@@ -152,8 +152,8 @@ def test_pose_search_with_scipys_polish_gives_the_same_rows(free, monkeypatch):
         verts = [np.vstack([p, p[rng.integers(0, 3, 12)] + rng.normal(size=(12, 3))]) for p in pts]
         runs.append((pts, nrm, verts))
     fast = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
-    monkeypatch.setattr(pose_mod, "nelder_mead", _scipy_polish)
-    monkeypatch.setattr(pose_mod, "COMPILED_POLISH", False)
+    monkeypatch.setattr(axisgrid, "nelder_mead", _scipy_polish)
+    monkeypatch.setattr(axisgrid, "COMPILED_POLISH", False)
     slow = [pose_mod.pose_search(p, n, v, 0.5, math.pi / 2, free) for p, n, v in runs]
     for a, b in zip(fast, slow):
         assert len(a.rows) == len(b.rows)
@@ -171,7 +171,7 @@ def _part(name):
 
 
 def _full_grid_free(ua, ub):
-    cos = pose_mod._min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]
+    cos = axisgrid._min_over_parts(ua, ub, np.zeros(1))[:, :, 0, :]
     idx = np.argmax(cos, axis=2)
     least = np.take_along_axis(cos, idx[..., None], axis=2)[..., 0].min(axis=1)
     return np.arccos(np.clip(least, -1.0, 1.0)), idx
@@ -194,11 +194,11 @@ def test_the_windowed_free_grid_is_the_whole_grid(seed):
         elif kind == 4:  # on the spin grid exactly
             t = np.radians(rng.integers(0, 360, (m, 3)).astype(float))
             inward = np.stack([np.cos(t), np.sin(t), np.zeros_like(t)], axis=-1)
-        tilt, azim, axes = pose_mod._grid_axes(int(rng.choice([1, -1])))
-        ua, ub = pose_mod._components(inward, axes)
-        fast, slow = pose_mod._grid_free(ua, ub), _full_grid_free(ua, ub)
+        tilt, azim, axes = axisgrid._grid_axes(int(rng.choice([1, -1])))
+        ua, ub = axisgrid._components(inward, axes)
+        fast, slow = axisgrid._grid_free(ua, ub), _full_grid_free(ua, ub)
         assert fast[0].tobytes() == slow[0].tobytes() and np.array_equal(fast[1], slow[1])
-        windowed += int((~np.isnan(pose_mod._grid_window(ua, ub)[0])).sum())
+        windowed += int((~np.isnan(axisgrid._grid_window(ua, ub)[0])).sum())
     assert windowed > 1000  # most rows are decided by the window
 
 
@@ -366,14 +366,14 @@ def test_the_convex_pieces_planes_keep_the_first_of_each_as_numpys_unique():
 
 
 def _slow_free_grid(inward, alpha, grids):
-    """engine.pose._free_grid as it was: each row's x by np.r_, each margin by float()."""
+    """engine.axisgrid.free_grid as it was: each row's x by np.r_, each margin by float()."""
     rows = []
     for side in (1, -1):
         tilt, azim, ua, ub, value, idx = grids[side]
         keep = np.flatnonzero(value < alpha)
         if keep.size == 0:
             continue
-        theta = pose_mod._best_directions(ua[keep], ub[keep], pose_mod._SPINS[idx[keep]])
+        theta = axisgrid._best_directions(ua[keep], ub[keep], axisgrid._SPINS[idx[keep]])
         cos = ua[keep] * np.cos(theta)[:, None, :] + ub[keep] * np.sin(theta)[:, None, :]
         worst = np.arccos(np.clip(cos.min(axis=(1, 2)), -1.0, 1.0))
         rows += [(alpha - float(worst[j]), tilt[e], side, np.r_[tilt[e], azim[e], theta[j]])
@@ -397,7 +397,7 @@ def _same_rows(a, b):
 
 @pytest.mark.parametrize("seed", range(3))
 def test_the_free_grid_rows_and_their_ranking_are_the_old_ones_bit_for_bit(seed):
-    """engine.pose._free_grid (x rows stacked at once) and _rank (numpy's rounding and stable
+    """engine.axisgrid.free_grid (x rows stacked at once) and _rank (numpy's rounding and stable
     argsort) against the per-row np.r_ / Python sorted() they replace, on random designs of
     1 to 5 parts with friction from tight to loose (few to hundreds of grid rows), and on
     rows built to tie (the same margin and tilt: the given order must stay)."""
@@ -408,9 +408,9 @@ def test_the_free_grid_rows_and_their_ranking_are_the_old_ones_bit_for_bit(seed)
         inward = _unit(rng, (m, 3, 3))
         inward[:, :, 2] = np.abs(inward[:, :, 2]) * rng.choice([0.0, 1.0])  # some flat, some tilted
         inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
-        grids = {side: pose_mod._free_side_grid(side, inward) for side in (1, -1)}
+        grids = {side: axisgrid.free_side_grid(side, inward) for side in (1, -1)}
         alpha = math.atan(float(rng.uniform(0.3, 3.0)))
-        fast, slow = pose_mod._free_grid(inward, alpha, grids), _slow_free_grid(inward, alpha, grids)
+        fast, slow = axisgrid.free_grid(inward, alpha, grids), _slow_free_grid(inward, alpha, grids)
         _same_rows(fast, slow)
         sides = [(1, np.r_[float(rng.uniform(0, 0.5)), 0.0, 0.0], None, alpha - 0.1)] * 2
         _same_rows(pose_mod._rank(sides + fast), _slow_rank(sides + slow))
