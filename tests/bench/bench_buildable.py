@@ -231,20 +231,13 @@ def _cold(args) -> int:
 
 def _compare(args) -> int:
     """--base: this script once per rep on each version, alternately, then both summaries."""
-    runs = {"base": [], "this": []}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--family", args.family, "--reps", "1", "--json"]
     if args.contacts:
         cmd += ["--contacts", str(args.contacts)]
     if args.calls:
         cmd += ["--calls", str(args.calls)]
         return _compare_calls(args, cmd)
-    for _ in range(args.reps):
-        for which in ("base", "this"):
-            env = dict(os.environ)
-            if which == "base":
-                env["PYTHONPATH"] = os.pathsep.join([str(Path(args.base).resolve()), env.get("PYTHONPATH", "")])
-            out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
-            runs[which].append(json.loads(out.strip().splitlines()[-1]))
+    runs = _alternate(args, cmd)
     print(f"{args.family} family, {os.cpu_count()} cores; base = {args.base}, this = {Path(__file__).parents[2]}")
     for which in ("base", "this"):
         for s in runs[which]:
@@ -257,8 +250,9 @@ def _compare(args) -> int:
     return 0
 
 
-def _compare_calls(args, cmd) -> int:
-    """--base with --calls: one --calls process per version and rep, alternately; the medians."""
+def _alternate(args, cmd) -> dict:
+    """{"base": [...], "this": [...]} the JSON summaries of cmd run args.reps times on each
+    version, alternately (base: args.base first on PYTHONPATH)."""
     runs = {"base": [], "this": []}
     for _ in range(args.reps):
         for which in ("base", "this"):
@@ -267,6 +261,12 @@ def _compare_calls(args, cmd) -> int:
                 env["PYTHONPATH"] = os.pathsep.join([str(Path(args.base).resolve()), env.get("PYTHONPATH", "")])
             out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
             runs[which].append(json.loads(out.strip().splitlines()[-1]))
+    return runs
+
+
+def _compare_calls(args, cmd) -> int:
+    """--base with --calls: one --calls process per version and rep, alternately; the medians."""
+    runs = _alternate(args, cmd)
     print(f"{args.family} family, check_designs x {args.calls} per process, {args.reps} processes per version, "
           f"alternating; base = {args.base}")
     for which in ("base", "this"):
