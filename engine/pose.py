@@ -25,7 +25,7 @@ slide), and the axis passes through the centroid of the mean fingertip
 triangle. The search is a deterministic grid followed by a Nelder-Mead polish
 of the best seeds (for free directions over the axis alone, each finger's
 azimuth being exact for each axis: the maximum of a lower envelope of
-sinusoids, _envelope_max). ``grasp_candidates`` lists, besides that optimum, the other
+sinusoids; the grid, its objectives and the polish are engine.axisgrid). ``grasp_candidates`` lists, besides that optimum, the other
 grid axes that keep every direction inside its cone, so that the exporter can
 pick the approach direction where the open fingers clear every part.
 
