@@ -71,3 +71,18 @@ def assert_solve_and_export_agree(proj, tmp_path, export_all: bool = True):
             assert (f"the best buildable design is {best}" if best else "no checked design") in line
 
 
+def check_call(proj) -> tuple:
+    """(args, kwargs) of the workflows.buildable.check_designs call of one solve of proj (its
+    designs, meshes, settings; tick and helpers left out)."""
+    got, original = {}, buildable.check_designs
+
+    def grab(*a, **k):
+        got["call"] = (a, {key: v for key, v in k.items() if key not in ("tick", "helpers")})
+        return original(*a, **k)
+
+    buildable.check_designs = grab
+    try:
+        solve(proj, SolveRequest())
+    finally:
+        buildable.check_designs = original
+    return got["call"]

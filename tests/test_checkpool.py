@@ -11,7 +11,7 @@ import pytest
 
 from gripdesign.engine.errors import GripError
 from gripdesign.workflows import buildable, checkpool
-from gripdesign.workflows.solve import SolveRequest, solve
+from buildable_checks import check_call
 from small_family import CONTACTS, write_family
 from store_checks import project_with
 
@@ -165,19 +165,7 @@ def test_a_bad_helper_count_is_one_clear_error(value, monkeypatch):
 def captured(tmp_path_factory):
     """The check_designs call of a solve of the 45 mm family (its designs, meshes, settings)."""
     root = tmp_path_factory.mktemp("pool")
-    proj = project_with(root, write_family(root / "parts"), CONTACTS)
-    got, original = {}, buildable.check_designs
-
-    def grab(*a, **k):
-        got["call"] = (a, {key: v for key, v in k.items() if key not in ("tick", "helpers")})
-        return original(*a, **k)
-
-    buildable.check_designs = grab
-    try:
-        solve(proj, SolveRequest())
-    finally:
-        buildable.check_designs = original
-    return got["call"]
+    return check_call(project_with(root, write_family(root / "parts"), CONTACTS))
 
 
 @pytest.mark.parametrize("wanted", [3, 100])

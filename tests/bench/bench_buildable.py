@@ -140,41 +140,28 @@ def _print_summary(s: dict, label: str = "") -> None:
           f"+{100 * s['buildable_seconds'] / (s['seconds'][1] - s['buildable_seconds']):.0f} % (load {s['load']:.2f})")
 
 
-def _captured(proj):
-    """(args, kwargs) of the check_designs call of one solve of proj (its designs, meshes, settings)."""
-    from gripdesign.workflows import buildable
-    from gripdesign.workflows.solve import SolveRequest, solve
-
-    got, judge = {}, buildable.check_designs
-
-    def grab(*a, **k):
-        got["call"] = (a, k)
-        return judge(*a, **k)
-
-    buildable.check_designs = grab
-    try:
-        solve(proj, SolveRequest())
-    finally:
-        buildable.check_designs = judge
-    return got["call"]
-
-
 def _calls(args) -> int:
-    """--calls N: the checks of one solve's designs, N times in this process: wall, process CPU
-    (manifold3d's worker thread included) and main-thread CPU per call, medians; beside them the
+    """--calls N: the checks of one solve's designs, N times in this process: wall, CPU (every
+    thread, manifold3d's included, and the forked helper processes) and main-thread CPU per
+    call, medians; beside them the
     median wall and CPU of solves without the checks (as the default mode measures them)."""
     from gripdesign.workflows import buildable
     from gripdesign.workflows.solve import SolveRequest, solve
 
+    from buildable_checks import check_call
+
     proj = _project(args.family, args.contacts or (400 if args.family == "demo" else 250))
-    a, k = _captured(proj)
-    k = {key: v for key, v in k.items() if key != "tick"}
+    a, k = check_call(proj)
     rows, base = [], []
     wanted = buildable.BUILDABLE_WANTED
+    def cpu():  # this process and its reaped children (the checks' helper processes)
+        t = os.times()
+        return t.user + t.system + t.children_user + t.children_system
+
     for _ in range(args.calls):
-        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+        t0, c0, m0 = time.perf_counter(), cpu(), time.thread_time()
         n = len(buildable.check_designs(*a, **k))
-        rows.append((time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0))
+        rows.append((time.perf_counter() - t0, cpu() - c0, time.thread_time() - m0))
         buildable.BUILDABLE_WANTED = 0
         try:
             t0, c0 = time.perf_counter(), time.process_time()
