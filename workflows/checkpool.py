@@ -64,9 +64,9 @@ class _Helper:
         self.conn.close()
         try:
             os.kill(self.pid, signal.SIGKILL)
-        except ProcessLookupError:
+            os.waitpid(self.pid, 0)
+        except (ProcessLookupError, ChildProcessError):  # already gone, or reaped by someone else
             pass
-        os.waitpid(self.pid, 0)
 
 
 def _serve(conn: Connection, judge) -> None:
