@@ -125,6 +125,8 @@ def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, setting
         return judge_record(records[i], by_name, settings, loads, origin, shared)
 
     parallel = helpers > 0 and wanted > 0 and len(records) > 1
+    if parallel:  # the parts' hulls, triangles and solids once, before the helpers fork, not once per process
+        DesignInputs.of(records[0], by_name, loads, shared).warm()
     stream = checkpool.ordered(len(records), judge, wanted, _passes, helpers) if parallel else map(judge,
                                                                                                 range(len(records)))
     out, found = {}, 0
