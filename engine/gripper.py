@@ -148,11 +148,6 @@ class DesignInputs:
             self._solids = self._per_part("solid", lambda i: to_manifold(self.verts[i], self.faces[i], self.names[i]))
         return self._solids
 
-    def warm(self) -> None:
-        """Compute the per-part arrays and solids now (into `shared`: what every design of a
-        solve reads), e.g. before a process forks helpers that would each compute them again."""
-        _ = self.hull_points, self.triangles, self.solids
-
     def search(self, spec, mu: float) -> PoseSearch:
         """The pose search for a template's jaws (sizes of one template share it)."""
         return pose_search(self.points, self.normals, self.verts, mu, spec.jaw_phase, spec.free_directions,

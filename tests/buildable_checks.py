@@ -73,11 +73,11 @@ def assert_solve_and_export_agree(proj, tmp_path, export_all: bool = True):
 
 def check_call(proj) -> tuple:
     """(args, kwargs) of the workflows.buildable.check_designs call of one solve of proj (its
-    designs, meshes, settings; tick and helpers left out)."""
+    designs, meshes, settings; tick left out)."""
     got, original = {}, buildable.check_designs
 
     def grab(*a, **k):
-        got["call"] = (a, {key: v for key, v in k.items() if key not in ("tick", "helpers")})
+        got["call"] = (a, {key: v for key, v in k.items() if key != "tick"})
         return original(*a, **k)
 
     buildable.check_designs = grab

@@ -93,54 +93,25 @@ def record_of(design, names: dict, design_id: int):
                         features={f: float(conf[k]) for k, f in enumerate(FEATURES)}, parts=parts)
 
 
-def judge_record(record, meshes: dict, settings, loads: dict, origin=None, shared: dict | None = None) -> list[dict]:
-    """solve's verdict dicts (template order) of one DesignRecord; meshes: {part name: PartMesh}
-    (at least the record's parts); shared: kept across the designs of one solve."""
-    by_name = {pg.part: meshes[pg.part] for pg in record.parts}
-    return [j.verdict.as_dict() for j in judge_templates(record, by_name, settings, loads, origin, report=False,
-                                                         shared=shared)]
-
-
-def _passes(verdicts: list[dict]) -> bool:
-    return any(v["passed"] for v in verdicts)
-
-
 def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, settings, loads: dict, origin=None,
-                  top: int | None = None, wanted: int | None = None, tick=None, helpers: int | None = None) -> dict:
+                  top: int | None = None, wanted: int | None = None, tick=None) -> dict:
     """{id(design): [verdict dicts in template order]} of the complete designs of `ranked`
     (solve's order), checked in turn until `wanted` (BUILDABLE_WANTED) are buildable or `top`
-    (CHECK_TOP) are checked; meshes: {part_id: PartMesh}; helpers: processes that judge the
-    next designs meanwhile (workflows.checkpool; default helpers_wanted()): the same verdicts."""
-    from gripdesign.workflows import checkpool
-
+    (CHECK_TOP) are checked; meshes: {part_id: PartMesh}."""
     top = CHECK_TOP if top is None else top
     wanted = BUILDABLE_WANTED if wanted is None else wanted
-    helpers = checkpool.helpers_wanted() if helpers is None else helpers
     complete = [d for d in ranked if len(d.covered) == n_parts][:top]
-    records = [record_of(d, names, i) for i, d in enumerate(complete, start=1)]
-    by_name = {names[p]: meshes[p] for p in names}
-    shared: dict = {}
-
-    def judge(i: int) -> list[dict]:
-        return judge_record(records[i], by_name, settings, loads, origin, shared)
-
-    parallel = helpers > 0 and wanted > 0 and len(records) > 1
-    if parallel:  # the parts' hulls, triangles and solids once, before the helpers fork, not once per process
-        DesignInputs.of(records[0], by_name, loads, shared).warm()
-    stream = checkpool.ordered(len(records), judge, wanted, _passes, helpers) if parallel else map(judge,
-                                                                                                range(len(records)))
-    out, found = {}, 0
-    try:
-        for i, d in enumerate(complete, start=1):
-            if found >= wanted:
-                break
-            out[id(d)] = next(stream)
-            found += _passes(out[id(d)])
-            if tick:
-                tick("buildable", i, len(complete))
-    finally:
-        if parallel:
-            stream.close()  # the helpers killed and reaped
+    out, found, shared = {}, 0, {}
+    for i, d in enumerate(complete, start=1):
+        if found >= wanted:
+            break
+        rec = record_of(d, names, i)
+        by_name = {names[p]: meshes[p] for p in d.searched}
+        out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin,
+                                                                   report=False, shared=shared)]
+        found += any(v["passed"] for v in out[id(d)])
+        if tick:
+            tick("buildable", i, len(complete))
     return out
 
 

@@ -142,8 +142,7 @@ def _print_summary(s: dict, label: str = "") -> None:
 
 def _calls(args) -> int:
     """--calls N: the checks of one solve's designs, N times in this process: wall, CPU (every
-    thread, manifold3d's included, and the forked helper processes) and main-thread CPU per
-    call, medians; beside them the
+    thread, manifold3d's included) and main-thread CPU per call, medians; beside them the
     median wall and CPU of solves without the checks (as the default mode measures them)."""
     from gripdesign.workflows import buildable
     from gripdesign.workflows.solve import SolveRequest, solve
@@ -154,9 +153,9 @@ def _calls(args) -> int:
     a, k = check_call(proj)
     rows, base = [], []
     wanted = buildable.BUILDABLE_WANTED
-    def cpu():  # this process and its reaped children (the checks' helper processes)
+    def cpu():  # this process, every thread
         t = os.times()
-        return t.user + t.system + t.children_user + t.children_system
+        return t.user + t.system
 
     for _ in range(args.calls):
         t0, c0, m0 = time.perf_counter(), cpu(), time.thread_time()
