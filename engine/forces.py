@@ -15,7 +15,7 @@ with every f_k inside the friction cone of contact k. Position-controlled actuat
 no such balance; set forces do: three fingers closing along directions that do not
 balance (two pushing along +y, one along -y) push the part out of the grasp.
 
-``balance`` writes this as one linear program (scipy.optimize.linprog, HiGHS) over every
+``balance`` writes this as one linear program (HiGHS, through highspy: ``solve_lp``) over every
 part of a design: the cone is the inscribed pyramid of CONE_SIDES unit edges
 ``cos(alpha) u + sin(alpha) (cos(2 pi j/s) t1 + sin(2 pi j/s) t2)``, alpha = atan(mu)
 (inside the Coulomb cone, so a solution of the LP is a solution with the real cone); the
@@ -65,11 +65,39 @@ class Balance:
     contact_forces: np.ndarray | None = None  # (m,6,3,3) N: each load case's contact forces f_k (feasible only)
 
 
-def linprog_module():
-    """scipy.optimize.linprog (scipy is a dependency; HiGHS ships with scipy >= 1.6)."""
-    from scipy.optimize import linprog
+def highs_module():
+    """highspy, HiGHS's own Python binding (a dependency: the solver scipy.optimize.linprog
+    runs, imported in about 10 ms where scipy.optimize takes 75-115 ms in every solve)."""
+    try:
+        import highspy
+    except ImportError as exc:  # a dependency: only a broken install lacks it
+        raise ImportError("the force balance needs highspy: pip install highspy") from exc
+    return highspy
 
-    return linprog
+
+def solve_lp(cost: np.ndarray, a_eq: np.ndarray, b_eq: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """min cost . x subject to a_eq x = b_eq and lower <= x <= upper (inf: no bound) with
+    HiGHS; cost, lower, upper (n,), a_eq (r, n) dense, b_eq (r,). Returns x (n,) at an optimum,
+    or None when HiGHS does not report one (infeasible, unbounded or failed). The same problem
+    as scipy.optimize.linprog(cost, A_eq=a_eq, b_eq=b_eq, bounds=..., method="highs") (twin in
+    tests/test_forces.py)."""
+    hs = highs_module()
+    cols, rows = np.nonzero(a_eq.T)  # column-major: by column, then row
+    lp = hs.HighsLp()
+    lp.num_col_, lp.num_row_ = a_eq.shape[1], a_eq.shape[0]
+    lp.col_cost_, lp.col_lower_, lp.col_upper_ = cost, lower, upper
+    lp.row_lower_ = lp.row_upper_ = b_eq
+    lp.a_matrix_.format_ = hs.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.searchsorted(cols, np.arange(a_eq.shape[1] + 1)).astype(np.int32)
+    lp.a_matrix_.index_ = rows.astype(np.int32)
+    lp.a_matrix_.value_ = a_eq[rows, cols]
+    highs = hs.Highs()
+    highs.setOptionValue("output_flag", False)
+    highs.passModel(lp)
+    highs.run()
+    if highs.getModelStatus() != hs.HighsModelStatus.kOptimal:
+        return None
+    return np.array(highs.getSolution().col_value, dtype=np.float64)
 
 
 def pyramid_edges(normals: np.ndarray, mu: float, sides: int = CONE_SIDES) -> np.ndarray:
@@ -110,7 +138,6 @@ def _part_rows(points, normals, directions, com, mu, n_force):
 def _solve(points, normals, directions, coms, mu, required, equal, f_range):
     """The LP of `balance` over the given parts; returns (forces (3,), gamma, contact forces
     (m,6,3,3)), or (None, None, None) when no set forces hold them."""
-    linprog = linprog_module()
     m = points.shape[0]
     n_force = 1 if equal else 3
     blocks = [_part_rows(points[p], normals[p], directions, coms[p], mu, n_force) for p in range(m)]
@@ -129,15 +156,16 @@ def _solve(points, normals, directions, coms, mu, required, equal, f_range):
             rhs.append(np.zeros(9))
     cost = np.zeros(n_var)
     cost[n_force] = -1.0  # maximise gamma
-    bounds = [f_range] * n_force + [(math.sqrt(3.0) * float(max(required, default=0.0)), None)] \
-        + [(0.0, None)] * (n_var - n_force - 1)
-    res = linprog(cost, A_eq=np.vstack(rows), b_eq=np.concatenate(rhs), bounds=bounds, method="highs")
-    if res.status != 0:
+    lower, upper = np.zeros(n_var), np.full(n_var, np.inf)
+    lower[:n_force], upper[:n_force] = f_range
+    lower[n_force] = math.sqrt(3.0) * float(max(required, default=0.0))
+    x = solve_lp(cost, np.vstack(rows), np.concatenate(rhs), lower, upper)
+    if x is None:
         return None, None, None
-    forces = np.repeat(res.x[:1], 3) if equal else res.x[:3].copy()
-    lam = res.x[n_force + 1:].reshape(m, n_cases, 3, -1)  # (m,6,3,s)
+    forces = np.repeat(x[:1], 3) if equal else x[:3].copy()
+    lam = x[n_force + 1:].reshape(m, n_cases, 3, -1)  # (m,6,3,s)
     edges = np.stack([pyramid_edges(normals[p], mu) for p in range(m)])  # (m,3,s,3)
-    return forces, float(res.x[n_force]), np.einsum("pckj,pkjx->pckx", lam, edges)
+    return forces, float(x[n_force]), np.einsum("pckj,pkjx->pckx", lam, edges)
 
 
 def balance(points: np.ndarray, normals: np.ndarray, directions: np.ndarray, coms: np.ndarray, mu: float,

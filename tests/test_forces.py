@@ -122,3 +122,97 @@ def test_equal_force_feasibility_matches_a_least_squares_twin():
             _certify(res, pts, nrm, d, com, np.zeros(1))
     assert decided >= 250 and agree == decided
     assert 50 <= feasible <= 250  # both answers are well represented
+
+
+def _linprog_twin(cost, a_eq, b_eq, lower, upper):
+    """scipy.optimize.linprog on the same problem as engine.forces.solve_lp: (x or None, optimum)."""
+    from scipy.optimize import linprog
+
+    bounds = [(lo, None if math.isinf(hi) else hi) for lo, hi in zip(lower, upper)]
+    res = linprog(cost, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    return (res.x, float(res.fun)) if res.status == 0 else (None, None)
+
+
+def _random_lp(rng, kind: str):
+    """A random equality LP in solve_lp's form: feasible ('feasible', a known point), infeasible
+    (a row contradicting another), degenerate (repeated rows, fixed variables, ties in cost)."""
+    rows, cols = int(rng.integers(2, 12)), int(rng.integers(3, 30))
+    a = rng.normal(0.0, 1.0, (rows, cols)) * (rng.random((rows, cols)) < 0.6)
+    lower = np.where(rng.random(cols) < 0.8, 0.0, -rng.uniform(0.0, 5.0, cols))
+    upper = np.where(rng.random(cols) < 0.5, np.inf, lower + rng.uniform(0.0, 10.0, cols))
+    x0 = lower + rng.uniform(0.0, 1.0, cols) * np.where(np.isinf(upper), 3.0, upper - lower)
+    b = a @ x0
+    cost = rng.normal(0.0, 1.0, cols)
+    if kind == "infeasible":
+        a = np.vstack([a, a[:1]])
+        b = np.r_[b, b[0] + 1.0]
+    elif kind == "degenerate":
+        a = np.vstack([a, a[:1], 2.0 * a[-1:]])
+        b = np.r_[b, b[0], 2.0 * b[-1]]
+        cost[: cols // 2] = 1.0  # ties: many optimal vertices
+        upper[0] = lower[0]  # a fixed variable
+        b = a @ np.r_[lower[0], x0[1:]]
+    cost = np.abs(cost) * np.where(np.isinf(upper), 1.0, rng.choice([-1.0, 1.0], cols))  # bounded below
+    return cost, a, b, lower, upper
+
+
+@pytest.mark.parametrize("kind", ["feasible", "infeasible", "degenerate"])
+def test_solve_lp_matches_scipy_linprog(kind):
+    """HiGHS through highspy (the fast path) against scipy.optimize.linprog (method highs), 200
+    seeded LPs of each kind: the same feasibility, the same optimum (1e-7 relative), and an x
+    that satisfies every constraint (several optimal vertices may exist: x itself may differ)."""
+    from gripdesign.engine.forces import solve_lp
+
+    rng = np.random.default_rng({"feasible": 11, "infeasible": 12, "degenerate": 13}[kind])
+    solved = 0
+    for _ in range(200):
+        cost, a, b, lower, upper = _random_lp(rng, kind)
+        x = solve_lp(cost, a, b, lower, upper)
+        twin, optimum = _linprog_twin(cost, a, b, lower, upper)
+        assert (x is None) == (twin is None)
+        if x is None:
+            continue
+        solved += 1
+        scale = 1.0 + np.abs(a).sum(axis=1) * np.abs(x).max()
+        assert (np.abs(a @ x - b) <= 1e-7 * scale).all()
+        assert (x >= lower - 1e-9).all() and (x <= upper + 1e-9).all()
+        assert cost @ x == pytest.approx(optimum, rel=1e-7, abs=1e-7)
+    assert solved == 0 if kind == "infeasible" else solved >= 150
+
+
+def test_balance_matches_a_scipy_linprog_twin(monkeypatch):
+    """balance with HiGHS through highspy against the same LP through scipy.optimize.linprog,
+    on 150 random three-finger grasps of one to three parts (equal and chosen forces, some
+    with loads): the same verdict and failing parts, the same capacity (1e-6 N), and the fast
+    path's forces hold every part with it (its contact forces certified)."""
+    from gripdesign.engine import forces as fm
+
+    rng = np.random.default_rng(21)
+    seen = {True: 0, False: 0}
+    for case in range(150):
+        m = int(rng.integers(1, 4))
+        pts, nrm = np.empty((m, 3, 3)), np.empty((m, 3, 3))
+        base = rng.uniform(0.0, 2 * np.pi) + np.array([0.0, 2.0, 4.0]) * np.pi / 3 + rng.normal(0.0, 0.5, 3)
+        d = -np.stack([np.cos(base), np.sin(base), np.zeros(3)], axis=1)
+        for p in range(m):
+            ang = base + rng.normal(0.0, 0.15, 3)
+            radius = rng.uniform(5.0, 30.0, 3)
+            pts[p] = np.stack([radius * np.cos(ang), radius * np.sin(ang), rng.uniform(-3, 3, 3)], axis=1)
+            n = np.stack([np.cos(ang + rng.normal(0, 0.3, 3)), np.sin(ang + rng.normal(0, 0.3, 3)),
+                          rng.normal(0.0, 0.2, 3)], axis=1)
+            nrm[p] = n / np.linalg.norm(n, axis=1, keepdims=True)
+        com = rng.uniform(-2, 2, (m, 3))
+        required = np.where(rng.random(m) < 0.3, rng.uniform(0.0, 20.0, m), 0.0)
+        equal = bool(case % 2)
+        fast = balance(pts, nrm, d, com, MU, required, 5.0, 60.0, equal)
+        with monkeypatch.context() as mp:
+            mp.setattr(fm, "solve_lp", lambda *lp: _linprog_twin(*lp)[0])
+            slow = balance(pts, nrm, d, com, MU, required, 5.0, 60.0, equal)
+        assert fast.ok == slow.ok and fast.failing == slow.failing, case
+        assert (fast.forces_n is None) == (slow.forces_n is None), case
+        if fast.forces_n is not None:
+            assert fast.capacity_n == pytest.approx(slow.capacity_n, abs=1e-6), case
+            if fast.ok:
+                _certify(fast, pts, nrm, d, com, required)
+        seen[fast.ok] += 1
+    assert seen[True] >= 20 and seen[False] >= 20
