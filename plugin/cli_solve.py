@@ -48,7 +48,8 @@ def solve(
     (gripper.templates, in each template's sizes, smallest first): designs some template
     builds rank first, and the "buildable" column says which template and size builds each
     (or, for each template, the first check that fails). `gripdesign export ID` then uses
-    the first template that builds the design.
+    the first template that builds the design. gripper.check_top (8) and
+    gripper.buildable_wanted (3) in gripdesign.toml bound how many designs are checked.
 
     Example:  gripdesign solve --parts bracket,housing --top 5 --eps-d 5
 

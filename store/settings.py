@@ -77,6 +77,8 @@ class GripperLimits:
     template: str = ""  # when set, the one template used (overrides templates)
     max_span_mm: float = 0.0  # 0 = off
     min_finger_spacing_mm: float = 0.0  # 0 = off
+    check_top: int = 8  # complete designs (best worst-part Q first) whose buildability solve checks at most
+    buildable_wanted: int = 3  # solve stops checking once this many designs are buildable
 
 
 @dataclass(frozen=True)
@@ -156,6 +158,9 @@ _TOML_KEYS = (
         ("# template", "use this one template only (overrides templates)", ()),
         ("max_span_mm", "longest contact-triangle edge the gripper reaches; 0 = off", ()),
         ("min_finger_spacing_mm", "shortest edge the fingers' width allows; 0 = off", ()),
+        ("check_top", "solve checks the buildability of at most this many complete designs, best first",
+         ("(0: none; unchecked designs are judged when exported)",)),
+        ("buildable_wanted", "solve stops checking once this many designs are buildable", ()),
     )),
     ("simulate", ("The physics check (`gripdesign simulate`, docs/simulate.md): a part holds when it stays within",
                   "slip_mm and slip_deg of the fingers through every phase."), (
@@ -219,7 +224,7 @@ _SCHEMA = {
     },
     "gripper": {
         "templates": (list, None, None), "template": (str, None, None), "max_span_mm": (float, 0.0, 1e7),
-        "min_finger_spacing_mm": (float, 0.0, 1e7),
+        "min_finger_spacing_mm": (float, 0.0, 1e7), "check_top": (int, 0, 10_000), "buildable_wanted": (int, 1, 10_000),
     },
     "simulate": {
         "slip_mm": (float, 1e-6, 1e4), "slip_deg": (float, 1e-6, 180.0), "density_kg_m3": (float, 1e-3, 1e5),

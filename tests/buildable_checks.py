@@ -1,7 +1,9 @@
 """Shared checks of buildability: solve's stored verdicts against what export does."""
 from __future__ import annotations
 
+import re
 import shutil
+from pathlib import Path
 
 from typer.testing import CliRunner
 
@@ -20,16 +22,24 @@ def cli(*args):
     return CliRunner().invoke(app, [str(a) for a in args], env={"GRIPDESIGN_PROGRESS": "0", "COLUMNS": "200"})
 
 
+def set_gripper_keys(proj, **values) -> None:
+    """Set [gripper] keys of proj's gripdesign.toml (replacing a key's line, else adding it
+    under the section header), as a user edits the file."""
+    toml = Path(proj) / "gripdesign.toml"
+    text = toml.read_text(encoding="utf-8")
+    for key, value in values.items():
+        line = f"{key} = {value!r}"
+        text, n = re.subn(rf"^{key} = .*$", line, text, flags=re.M)
+        if not n:
+            text = text.replace("[gripper]\n", f"[gripper]\n{line}\n", 1)
+    toml.write_text(text, encoding="utf-8")
+
+
 def fully_checked_copy(project, target):
     """(copy of project at target, summary) solved again with every complete design checked."""
     shutil.copytree(project, target)
-    saved = buildable.CHECK_TOP, buildable.BUILDABLE_WANTED
-    buildable.CHECK_TOP, buildable.BUILDABLE_WANTED = 10_000, 10_000
-    try:
-        summary = solve(target, SolveRequest())
-    finally:
-        buildable.CHECK_TOP, buildable.BUILDABLE_WANTED = saved
-    return target, summary
+    set_gripper_keys(target, check_top=10_000, buildable_wanted=10_000)
+    return target, solve(target, SolveRequest())
 
 
 def _load(proj, design_id):

@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from buildable_checks import assert_solve_and_export_agree, cli, fully_checked_copy
+from buildable_checks import assert_solve_and_export_agree, cli, fully_checked_copy, set_gripper_keys
 from cli_checks import error_line, ok
 from small_family import CONTACTS, NAMES, write_family
 from store_checks import project_with
 from gripdesign.engine.buildable import judge
-from gripdesign.workflows import buildable
 from gripdesign.store.catalog import Project
+from gripdesign.store.settings import GripperLimits
 from gripdesign.store.designs import load_design
 from gripdesign.workflows.solve import SolveRequest, solve
 from gripdesign.store.templates import load_template
@@ -80,7 +80,36 @@ def test_solve_reports_three_buildable_designs_and_ranks_them_first(family):
             assert v["passed"] == (v["failed"] == []) and isinstance(v["margin_deg"], float)
             assert len(v["reasons"]) == len(v["failed"])
     counts = summary["buildable_counts"]
-    assert sum(counts.values()) >= 3 and summary["buildable_checked"] <= buildable.CHECK_TOP
+    assert sum(counts.values()) >= 3 and summary["buildable_checked"] <= GripperLimits.check_top
+
+
+def test_check_top_and_buildable_wanted_bound_the_checks(family, tmp_path):
+    """gripper.check_top and gripper.buildable_wanted (gripdesign.toml): at most check_top
+    complete designs checked, best first; the checks stop at buildable_wanted buildable ones;
+    0 checks none (every design then ranked by worst Q alone); a bad value is one clear line."""
+    proj, default = family
+    by_q = sorted(default["designs"], key=lambda d: -d["worst_q"])
+    for top, wanted in ((2, 100), (8, 1), (0, 3)):
+        copy = tmp_path / f"top{top}_wanted{wanted}"
+        shutil.copytree(proj, copy)
+        set_gripper_keys(copy, check_top=top, buildable_wanted=wanted)
+        summary = solve(copy, SolveRequest())
+        checked = [d for d in summary["designs"] if d["buildable"] is not None]
+        assert summary["buildable_checked"] == len(checked) <= top
+        built = [d for d in checked if d["builds_with"]]
+        assert len(built) <= wanted
+        if top == 2:
+            assert len(checked) == 2  # the family has more complete designs than that
+        if wanted == 1:
+            assert len(built) == 1 and built[0]["id"] == 1
+            first = next(i for i, d in enumerate(by_q) if d["builds_with"])  # by the default solve's verdicts
+            assert len(checked) == first + 1
+        if top == 0:
+            assert checked == [] and [d["worst_q"] for d in summary["designs"]] == [d["worst_q"] for d in by_q]
+    bad = tmp_path / "bad"
+    shutil.copytree(proj, bad)
+    set_gripper_keys(bad, check_top=-1)
+    error_line(cli("solve", "-p", bad), "gripdesign.toml", "gripper.check_top")
 
 
 def _manifold(path):

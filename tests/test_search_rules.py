@@ -22,8 +22,7 @@ from gripdesign.engine.buildable import cone_bound
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.engine.pose import pose_search
 from gripdesign.store import rules
-from gripdesign.workflows import buildable
-from gripdesign.store.settings import parse_settings
+from gripdesign.store.settings import GripperLimits, parse_settings
 from gripdesign.workflows.solve import SolveRequest, solve
 
 MU = 0.6
@@ -127,4 +126,4 @@ def test_a_centric_only_project_searches_only_what_the_rule_keeps(round_family, 
     for d in summary["designs"] + summary["partial"]:
         assert min(_stored_pair_angles(copy, d["id"])) >= least - 1e-9
     found = sum(1 for d in summary["designs"] if d["builds_with"])
-    assert found >= min(buildable.BUILDABLE_WANTED, sum(1 for d in full["designs"] if "centric3" in d["builds_with"]))
+    assert found >= min(GripperLimits.buildable_wanted, sum(1 for d in full["designs"] if "centric3" in d["builds_with"]))

@@ -8,8 +8,8 @@ friction and part loads: a design solve calls buildable with a template exports
 with it (docs/gripper.md).
 
 Solve checks only designs that verified on every part (complete designs), in the order of
-worst verified Q, until BUILDABLE_WANTED of them are buildable or CHECK_TOP have been
-checked; it then ranks the checked designs that some template builds first
+worst verified Q, until gripper.buildable_wanted of them are buildable or gripper.check_top
+have been checked (gripdesign.toml; 3 and 8 by default); it then ranks the checked designs that some template builds first
 (``rank_buildable``), the others after them, each group by worst verified Q, and stores
 the verdicts (store.designs). The search itself
 reads only the labelings some allowed template can build (store/rules.py ``search_view``, the rules
@@ -25,8 +25,6 @@ from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.store.rules import search_rule
 
-CHECK_TOP = 8  # complete designs (in worst verified Q order) whose buildability a solve checks at most
-BUILDABLE_WANTED = 3  # a solve stops checking once this many designs are buildable
 
 
 def part_loads(settings, rows: list[dict]) -> dict:
@@ -96,10 +94,10 @@ def record_of(design, names: dict, design_id: int):
 def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, settings, loads: dict, origin=None,
                   top: int | None = None, wanted: int | None = None, tick=None) -> dict:
     """{id(design): [verdict dicts in template order]} of the complete designs of `ranked`
-    (solve's order), checked in turn until `wanted` (BUILDABLE_WANTED) are buildable or `top`
-    (CHECK_TOP) are checked; meshes: {part_id: PartMesh}."""
-    top = CHECK_TOP if top is None else top
-    wanted = BUILDABLE_WANTED if wanted is None else wanted
+    (solve's order), checked in turn until `wanted` (default: settings.gripper.buildable_wanted)
+    are buildable or `top` (settings.gripper.check_top) are checked; meshes: {part_id: PartMesh}."""
+    top = settings.gripper.check_top if top is None else top
+    wanted = settings.gripper.buildable_wanted if wanted is None else wanted
     complete = [d for d in ranked if len(d.covered) == n_parts][:top]
     out, found, shared = {}, 0, {}
     for i, d in enumerate(complete, start=1):

@@ -9,7 +9,7 @@
     python tests/bench/bench_buildable.py --cold 5        # `gripdesign solve` in fresh processes, with / without
 
 Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to warm up, then
-alternates solves without the checks (workflows.buildable.BUILDABLE_WANTED = 0: no design is
+alternates solves without the checks (check_designs called with top 0: no design is
 judged) and with them (the defaults), and prints each solve's wall and CPU time (the
 process's user + system; DuckDB's two threads make a solve's CPU exceed its wall on an idle
 machine), the solve's own `seconds` and `buildable_seconds`, the medians and their ratios, and the main
@@ -82,35 +82,38 @@ def main(argv=None) -> int:
     contacts = args.contacts or (400 if args.family == "demo" else 250)
     proj = _project(args.family, contacts)
     solve(proj, SolveRequest())  # warm: imports and caches
-    checks_cpu, judge = [], buildable.check_designs
+    checks_cpu, judge, on = [], buildable.check_designs, {"checks": True}
 
     def timed(*a, **k):
+        if not on["checks"]:  # a solve without the checks: no design judged (check_top 0)
+            return judge(*a, **{**k, "top": 0})
         t = time.thread_time()
         try:
             return judge(*a, **k)
         finally:
-            if buildable.BUILDABLE_WANTED:  # the solves with checks only
-                checks_cpu.append(time.thread_time() - t)
+            checks_cpu.append(time.thread_time() - t)
 
     buildable.check_designs = timed
-    wanted = buildable.BUILDABLE_WANTED
-    rows = {0: [], wanted: []}
-    for _ in range(args.reps):
-        for w in (0, wanted):
-            buildable.BUILDABLE_WANTED = w
-            t0, c0 = time.perf_counter(), os.times()
-            s = solve(proj, SolveRequest())
-            c1 = os.times()
-            cpu = c1.user - c0.user + c1.system - c0.system
-            rows[w].append((time.perf_counter() - t0, cpu, s["seconds"], s["buildable_seconds"], s["buildable_checked"]))
-    buildable.BUILDABLE_WANTED, buildable.check_designs = wanted, judge
-    summary = _summary(rows[0], rows[wanted], checks_cpu)
+    rows = {False: [], True: []}
+    try:
+        for _ in range(args.reps):
+            for checks in (False, True):
+                on["checks"] = checks
+                t0, c0 = time.perf_counter(), os.times()
+                s = solve(proj, SolveRequest())
+                c1 = os.times()
+                cpu = c1.user - c0.user + c1.system - c0.system
+                rows[checks].append((time.perf_counter() - t0, cpu, s["seconds"], s["buildable_seconds"],
+                                     s["buildable_checked"]))
+    finally:
+        buildable.check_designs = judge
+    summary = _summary(rows[False], rows[True], checks_cpu)
     if args.json:
         print(json.dumps(summary))
         return 0
     print(f"{args.family} family, {contacts} contacts, {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
-    for w, label in ((0, "without checks"), (wanted, "with checks")):
-        for wall, cpu, sec, bsec, n in rows[w]:
+    for checks, label in ((False, "without checks"), (True, "with checks")):
+        for wall, cpu, sec, bsec, n in rows[checks]:
             print(f"  {label:15s} wall {wall:6.2f} s  cpu {cpu:6.2f} s  solve {sec:6.2f} s  checks {bsec:6.2f} s  "
                   f"({n} designs checked)")
     _print_summary(summary)
@@ -151,8 +154,8 @@ def _calls(args) -> int:
 
     proj = _project(args.family, args.contacts or (400 if args.family == "demo" else 250))
     a, k = check_call(proj)
-    rows, base = [], []
-    wanted = buildable.BUILDABLE_WANTED
+    rows, base, judge = [], [], buildable.check_designs
+
     def cpu():  # this process, every thread
         t = os.times()
         return t.user + t.system
@@ -161,13 +164,13 @@ def _calls(args) -> int:
         t0, c0, m0 = time.perf_counter(), cpu(), time.thread_time()
         n = len(buildable.check_designs(*a, **k))
         rows.append((time.perf_counter() - t0, cpu() - c0, time.thread_time() - m0))
-        buildable.BUILDABLE_WANTED = 0
+        buildable.check_designs = lambda *a, **k: judge(*a, **{**k, "top": 0})  # the solve without the checks
         try:
             t0, c0 = time.perf_counter(), time.process_time()
             solve(proj, SolveRequest())
             base.append((time.perf_counter() - t0, time.process_time() - c0))
         finally:
-            buildable.BUILDABLE_WANTED = wanted
+            buildable.check_designs = judge
     med = lambda xs, i: statistics.median(x[i] for x in xs)  # noqa: E731
     out = {"load": os.getloadavg()[0], "designs": n, "checks_wall": med(rows, 0), "checks_cpu": med(rows, 1),
            "checks_main_cpu": med(rows, 2), "solve_wall": med(base, 0), "solve_cpu": med(base, 1)}
@@ -182,21 +185,22 @@ def _calls(args) -> int:
     return 0
 
 
-_SOLVE = ("import sys\nfrom gripdesign.workflows import buildable\nbuildable.BUILDABLE_WANTED = {wanted}\n"
+_SOLVE = ("import sys\nfrom gripdesign.workflows import buildable\njudge = buildable.check_designs\n"
+          "if not {checks}:  # no design judged (check_top 0)\n"
+          "    buildable.check_designs = lambda *a, **k: judge(*a, **dict(k, top=0))\n"
           "from gripdesign.plugin.cli import main\nsys.argv = ['gripdesign', 'solve', '-p', {proj!r}, '--json']\nmain()")
 
 
 def _cold(args) -> int:
     """--cold N: `gripdesign solve` as a user runs it (a fresh process each time, imports
-    included) on the bench project, with the checks and without them (BUILDABLE_WANTED = 0),
+    included) on the bench project, with the checks and without them (check_top 0),
     alternately, N each: wall seconds and the processes' CPU, medians, and what the checks add."""
-    from gripdesign.workflows import buildable
 
     proj = _project(args.family, args.contacts or (400 if args.family == "demo" else 250))
     times, cpus = {True: [], False: []}, {True: [], False: []}
     for _ in range(args.cold):
         for checks in (True, False):
-            code = _SOLVE.format(wanted=buildable.BUILDABLE_WANTED if checks else 0, proj=str(proj))
+            code = _SOLVE.format(checks=checks, proj=str(proj))
             t0, c0 = time.perf_counter(), os.times()
             subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
             c1 = os.times()
