@@ -9,9 +9,9 @@ with it (docs/gripper.md).
 
 Solve checks only designs that verified on every part (complete designs), in the order of
 worst verified Q, until gripper.buildable_wanted of them are buildable or gripper.check_top
-have been checked (gripdesign.toml; 3 and 8 by default); it then ranks the checked designs that some template builds first
-(``rank_buildable``), the others after them, each group by worst verified Q, and stores
-the verdicts (store.designs). The search itself
+have been checked (gripdesign.toml; 3 and 8 by default); it then ranks the checked designs
+that some template builds first (``rank_buildable``), the others after them, each group by
+worst verified Q, and stores the verdicts (store.designs). The search itself
 reads only the labelings some allowed template can build (store/rules.py ``search_view``, the rules
 of docs/gripper.md "Search rules").
 """
@@ -24,7 +24,6 @@ import numpy as np
 from gripdesign.engine.buildable import Judgement, judge
 from gripdesign.engine.gripper import DesignInputs
 from gripdesign.store.rules import search_rule
-
 
 
 def part_loads(settings, rows: list[dict]) -> dict:
