@@ -29,6 +29,7 @@ import numpy as np
 
 from gripdesign.engine._polish import MAXM as POLISH_MAXM, centric as polish_centric, free as polish_free
 from gripdesign.engine.neldermead import nelder_mead
+from gripdesign.engine.vectors import cross
 
 PERMUTATIONS = np.array(list(itertools.permutations(range(3))), dtype=np.int64)  # (6,3)
 _TILTS = np.radians(np.arange(0.0, 45.1, 5.0))  # axis tilt from the triangle normal, rad
@@ -44,7 +45,7 @@ def axis_basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     x = np.array([1.0, 0.0, 0.0])
     a = x - (axis @ x)[:, None] * axis
     a = a / np.linalg.norm(a, axis=1, keepdims=True)
-    return a, np.cross(axis, a)
+    return a, cross(axis, a)
 
 
 def axis_vectors(side: int, tilt: np.ndarray, azimuth: np.ndarray) -> np.ndarray:

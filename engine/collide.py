@@ -53,6 +53,7 @@ import math
 import numpy as np
 
 from gripdesign.engine.fingers import Finger, manifold_module
+from gripdesign.engine.vectors import cross
 
 VOLUME_TOL = 1e-2  # mm^3: intersection volumes below this count as touching, not colliding
 GAP_SEARCH = 10.0  # mm: min_gap searches this far; larger gaps are reported as this value
@@ -76,7 +77,7 @@ class Convex:
         mesh = solid.to_mesh64()
         verts = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
         tri = verts[np.asarray(mesh.tri_verts, dtype=np.int64)]
-        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n = cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         norm = np.linalg.norm(n, axis=1)
         keep = norm > 1e-12
         n = n[keep] / norm[keep, None]
@@ -156,7 +157,7 @@ def winding(point: np.ndarray, tris: np.ndarray) -> float:
     r = tris - point
     a, b, c = r[:, 0], r[:, 1], r[:, 2]
     la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
-    num = np.einsum("tc,tc->t", a, np.cross(b, c))
+    num = np.einsum("tc,tc->t", a, cross(b, c))
     den = la * lb * lc + np.einsum("tc,tc->t", a, b) * lc + np.einsum("tc,tc->t", b, c) * la \
         + np.einsum("tc,tc->t", c, a) * lb
     return float(np.arctan2(num, den).sum() / (2.0 * np.pi))
@@ -171,8 +172,8 @@ def mesh_separation(piece: Convex, mesh: Triangles) -> float:
     beyond it, else by the triangle's own plane with every vertex of the piece behind it (a
     separating plane of two convex sets; its clearance bounds the distance). The part's
     surface then misses the piece, so the (connected) piece is wholly outside or wholly
-    inside the part; a piece vertex outside the part's bounding box, or else with winding
-    number below 1/2, puts it outside."""
+    inside the part; any piece vertex outside the part's bounding box, or else the first
+    vertex with winding number below 1/2, puts it outside."""
     lo, hi = piece.verts.min(axis=0), piece.verts.max(axis=0)
     tris = mesh.tris
     box = np.linalg.norm(np.maximum(0.0, np.maximum(mesh.lo - hi, lo - mesh.hi)), axis=1)  # (T,)
@@ -185,7 +186,7 @@ def mesh_separation(piece: Convex, mesh: Triangles) -> float:
         rest = by_piece <= SEPARATED
         if rest.any():
             r = t[rest]
-            n = np.cross(r[:, 1] - r[:, 0], r[:, 2] - r[:, 0])
+            n = cross(r[:, 1] - r[:, 0], r[:, 2] - r[:, 0])
             norm = np.linalg.norm(n, axis=1)
             if (norm <= 1e-12).any():
                 return -math.inf
@@ -197,8 +198,8 @@ def mesh_separation(piece: Convex, mesh: Triangles) -> float:
                 return -math.inf
             by_piece[rest] = gap
         bound = min(bound, float(by_piece.min()))
-    v0 = piece.verts[0]
-    if ((v0 >= mesh.box_lo) & (v0 <= mesh.box_hi)).all() and abs(winding(v0, tris)) >= 0.5:
+    inside_box = ((piece.verts >= mesh.box_lo) & (piece.verts <= mesh.box_hi)).all(axis=1)
+    if inside_box.all() and abs(winding(piece.verts[0], tris)) >= 0.5:
         return -math.inf
     return bound
 

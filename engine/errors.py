@@ -17,3 +17,15 @@ class GripError(Exception):
         self.path = None if path is None else str(path)
         text = f"{self.path}: {message}" if self.path else message
         super().__init__(text)
+
+    def __reduce__(self):
+        """Pickled as the same line and path (a check helper process sends it back)."""
+        return _restore, (self.args[0] if self.args else "", self.path)
+
+
+def _restore(text: str, path: str | None) -> GripError:
+    """The GripError whose str() is text (it already names the path)."""
+    err = GripError.__new__(GripError)
+    Exception.__init__(err, text)
+    err.path = path
+    return err

@@ -20,19 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine.vectors import cross
+
 FEATURE_NAMES = ("gamma1", "gamma2", "d", "phi1", "phi2", "phi3", "theta1", "theta2", "theta3")
 TIE_EPS = 1e-9
 # The six labelings of a triplet (a, b, c) as index orders; PERMS[0] is the identity.
 PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], dtype=np.int64)
 _PERP_EPS = 1e-12  # |u x n_f| below this: u is perpendicular to the plane, theta = 0
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis (broadcast): the same products and differences as np.cross, so
-    the same bits, without its axis juggling (faster: docs/benchmarks.md)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -41,7 +35,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between vectors a and b (..., 3), radians in [0, pi], via atan2 for accuracy."""
-    return np.arctan2(np.linalg.norm(_cross(a, b), axis=-1), np.einsum("...j,...j->...", a, b))
+    return np.arctan2(np.linalg.norm(cross(a, b), axis=-1), np.einsum("...j,...j->...", a, b))
 
 
 def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -56,13 +50,13 @@ def features_of(p: np.ndarray, u: np.ndarray) -> np.ndarray:
     gamma1 = _angle(e12, -e31)
     gamma2 = _angle(-e12, e23)
     d = np.linalg.norm(e12, axis=-1)
-    nf = _unit(_cross(e12, -e31))
+    nf = _unit(cross(e12, -e31))
     a = np.stack([_unit(e12), _unit(e23), _unit(e31)], axis=-2)  # (..., 3, 3)
     nfb = nf[..., None, :]
     un = np.einsum("...ij,...ij->...i", u, np.broadcast_to(nfb, u.shape))
-    perp = np.linalg.norm(_cross(u, nfb), axis=-1)
+    perp = np.linalg.norm(cross(u, nfb), axis=-1)
     phi = np.arctan2(perp, un)
-    b = _cross(np.broadcast_to(nfb, a.shape), a)  # n_f x a_i, so n_f . (a_i x u_i) = u_i . b_i
+    b = cross(np.broadcast_to(nfb, a.shape), a)  # n_f x a_i, so n_f . (a_i x u_i) = u_i . b_i
     theta = np.arctan2(np.einsum("...ij,...ij->...i", u, b), np.einsum("...ij,...ij->...i", u, a))
     theta = np.where(perp < _PERP_EPS, 0.0, theta)
     theta = np.where(theta <= -np.pi, np.pi, theta)

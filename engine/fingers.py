@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from gripdesign.engine import cad
 from gripdesign.engine.errors import GripError
+from gripdesign.engine.vectors import cross
 
 SEGMENTS = 48  # circular segments of pads and holes (deterministic tessellation)
 NECK_GAP = 0.5  # mm between the pad's back face and the riser end (the neck bridges it)
@@ -190,6 +192,24 @@ def manifold_module():
     return manifold3d
 
 
+def single_thread_pool() -> None:
+    """Start manifold3d's thread pool (oneTBB) with one thread, if it has not started: oneTBB
+    sizes its pool once, by the CPUs this thread may run on when it first runs, so one tiny
+    boolean runs with this thread pinned to one CPU, and the pin is then lifted. For a process
+    that judges designs beside another one (workflows.checkpool): the pool's idle worker would
+    spin on the core the other process needs, for booleans too small to gain from it. No-op
+    where the OS has no affinity call."""
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    allowed = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(allowed)})
+    try:
+        cube = manifold_module().Manifold.cube([1.0, 1.0, 1.0])
+        (cube - cube.translate([0.5, 0.0, 0.0])).volume()
+    finally:
+        os.sched_setaffinity(0, allowed)
+
+
 def cylinder(height: float, radius: float, segments: int, radius_top: float | None = None):
     """manifold3d's cylinder (base disc on the origin, axis +z; mm) with ``segments`` chords around.
 
@@ -257,7 +277,7 @@ def _affine(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
 def _jaw_rotation(opening: np.ndarray) -> np.ndarray:
     """Rotation (3,3) jaw frame -> gripper frame: columns r, z x r, z."""
     z = np.array([0.0, 0.0, 1.0])
-    return np.stack([opening, np.cross(z, opening), z], axis=1)
+    return np.stack([opening, cross(z, opening), z], axis=1)
 
 
 def _box(m3, centre, size):
@@ -268,9 +288,9 @@ def _box(m3, centre, size):
 def _disc_frame(normal: np.ndarray) -> np.ndarray:
     """Rotation (3,3) whose third column is the unit normal (3,)."""
     helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = np.cross(helper, normal)
+    e1 = cross(helper, normal)
     e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(normal, e1), normal], axis=1)
+    return np.stack([e1, cross(normal, e1), normal], axis=1)
 
 
 def _bolt_holes(spec: GripperSpec, x0: float) -> list[tuple[float, float, float, float]]:

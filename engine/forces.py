@@ -40,6 +40,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gripdesign.engine.vectors import cross
+
 CONE_SIDES = 8  # edges of the inscribed friction pyramid of the force balance (conservative)
 LOADS = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, 1.0], [0, 0, -1.0]])
 LOAD_TOL = 1e-6  # N: gamma may fall this far below a required load (LP rounding)
@@ -108,7 +110,7 @@ def pyramid_edges(normals: np.ndarray, mu: float, sides: int = CONE_SIDES) -> np
     ref = np.where(np.abs(u[:, 2:3]) > 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]]))
     t1 = ref - np.sum(ref * u, axis=1, keepdims=True) * u
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(u, t1)
+    t2 = cross(u, t1)
     alpha = math.atan(mu)
     ang = 2.0 * np.pi * np.arange(sides) / sides
     return (math.cos(alpha) * u[:, None, :] + math.sin(alpha) * (
@@ -123,7 +125,7 @@ def _part_rows(points, normals, directions, com, mu, n_force):
     s = edges.shape[1]
     arm = points - com  # (3,3)
     scale = max(float(np.linalg.norm(arm, axis=1).max()), 1e-9)
-    torque = np.cross(arm[:, None, :], edges) / scale  # (3,s,3)
+    torque = cross(arm[:, None, :], edges) / scale  # (3,s,3)
     a_lam = np.zeros((9, 3 * s))
     a_force = np.zeros((9, n_force))
     for k in range(3):

@@ -148,6 +148,19 @@ class DesignInputs:
             self._solids = self._per_part("solid", lambda i: to_manifold(self.verts[i], self.faces[i], self.names[i]))
         return self._solids
 
+    @classmethod
+    def warm_shared(cls, meshes: dict, shared: dict) -> None:
+        """Fill `shared` with every part's hull, triangles and solid now ({part name: PartMesh}:
+        the values the designs' DesignInputs would compute on first use, e.g. in a helper
+        process while the search runs)."""
+        names = list(meshes)
+        none = np.zeros((len(names), 3, 3))
+        inputs = cls(names=names, points=none, normals=none,
+                     verts=[np.asarray(meshes[n].vertices, dtype=np.float64) for n in names],
+                     faces=[np.asarray(meshes[n].faces) for n in names], coms=none[:, 0], loads=none[:, 0, 0],
+                     shared=shared)
+        _ = inputs.hull_points, inputs.triangles, inputs.solids
+
     def search(self, spec, mu: float) -> PoseSearch:
         """The pose search for a template's jaws (sizes of one template share it)."""
         return pose_search(self.points, self.normals, self.verts, mu, spec.jaw_phase, spec.free_directions,

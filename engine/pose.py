@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripdesign.engine.axisgrid import axis_basis, axis_vectors, free_grid, free_side_grid, solve_side
+from gripdesign.engine.vectors import cross
 
 TILT_COST = 0.1  # rad of closing margin a candidate axis gives up per rad of tilt (candidate ranking)
 
@@ -103,9 +104,9 @@ def triangle_frame(points: np.ndarray) -> np.ndarray:
     c = points.mean(axis=0)
     x = points[1] - points[0]
     x = x / np.linalg.norm(x)
-    z = np.cross(points[1] - points[0], points[2] - points[0])
+    z = cross(points[1] - points[0], points[2] - points[0])
     z = z / np.linalg.norm(z)
-    frame = np.stack([x, np.cross(z, x), z])
+    frame = np.stack([x, cross(z, x), z])
     return (points - c) @ frame.T
 
 
@@ -137,7 +138,7 @@ def _rotation(side: int, x: np.ndarray, free: bool) -> np.ndarray:
     a, b = axis_basis(axis)
     spin = 0.0 if free else x[2]
     g1 = np.cos(spin) * a[0] + np.sin(spin) * b[0]
-    return np.stack([g1, np.cross(axis[0], g1), axis[0]])
+    return np.stack([g1, cross(axis[0], g1), axis[0]])
 
 
 def _depth(side_axis: np.ndarray, aligned_pts: np.ndarray, aligned_verts: list) -> float:

@@ -83,11 +83,11 @@ def assert_solve_and_export_agree(proj, tmp_path, export_all: bool = True):
 
 def check_call(proj) -> tuple:
     """(args, kwargs) of the workflows.buildable.check_designs call of one solve of proj (its
-    designs, meshes, settings; tick left out)."""
+    designs, meshes, settings; tick and the check helpers left out)."""
     got, original = {}, buildable.check_designs
 
     def grab(*a, **k):
-        got["call"] = (a, {key: v for key, v in k.items() if key != "tick"})
+        got["call"] = (a, {key: v for key, v in k.items() if key not in ("tick", "pool")})
         return original(*a, **k)
 
     buildable.check_designs = grab

@@ -60,9 +60,12 @@ def _own_private_names(tree: ast.AST) -> set[str]:
     return {n for n in own if n.startswith("_")}
 
 
+DOCUMENTED = {"os._exit"}  # the standard library's own public API despite the underscore (a forked child's exit)
+
+
 def test_no_module_reaches_into_another_modules_private_names():
     """``x._name`` (x not self or cls) where the module does not define ``_name`` itself: another
-    module's private function, or another class's private member."""
+    module's private function, or another class's private member (DOCUMENTED aside)."""
     found = []
     for _, path in _modules():
         tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -70,7 +73,7 @@ def test_no_module_reaches_into_another_modules_private_names():
         for node in ast.walk(tree):
             if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__") \
                     and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")) \
-                    and node.attr not in own:
+                    and node.attr not in own and ast.unparse(node) not in DOCUMENTED:
                 found.append(f"{path.relative_to(ROOT)}:{node.lineno} {ast.unparse(node)}")
     assert found == []
 

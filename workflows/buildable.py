@@ -90,25 +90,103 @@ def record_of(design, names: dict, design_id: int):
                         features={f: float(conf[k]) for k, f in enumerate(FEATURES)}, parts=parts)
 
 
+def judge_record(record, meshes: dict, settings, loads: dict, origin=None, shared: dict | None = None) -> list[dict]:
+    """solve's verdict dicts (template order) of one DesignRecord; meshes: {part name: PartMesh}
+    (at least the record's parts); shared: kept across the designs of one solve."""
+    by_name = {pg.part: meshes[pg.part] for pg in record.parts}
+    return [j.verdict.as_dict() for j in judge_templates(record, by_name, settings, loads, origin, report=False,
+                                                         shared=shared)]
+
+
+def _passes(verdicts: list[dict]) -> bool:
+    return any(v["passed"] for v in verdicts)
+
+
+def check_pool(parts: list[dict], meshes: dict, settings, origin=None):
+    """The check helpers (workflows.checkpool.Pool), forked now so that each warms up (its
+    one-thread manifold3d pool, the parts' solids and hulls, the templates) beside the search;
+    None when solve checks no design or none would help (helpers_wanted 0). parts: the solved
+    parts' rows; meshes: {part_id: PartMesh}. The pool's judge is the one check_designs uses."""
+    from gripdesign.workflows import checkpool
+
+    g = settings.gripper
+    helpers = checkpool.helpers_wanted() if g.check_top > 0 and g.buildable_wanted > 0 else 0
+    if not helpers:
+        return None
+    by_name = {p["name"]: meshes[int(p["part_id"])] for p in parts}
+    judge, warm = _judge_and_warm(by_name, settings, part_loads(settings, parts), origin)
+    import scipy.spatial  # noqa: F401 - imported once here, not again in each helper (the search imports it too)
+    from gripdesign.engine.fingers import single_thread_pool
+
+    # the helpers warm up; this process only starts its pool on one thread (its caches fill as
+    # it judges, as in a solve without helpers, so that an error comes from the same design)
+    return checkpool.Pool(helpers, judge, warm, start_here=single_thread_pool)
+
+
+def check_ahead(pool, parts: list[dict], top: int, rank):
+    """Verifier.verify's `ahead` callback: the designs that verified on every part so far, in
+    rank(designs) order (solve's ranking), up to `top` (gripper.check_top) of them, handed to the pool's
+    helpers to judge while the verification goes on (a design that holds is final; check_designs
+    takes these verdicts, which do not depend on the design's rank id, by id(design))."""
+    names = {int(p["part_id"]): p["name"] for p in parts}
+
+    def ahead(designs: list) -> None:
+        best = [d for d in rank(designs) if len(d.covered) == len(names)][:top]
+        pool.ahead([(id(d), record_of(d, names, 0)) for d in best])
+
+    return ahead
+
+
+def _judge_and_warm(by_name: dict, settings, loads: dict, origin=None) -> tuple:
+    """(judge(record) -> verdict dicts, warm()): judge_record over one `shared` cache, and what
+    fills that cache up front (the parts' hulls, triangles and solids, every allowed template's
+    sizes), with manifold3d's pool started on one thread (engine.fingers.single_thread_pool)."""
+    from gripdesign.engine.fingers import single_thread_pool
+    from gripdesign.engine.forces import highs_module
+    from gripdesign.store.templates import project_templates, template_series
+
+    shared: dict = {}
+
+    def judge(record) -> list[dict]:
+        return judge_record(record, by_name, settings, loads, origin, shared)
+
+    def warm() -> None:
+        single_thread_pool()
+        DesignInputs.warm_shared(by_name, shared)
+        for name in project_templates(settings, origin):
+            shared.setdefault(("template series", name, None), template_series(settings, name, None, origin))
+        highs_module()
+
+    return judge, warm
+
+
 def check_designs(ranked: list, n_parts: int, names: dict, meshes: dict, settings, loads: dict, origin=None,
-                  top: int | None = None, wanted: int | None = None, tick=None) -> dict:
+                  top: int | None = None, wanted: int | None = None, tick=None, pool=None) -> dict:
     """{id(design): [verdict dicts in template order]} of the complete designs of `ranked`
     (solve's order), checked in turn until `wanted` (default: settings.gripper.buildable_wanted)
-    are buildable or `top` (settings.gripper.check_top) are checked; meshes: {part_id: PartMesh}."""
+    are buildable or `top` (settings.gripper.check_top) are checked; meshes: {part_id: PartMesh};
+    pool: check_pool's helpers (judging the next designs meanwhile; the same verdicts), closed here."""
     top = settings.gripper.check_top if top is None else top
     wanted = settings.gripper.buildable_wanted if wanted is None else wanted
     complete = [d for d in ranked if len(d.covered) == n_parts][:top]
-    out, found, shared = {}, 0, {}
-    for i, d in enumerate(complete, start=1):
-        if found >= wanted:
-            break
-        rec = record_of(d, names, i)
-        by_name = {names[p]: meshes[p] for p in d.searched}
-        out[id(d)] = [j.verdict.as_dict() for j in judge_templates(rec, by_name, settings, loads, origin,
-                                                                   report=False, shared=shared)]
-        found += any(v["passed"] for v in out[id(d)])
-        if tick:
-            tick("buildable", i, len(complete))
+    records = [record_of(d, names, i) for i, d in enumerate(complete, start=1)]
+    if pool is not None and pool.helpers and wanted > 0:
+        stream = pool.ordered([(id(d), r) for d, r in zip(complete, records)], wanted, _passes)
+    else:
+        judge = _judge_and_warm({names[p]: meshes[p] for p in names}, settings, loads, origin)[0]
+        stream = map(judge, records)
+    out, found = {}, 0
+    try:
+        for i, d in enumerate(complete, start=1):
+            if found >= wanted:
+                break
+            out[id(d)] = next(stream)
+            found += _passes(out[id(d)])
+            if tick:
+                tick("buildable", i, len(complete))
+    finally:
+        if pool is not None:
+            pool.close()  # the helpers killed and reaped
     return out
 
 
@@ -134,14 +212,15 @@ def verdict_rows(ranked: list, verdicts: dict, templates: list[str]) -> list[dic
     return rows
 
 
-def solve_step(ranked: list, parts: list[dict], verifier, settings, origin=None, tick=None) -> tuple:
+def solve_step(ranked: list, parts: list[dict], verifier, settings, origin=None, tick=None, pool=None) -> tuple:
     """solve's buildability step: (ranked designs, buildable ones first; verdicts by
-    id(design); seconds). parts: the solved parts' rows; verifier: solve's Verifier (meshes)."""
+    id(design); seconds). parts: the solved parts' rows; verifier: solve's Verifier (meshes);
+    pool: check_pool's helpers or None."""
     t0 = time.perf_counter()
     names = {int(p["part_id"]): p["name"] for p in parts}
     meshes = {pid: verifier.mesh(pid) for pid in names}
     verdicts = check_designs(ranked, len(names), names, meshes, settings, part_loads(settings, parts), origin,
-                             tick=tick)
+                             tick=tick, pool=pool)
     return rank_buildable(ranked, verdicts, len(names)), verdicts, time.perf_counter() - t0
 
 

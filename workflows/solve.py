@@ -161,8 +161,9 @@ class Verifier:
     def contacts(self, pid):
         return self._contacts[pid]
 
-    def verify(self, designs: list[Design], tick=None) -> None:
-        """Try each design's witnesses in order (at most MAX_WITNESSES) until one holds every part."""
+    def verify(self, designs: list[Design], tick=None, ahead=None) -> None:
+        """Try each design's witnesses in order (at most MAX_WITNESSES) until one holds every part;
+        ahead(designs) after each round: the designs that hold so far (they are final)."""
         from gripdesign.engine.verify import verify
 
         for r in range(MAX_WITNESSES):
@@ -190,6 +191,8 @@ class Verifier:
                     d.key, d.chosen, d.results = key, d.members[r], res
             if tick:
                 tick("verify", r + 1, MAX_WITNESSES)
+            if ahead:
+                ahead([d for d in designs if d.holds])
 
 
 def designs_of(search: SearchResult, tol, limit: int | None = None) -> list[Design]:
@@ -300,11 +303,18 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
             settings, origin = pr.settings, project_toml(pr.path)
             view = rules.search_view(view, settings, origin)  # what some allowed template can build
             verifier = Verifier(pr, parts)
+        # the check helpers, forked between the catalog and the search connection (no query runs, and
+        # the child never touches DuckDB) so that they warm up beside the search; killed when the stack closes
+        pool = buildable.check_pool(parts, {pid: verifier.mesh(pid) for pid in pids}, settings, origin)
+        if pool is not None:
+            stack.enter_context(pool)
         con = stack.enter_context(search_connection(root, view, folder=space))
         if hook:
             hook("search")  # the catalog is closed here
         try:
-            full, ranked, subsets = _find_designs(con, parts, tol, verifier, tick, hook)
+            ahead = None if pool is None else buildable.check_ahead(pool, parts, settings.gripper.check_top,
+                                                                      lambda ds: _rank(ds, len(pids)))
+            full, ranked, subsets = _find_designs(con, parts, tol, verifier, tick, hook, ahead)
         except (duckdb.OutOfMemoryException, MemoryError) as exc:
             what = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise GripError(f"the solve ran out of memory ({what}); solve fewer parts at once (--parts), or lower "
@@ -316,7 +326,7 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
         except duckdb.IOException as exc:  # e.g. a full disk
             raise GripError(f"the search could not read or spill its data ({str(exc).splitlines()[0]})",
                             root) from None
-    ranked, verdicts, b_seconds = buildable.solve_step(ranked, parts, verifier, settings, origin, tick)
+        ranked, verdicts, b_seconds = buildable.solve_step(ranked, parts, verifier, settings, origin, tick, pool)
     row = _solve_row(parts, tol, full, ranked, subsets, time.perf_counter() - t0)
     rows_d, rows_p = _design_rows(ranked, {int(p["part_id"]): p["name"] for p in parts}, verifier, len(pids))
     rows_b = buildable.stamp_rows(row, rows_d, ranked, verdicts, settings, b_seconds, origin)
@@ -329,9 +339,10 @@ def solve(project_dir, req: SolveRequest, progress=None, message=None, hook=None
             return store_designs.summary(pr.con, req.top)
 
 
-def _find_designs(con, parts, tol, verifier, tick, hook=None):
+def _find_designs(con, parts, tol, verifier, tick, hook=None, ahead=None):
     """The full search's verified designs; when none covers every part, also partial designs
-    of part subsets and single-part designs. Returns (full search, ranked designs, subsets)."""
+    of part subsets and single-part designs. Returns (full search, ranked designs, subsets).
+    ahead: Verifier.verify's callback for the full search's designs (the check helpers)."""
     pids = [int(p["part_id"]) for p in parts]
     loaded: dict = {}  # each part's labelings and index, read once for every search
     full = search_common(con, parts, tol, progress=tick, loaded=loaded)
@@ -339,7 +350,7 @@ def _find_designs(con, parts, tol, verifier, tick, hook=None):
     found = designs_of(full, tol)
     if hook:
         hook("verify")
-    verifier.verify(found, tick)
+    verifier.verify(found, tick, ahead)
     subsets = 0
     if not any(len(d.covered) == len(pids) for d in found):
         more, subsets = _partial_designs(con, parts, tol, verifier, found, tick, loaded)

@@ -186,8 +186,9 @@ def _calls(args) -> int:
 
 
 _SOLVE = ("import sys\nfrom gripdesign.workflows import buildable\njudge = buildable.check_designs\n"
-          "if not {checks}:  # no design judged (check_top 0)\n"
+          "if not {checks}:  # no design judged (check_top 0): no check helper either\n"
           "    buildable.check_designs = lambda *a, **k: judge(*a, **dict(k, top=0))\n"
+          "    buildable.check_pool = lambda *a, **k: None\n"
           "from gripdesign.plugin.cli import main\nsys.argv = ['gripdesign', 'solve', '-p', {proj!r}, '--json']\nmain()")
 
 
@@ -207,8 +208,9 @@ def _cold(args) -> int:
             times[checks].append(time.perf_counter() - t0)
             cpus[checks].append(c1.children_user - c0.children_user + c1.children_system - c0.children_system)
     med = {k: (statistics.median(times[k]), statistics.median(cpus[k])) for k in (True, False)}
+    paired = statistics.median(a / b for a, b in zip(times[True], times[False]))  # each with-run over the next without-run
     if args.json:
-        print(json.dumps({"load": os.getloadavg()[0], "with": med[True], "without": med[False]}))
+        print(json.dumps({"load": os.getloadavg()[0], "with": med[True], "without": med[False], "paired": paired}))
         return 0
     print(f"{args.family} family: `gripdesign solve` in a fresh process x {args.cold}, load {os.getloadavg()[0]:.2f}")
     for i, what in ((0, "wall"), (1, "cpu")):
@@ -216,6 +218,8 @@ def _cold(args) -> int:
         print(f"  {what}: with the checks {med[True][i]:.2f} s ({', '.join(f'{t:.2f}' for t in runs[True])}), "
               f"without {med[False][i]:.2f} s ({', '.join(f'{t:.2f}' for t in runs[False])}): "
               f"+{100 * (med[True][i] / med[False][i] - 1):.0f} %")
+    print(f"  wall, median of the {args.cold} paired ratios (each solve with the checks over the one without run "
+          f"right after it): +{100 * (paired - 1):.0f} %")
     return 0
 
 
