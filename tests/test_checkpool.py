@@ -347,3 +347,41 @@ def test_a_fresh_solve_checks_on_a_helper_and_prints_the_same(family):
     assert with_helper["buildable_checked"] >= 3
     assert len(counts["here"]) < with_helper["buildable_checked"]
     assert _without_timings(with_helper) == _without_timings(serial)
+
+
+def _alive(pid: int) -> bool:
+    """Whether pid runs (a zombie waiting for its reaper counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().rsplit(b")", 1)[1].split()[0] not in (b"Z", b"X")
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize("busy", [False, True])
+def test_a_helper_leaves_when_its_solve_is_killed(busy, tmp_path):
+    """A solve killed with SIGKILL (no cleanup runs) leaves no helper behind: an idle helper
+    reads EOF, a busy one fails to send its answer, and both leave."""
+    where = tmp_path / "pid"
+    code = textwrap.dedent(f"""
+        import os, signal, sys, time
+        from gripdesign.workflows import checkpool
+        pool = checkpool.Pool(1, lambda i: time.sleep(1.0) or (i, True))
+        if {busy}:
+            pool.ahead([("k0", 0)])
+            time.sleep(0.2)
+        open({str(where)!r}, "w").write(str(pool.helpers[0].pid))
+        os.kill(os.getpid(), signal.SIGKILL)
+    """)
+    res = subprocess.run([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         timeout=120, check=False)
+    assert res.returncode == -signal.SIGKILL
+    pid = int(where.read_text())
+    deadline = time.monotonic() + 20.0
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    try:
+        assert not _alive(pid)
+    finally:
+        if _alive(pid):
+            os.kill(pid, signal.SIGKILL)
