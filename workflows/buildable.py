@@ -46,20 +46,29 @@ def judge_templates(design, meshes: dict, settings, loads: dict, origin=None, te
     template that builds the design (export without --template); report=False: solve's
     verdict-only checks (engine.buildable.judge); shared: kept across the designs of one solve
     (the parts' hulls, triangles and solids: engine.gripper.DesignInputs)."""
-    from gripdesign.store.templates import project_templates, template_series
+    from gripdesign.store.templates import project_templates
 
     names = templates or project_templates(settings, origin)
     cache = {} if shared is None else shared
     inputs = DesignInputs.of(design, meshes, loads, shared)
     out = []
     for name in names:
-        key = ("template series", name, size)  # the same for every design of a solve
-        if key not in cache:
-            cache[key] = template_series(settings, name, size, origin)
-        out.append(judge(design, meshes, cache[key], settings.grasp.mu, inputs=inputs, report=report))
+        series = _series(cache, settings, name, size, origin)
+        out.append(judge(design, meshes, series, settings.grasp.mu, inputs=inputs, report=report))
         if first_pass and out[-1].verdict.passed:
             break
     return out
+
+
+def _series(cache: dict, settings, name: str, size: str | None, origin=None) -> list:
+    """store.templates.template_series(settings, name, size, origin), kept in cache (the same
+    for every design of a solve)."""
+    from gripdesign.store.templates import template_series
+
+    key = ("template series", name, size)
+    if key not in cache:
+        cache[key] = template_series(settings, name, size, origin)
+    return cache[key]
 
 
 def refusal(design_id: int, judgements: list[Judgement], best: int | None) -> str:
@@ -143,7 +152,7 @@ def _judge_and_warm(by_name: dict, settings, loads: dict, origin=None) -> tuple:
     sizes), with manifold3d's pool started on one thread (engine.fingers.single_thread_pool)."""
     from gripdesign.engine.fingers import single_thread_pool
     from gripdesign.engine.forces import highs_module
-    from gripdesign.store.templates import project_templates, template_series
+    from gripdesign.store.templates import project_templates
 
     shared: dict = {}
 
@@ -154,7 +163,7 @@ def _judge_and_warm(by_name: dict, settings, loads: dict, origin=None) -> tuple:
         single_thread_pool()
         DesignInputs.warm_shared(by_name, shared)
         for name in project_templates(settings, origin):
-            shared.setdefault(("template series", name, None), template_series(settings, name, None, origin))
+            _series(shared, settings, name, None, origin)
         highs_module()
 
     return judge, warm

@@ -177,7 +177,7 @@ class Pool:
     those already judged ahead. A context manager: leaving it kills and reaps the helpers."""
 
     def __init__(self, helpers: int, judge, start=None, start_here=None):
-        self.judge, self.start, self.started = judge, start_here, False
+        self.judge, self.start_here, self.started = judge, start_here, False
         self.queue: list = []  # [(key, item)] handed ahead, not started yet
         self.judged: dict = {}  # key -> verdicts judged ahead (errors are judged again in order)
         self.helpers: list[_Helper] = []
@@ -258,8 +258,8 @@ class Pool:
     def _here(self, item, raise_now: bool) -> tuple:
         """(status, value) of item judged in this process (start_here() first, once); an error is
         raised now when the serial loop would meet it now, else kept for later."""
-        if not self.started and self.start is not None:
-            self.start()
+        if not self.started and self.start_here is not None:
+            self.start_here()
         self.started = True
         return ("ok", self.judge(item)) if raise_now else _judged(self.judge, item)
 
