@@ -1,5 +1,6 @@
 """The compiled modules (C99): the quality kernel gripdesign.engine._qkernel, the search's box queries
-_boxq and the pose search's polish _polish; everything else is in pyproject.toml.
+_boxq, the pose search's polish _polish, the riser corridor's triangle clipping _clip and the collision
+checks' separating-plane proofs _proofs; everything else is in pyproject.toml.
 
 `pip install .` compiles engine/_qkernel.c (the CPython module), engine/_qbase.c and engine/_qavx2.c
 (the kernel of engine/_qscan.h, _qloop.h and _qvariant.h, once for the target's baseline and once
@@ -45,6 +46,8 @@ setup(
         ),
         Extension("gripdesign.engine._boxq", sources=["engine/_boxq.c"], depends=["engine/_boxdfs.h"]),  # the search's box queries
         Extension("gripdesign.engine._polish", sources=["engine/_polish.c"]),  # the pose search's Nelder-Mead polish
+        Extension("gripdesign.engine._clip", sources=["engine/_clip.c"]),  # the riser corridor's triangle clipping
+        Extension("gripdesign.engine._proofs", sources=["engine/_proofs.c"]),  # collide.py's separating-plane proofs
     ],
     cmdclass={"build_ext": BuildExt},
 )

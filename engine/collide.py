@@ -52,6 +52,8 @@ import math
 
 import numpy as np
 
+from gripdesign.engine._proofs import gap_bound as _gap_bound, mesh_separation as _mesh_separation
+from gripdesign.engine._proofs import separation as _separation
 from gripdesign.engine.fingers import Finger, manifold_module
 from gripdesign.engine.vectors import cross
 
@@ -61,6 +63,7 @@ GAP_TOL = 1e-6  # mm: a body gap this far below the clearance still keeps it (ro
 
 
 SEPARATED = 1e-9  # mm: a separating plane must clear the other solid by more than this to count
+GAP_ITERATIONS = 64  # Frank-Wolfe steps per triangle at most in gap_bound
 
 
 class Convex:
@@ -139,7 +142,10 @@ class Triangles:
 
     def __init__(self, tris: np.ndarray, boxes: tuple | None = None, box: tuple | None = None):
         self.tris = tris
-        self.lo, self.hi = boxes if boxes is not None else (tris.min(axis=1), tris.max(axis=1))
+        if boxes is None:  # the three vertices' elementwise least and largest (cheaper than min(axis=1))
+            a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+            boxes = (np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c))
+        self.lo, self.hi = boxes
         self.box_lo, self.box_hi = box if box is not None else (self.lo.min(axis=0), self.hi.max(axis=0))
 
     def moved(self, shift: np.ndarray) -> "Triangles":
@@ -173,44 +179,22 @@ def mesh_separation(piece: Convex, mesh: Triangles) -> float:
     separating plane of two convex sets; its clearance bounds the distance). The part's
     surface then misses the piece, so the (connected) piece is wholly outside or wholly
     inside the part; any piece vertex outside the part's bounding box, or else the first
-    vertex with winding number below 1/2, puts it outside."""
-    lo, hi = piece.verts.min(axis=0), piece.verts.max(axis=0)
-    tris = mesh.tris
-    box = np.linalg.norm(np.maximum(0.0, np.maximum(mesh.lo - hi, lo - mesh.hi)), axis=1)  # (T,)
-    near = np.flatnonzero(box <= SEPARATED)
-    bound = float(box[box > SEPARATED].min(initial=math.inf))
-    if near.size:
-        t = tris[near]
-        proj = (t.reshape(-1, 3) @ piece.normals.T - piece.offsets).reshape(len(t), 3, -1)  # (t,3,F)
-        by_piece = proj.min(axis=1).max(axis=1)  # (t,)
-        rest = by_piece <= SEPARATED
-        if rest.any():
-            r = t[rest]
-            n = cross(r[:, 1] - r[:, 0], r[:, 2] - r[:, 0])
-            norm = np.linalg.norm(n, axis=1)
-            if (norm <= 1e-12).any():
-                return -math.inf
-            n /= norm[:, None]
-            own = np.einsum("tc,tc->t", n, r[:, 0])
-            reach = piece.verts @ n.T - own  # (V,t): signed height of each piece vertex over the triangle
-            gap = np.maximum(-reach.max(axis=0), reach.min(axis=0))  # all behind, or all in front
-            if (gap <= SEPARATED).any():
-                return -math.inf
-            by_piece[rest] = gap
-        bound = min(bound, float(by_piece.min()))
-    inside_box = ((piece.verts >= mesh.box_lo) & (piece.verts <= mesh.box_hi)).all(axis=1)
-    if inside_box.all() and abs(winding(piece.verts[0], tris)) >= 0.5:
-        return -math.inf
-    return bound
+    vertex with winding number below 1/2, puts it outside. Compiled (engine/_proofs.c; its
+    numpy twin is tests/proofs_twin.py)."""
+    return _mesh_separation(_f8(piece.verts), _f8(piece.normals), _f8(piece.offsets), _f8(mesh.tris),
+                                   _f8(mesh.lo), _f8(mesh.hi), _f8(mesh.box_lo), _f8(mesh.box_hi), SEPARATED)
 
 
 def separation(piece: Convex, verts: np.ndarray) -> float:
     """mm: the largest clearance by which one face plane of the convex piece has every point of
     `verts` (V,3) beyond it, a lower bound of the distance from the piece to any solid inside
-    the hull of verts when positive (<= 0 proves nothing)."""
-    if not len(verts) or not len(piece.offsets):
-        return -math.inf
-    return float(((verts @ piece.normals.T) - piece.offsets).min(axis=0).max())
+    the hull of verts when positive (<= 0 proves nothing). Compiled (engine/_proofs.c)."""
+    return _separation(_f8(verts), _f8(piece.normals), _f8(piece.offsets))
+
+
+def _f8(a: np.ndarray) -> np.ndarray:
+    """a as a C-contiguous float64 array (the compiled proofs read it in place)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 def pieces_apart(pieces: list, verts: np.ndarray, tris: Triangles | None = None) -> float:
@@ -322,8 +306,8 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
                      for i, p in enumerate(parts)])
     pad = np.array([[overlap(f.pad, p) if report else np.nan for f in fingers] for p in parts])
     depth = np.array([[pad_depth(f, p) if report or depth else np.nan for f in fingers] for p in parts])
-    gaps = np.array([[min(apart[i, k], GAP_SEARCH) if not report and apart[i, k] >= clearance - GAP_TOL
-                      else gap(f.body, p) for k, f in enumerate(fingers)] for i, p in enumerate(parts)])
+    gaps = np.array([[_body_gap(f, p, bodies[k], apart[i, k], verts[i], tris[i], clearance, report)
+                      for k, f in enumerate(fingers)] for i, p in enumerate(parts)])
     path = np.zeros_like(body)
     if travel is not None:
         for i, (p, t) in enumerate(zip(parts, travel)):
@@ -335,6 +319,37 @@ def check_closed(fingers: list[Finger], parts: list, tol: float = VOLUME_TOL, tr
             "worst_body_overlap_mm3": float(max(body.max(), path.max())), "body_overlap_mm3": body.tolist(),
             "closing_path_overlap_mm3": path.tolist(), "pad_overlap_mm3": pad.tolist(),
             "pad_depth_mm": depth.tolist(), "body_gap_mm": gaps.tolist()}
+
+
+def _body_gap(finger: Finger, part, pieces: list, apart: float, verts: np.ndarray, mesh, clearance: float,
+              report: bool) -> float:
+    """check_closed's gap (mm) of the finger's body to the part: min_gap, except in a solve
+    (report=False) where a lower bound shows the clearance kept (less GAP_TOL): the pieces'
+    separating-plane bound `apart`, or, the pieces being proven outside the part (apart > 0),
+    for every piece the larger of its plane bound over the part's points verts and its
+    gap_bound to the part's mesh (Triangles or None): the body lies in the pieces' union."""
+    need = clearance - GAP_TOL
+    if not report and apart >= need:
+        return min(apart, GAP_SEARCH)
+    if not report and apart > 0.0 and mesh is not None:
+        least = math.inf
+        for piece in pieces:
+            least = min(least, max(separation(piece, verts), gap_bound(piece, mesh, need)))
+            if least < need:
+                break
+        if least >= need:
+            return min(least, GAP_SEARCH)
+    return gap(finger.body, part)
+
+
+def gap_bound(piece, mesh: Triangles, need: float = -math.inf) -> float:
+    """mm: a lower bound, at least `need`, of the distance from a convex piece (Convex or Swept:
+    its vertices' hull) to the triangles of a mesh (Triangles), or -inf where GAP_ITERATIONS
+    Frank-Wolfe steps per triangle do not show `need` (engine/_proofs.c: each step's
+    direction bounds the distance, so the bound is valid however tight; need -inf: the full
+    bound). For a piece outside the part it bounds the piece's distance to the part."""
+    return _gap_bound(_f8(piece.verts), _f8(mesh.tris), _f8(mesh.lo), _f8(mesh.hi), float(need),
+                             GAP_ITERATIONS)
 
 
 def closing_sweep(finger: Finger, travel: float):

@@ -17,9 +17,9 @@ its pad centre (each finger has its own linear actuator, a "slide").
   mean outward contact normal).
 
 R_out is the smallest x at which the riser clears every posed part by the
-clearance (exactly, from the parts' intersection with the riser's corridor) and the
-neck stays behind the pad's back face: the beam is routed outward, behind the pad,
-around every part. The convex pieces are kept: collision checks sweep them
+clearance (exactly, from the parts' triangles clipped to the riser's corridor:
+engine.clipping) and the neck stays behind the pad's back face: the beam is routed
+outward, behind the pad, around every part. The convex pieces are kept: collision checks sweep them
 (engine.collide). Optionally the pads are carved by the posed parts so they
 conform. Palm templates also get the fixed bodies of the slides (boxes on the
 palm top); the palm plate spanning the flange and the slides is engine/palm.py. Lengths mm,
@@ -35,8 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from gripdesign.engine import cad
+from gripdesign.engine.clipping import slab_reach
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.vectors import cross
+from gripdesign.engine.vectors import cross, disc_frame
 
 SEGMENTS = 48  # circular segments of pads and holes (deterministic tessellation)
 NECK_GAP = 0.5  # mm between the pad's back face and the riser end (the neck bridges it)
@@ -244,6 +245,12 @@ def to_arrays(solid) -> tuple[np.ndarray, np.ndarray]:
     return verts, np.asarray(mesh.tri_verts, dtype=np.int64).copy()
 
 
+def _triangles(solid) -> np.ndarray:
+    """(T,3,3) mm the triangles of a Manifold."""
+    verts, faces = to_arrays(solid)
+    return verts[faces]
+
+
 def drop_slivers(solid, min_volume: float = 1e-6):
     """The solid without the zero-volume shells a boolean can leave (volume <= min_volume mm^3)."""
     return drop_slivers_counted(solid, min_volume)[0]
@@ -285,14 +292,6 @@ def _box(m3, centre, size):
     return m3.Manifold.cube(list(map(float, size)), center=True).translate(list(map(float, centre)))
 
 
-def _disc_frame(normal: np.ndarray) -> np.ndarray:
-    """Rotation (3,3) whose third column is the unit normal (3,)."""
-    helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = cross(helper, normal)
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, cross(normal, e1), normal], axis=1)
-
-
 def _bolt_holes(spec: GripperSpec, x0: float) -> list[tuple[float, float, float, float]]:
     """[(x, z0, height, radius)] of the block's blind bolt holes (finger frame, mm): on the jaw
     line around x0, from 1 mm below the block's underside."""
@@ -317,23 +316,15 @@ def mount_block(spec: GripperSpec, block_x: float | None = None):
     return plain, m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
 
-def _corridor_reach(spec: GripperSpec, parts_local: list, tau: float, z_top: float) -> float:
+def _corridor_reach(spec: GripperSpec, tris_local: list, tau: float, z_top: float) -> float:
     """Largest x (mm, finger frame) any posed part reaches inside the riser's corridor
-    |y - tau| <= beam_width/2 + clearance, z <= z_top + clearance; -inf when none does."""
-    m3 = manifold_module()
+    |y - tau| <= beam_width/2 + clearance, z <= z_top + clearance; -inf when none does.
+    tris_local: per part its closed mesh's triangles (T,3,3), finger frame (the reach is on
+    the surface: engine.clipping)."""
     half = spec.beam_width / 2 + spec.clearance
-    reach = -math.inf
-    for part in parts_local:
-        lo, hi = np.asarray(part.bounding_box()).reshape(2, 3)
-        size = (hi[0] - lo[0] + 2.0, 2 * half, z_top + spec.clearance - lo[2] + 2.0)
-        centre = ((hi[0] + lo[0]) / 2, tau, (z_top + spec.clearance + lo[2] - 2.0) / 2)
-        box = _box(m3, centre, size)
-        if not _boxes_meet(part, box):  # exact: the corridor box misses the part's bounding box
-            continue
-        cut = part ^ box
-        if not cut.is_empty():
-            reach = max(reach, float(np.asarray(cut.bounding_box()).reshape(2, 3)[1, 0]))
-    return reach
+    if not tris_local:
+        return -math.inf
+    return slab_reach(np.concatenate(tris_local), tau - half, tau + half, z_top + spec.clearance)
 
 
 def _riser_radius(spec: GripperSpec, q: np.ndarray, m: np.ndarray, reach: float, index: int) -> float:
@@ -361,7 +352,7 @@ def _beam(spec: GripperSpec, q: np.ndarray, m: np.ndarray, r_out: float, block_x
     a = _box(m3, (block_x, 0.0, top - bt / 2), size)
     a2 = _box(m3, (r_out, q[1], top - bt / 2), size)
     e = _box(m3, (r_out, q[1], q[2]), size)
-    frame = _disc_frame(m)
+    frame = disc_frame(m)
     ring = np.linspace(0.0, 2 * np.pi, SEGMENTS, endpoint=False)
     # the neck's base ring sits just inside the pad's back face (NECK_SEAT of its thickness deep,
     # 2 % smaller) so the union has no coincident faces and the pad's whole thickness is free
@@ -378,7 +369,7 @@ def pad_disc(centre: np.ndarray, normal: np.ndarray, radius: float, thickness: f
     """A pad-shaped disc (any frame): front face of `radius` centred on centre (3,), the disc
     running `thickness` mm from there along the unit normal (3,)."""
     disc = cylinder(thickness, radius, SEGMENTS)
-    return disc.transform(_affine(_disc_frame(np.asarray(normal, dtype=np.float64)), centre))
+    return disc.transform(_affine(disc_frame(np.asarray(normal, dtype=np.float64)), centre))
 
 
 def finger_origin(spec: GripperSpec, centre: np.ndarray) -> np.ndarray:
@@ -391,15 +382,18 @@ def finger_origin(spec: GripperSpec, centre: np.ndarray) -> np.ndarray:
 
 def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.ndarray,
                  normal: np.ndarray, parts: list, pad_radius: float | None = None,
-                 pad_thickness: float | None = None, carve_parts: list | None = None) -> Finger:
+                 pad_thickness: float | None = None, carve_parts: list | None = None,
+                 part_tris: list | None = None) -> Finger:
     """Finger `index` (0..2) closing along -`opening` (3,) (gripper frame, z = 0).
 
     centre: (3,) nominal fingertip, normal: (3,) unit mean outward normal there (gripper
-    frame, mm); parts: posed part Manifolds as this finger sees them (gripper frame), used
-    for the riser radius and, when spec.carve, to carve the pad; pad_radius, pad_thickness:
+    frame, mm); parts: posed part Manifolds as this finger sees them (gripper frame), used,
+    when spec.carve, to carve the pad; pad_radius, pad_thickness:
     this finger's pad, mm (default: the template's); carve_parts: [(part name, transform
     (4,4) part frame -> gripper frame)] saying where each of `parts` comes from, named in the
-    finger's CAD tree (Finger.csg; default "part 1", ... with unit transforms).
+    finger's CAD tree (Finger.csg; default "part 1", ... with unit transforms); part_tris:
+    the same parts' closed meshes as triangles (T,3,3), gripper frame (default: the
+    Manifolds' own), for the riser's corridor.
     """
     m3 = manifold_module()
     spec = dataclasses.replace(spec, pad_radius=spec.pad_radius if pad_radius is None else float(pad_radius),
@@ -407,11 +401,11 @@ def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.
     radius = spec.pad_radius
     rot = _jaw_rotation(opening)
     origin = finger_origin(spec, centre)
-    to_local = _affine(rot.T, -rot.T @ origin)
     q, m = rot.T @ (centre - origin), rot.T @ normal
-    parts_local = [p.transform(to_local) for p in parts]
+    tris = part_tris if part_tris is not None else [_triangles(p) for p in parts]
+    tris_local = [(t - origin) @ rot for t in tris]  # rot.T (x - origin), as to_local
     z_top = q[2] + max(spec.beam_thickness / 2, radius)
-    r_out = _riser_radius(spec, q, m, _corridor_reach(spec, parts_local, q[1], z_top), index)
+    r_out = _riser_radius(spec, q, m, _corridor_reach(spec, tris_local, q[1], z_top), index)
     block_x = spec.jaw_radius if spec.synchronized else r_out
     plain, holes = mount_block(spec, block_x)
     beam = _beam(spec, q, m, r_out, block_x, radius)
@@ -453,7 +447,7 @@ def _finger_csg(spec: GripperSpec, index: int, frame: tuple, body: tuple, tip: t
                for p in beam[:-2]]
     pieces.append(cad.box_node("riser", beam[-2], rot, origin))
     pieces.append(cad.polyhedron_node("neck", np.asarray(grip(beam[-1]).to_mesh64().vert_properties)[:, :3]))
-    pad = cad.cylinder_node("pad", spec.pad_radius, spec.pad_thickness, rot @ _disc_frame(m), rot @ q + origin)
+    pad = cad.cylinder_node("pad", spec.pad_radius, spec.pad_thickness, rot @ disc_frame(m), rot @ q + origin)
     body_node = cad.cut_node("finger body", cad.fuse_node("block and beam", pieces), holes)
     return cad.fuse_node(f"finger {index + 1}", [body_node, cad.carve_node("carved pad", pad, carved)])
 

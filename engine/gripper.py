@@ -37,7 +37,8 @@ import numpy as np
 
 from gripdesign.engine import collide
 from gripdesign.engine.errors import GripError
-from gripdesign.engine.fingers import NECK_SEAT, build_finger, pad_disc, slide_body, to_manifold
+from gripdesign.engine.clipping import probe_depth
+from gripdesign.engine.fingers import NECK_SEAT, SEGMENTS, build_finger, pad_disc, slide_body, to_manifold
 from gripdesign.engine.palm import flange_bolts_covered, flange_phase_for, palm_hull, palm_plate
 from gripdesign.engine.forces import balance
 from gripdesign.engine.pose import GripperPose, PoseSearch, pose_search, seat_parts
@@ -329,15 +330,19 @@ def _build_at(spec, seated: tuple, inputs: DesignInputs, mu: float, checks: dict
     normals = pose.nominal_normals
     openings = -pose.directions
     parts = [_transform(s, t) for s, t in zip(inputs.solids, pose.transforms)]
+    for p in parts:  # rotated once here: each finger's shifted copy is then a translation of it,
+        p.num_vert()  # which manifold3d applies without rebuilding the part's collision tree
     # Finger k closed by strokes[P, k] onto part P: relative to the nominal finger the part
     # is shifted by that stroke along the finger's opening direction.
     rel = [[p.translate([float(s) * float(x) for x in openings[k]]) for p, s in zip(parts, strokes[:, k])]
            for k in range(3)]
     moved = [(h @ t[:3, :3].T + t[:3, 3], collide.Triangles(tri @ t[:3, :3].T + t[:3, 3]))
              for h, tri, t in zip(inputs.hull_points, inputs.triangles, pose.transforms)]
-    thick = _pad_thickness(spec, centres, normals, radii, rel, _seen(moved, strokes, openings))
+    seen = _seen(moved, strokes, openings)
+    thick = _pad_thickness(spec, centres, normals, radii, rel, seen)
     fingers = [build_finger(spec, k, openings[k], centres[k], normals[k], rel[k], radii[k], thick[k],
-                            _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]))
+                            _carve_names(inputs.names, pose.transforms, strokes[:, k], openings[k]),
+                            part_tris=[t.tris for _, t in seen[k]])
                for k in range(3)]
     slides, palm, hull, phase = [], None, None, math.pi / 4
     if spec.slide is not None:
@@ -413,10 +418,20 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
         if not deep:  # every part's bound needs no more: the least thickness
             out[k] = min(spec.pad_thickness, spec.pad_thickness_max)
             continue
-        probe = pad_disc(centres[k], normals[k], reach, PAD_PROBE)
-        depth = max(collide.depth_into(probe, rel[k][i], centres[k], normals[k]) for i in deep)
+        depth = max(_probe_depth(centres[k], normals[k], reach, rel[k][i], seen[k][i] if seen else None)
+                    for i in deep)
         out[k] = min(max(_thickness_need(spec, depth), spec.pad_thickness), spec.pad_thickness_max)
     return out
+
+
+def _probe_depth(centre: np.ndarray, normal: np.ndarray, reach: float, part, seen: tuple | None) -> float:
+    """mm: how deep the part (its Manifold, and its hull vertices and collide.Triangles as the
+    finger sees it, or None) reaches into the probe disc pad_disc(centre, normal, reach,
+    PAD_PROBE): engine.clipping.probe_depth on its triangles where its hull stays below the
+    probe's far end, else collide.depth_into's boolean."""
+    if seen is not None and float(((seen[0] - centre) @ normal).max(initial=-math.inf)) < PAD_PROBE:
+        return probe_depth(seen[1].tris, centre, normal, reach, PAD_PROBE, SEGMENTS)
+    return collide.depth_into(pad_disc(centre, normal, reach, PAD_PROBE), part, centre, normal)
 
 
 def _bound_needs_no_more(spec, bound: float) -> bool:

@@ -7,6 +7,7 @@
     python tests/bench/bench_buildable.py --calls 10      # the checks alone, 10 calls in one process
     python tests/bench/bench_buildable.py --calls 10 --base /tmp/main-copy --reps 5   # ... both versions
     python tests/bench/bench_buildable.py --cold 5        # `gripdesign solve` in fresh processes, with / without
+    python tests/bench/bench_buildable.py --cold 10 --base /tmp/main-copy   # ... both versions, alternating
 
 Builds the project once (under $TMPDIR/gripdesign-bench/), solves it once to warm up, then
 alternates solves without the checks (check_designs called with top 0: no design is
@@ -231,6 +232,8 @@ def _compare(args) -> int:
     if args.calls:
         cmd += ["--calls", str(args.calls)]
         return _compare_calls(args, cmd)
+    if args.cold:
+        return _compare_cold(args, cmd + ["--cold", "1"])
     runs = _alternate(args, cmd)
     print(f"{args.family} family, {os.cpu_count()} cores; base = {args.base}, this = {Path(__file__).parents[2]}")
     for which in ("base", "this"):
@@ -256,6 +259,21 @@ def _alternate(args, cmd) -> dict:
             out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
             runs[which].append(json.loads(out.strip().splitlines()[-1]))
     return runs
+
+
+def _compare_cold(args, cmd) -> int:
+    """--base with --cold N: N rounds, each one fresh solve with the checks and one without on each
+    version, the versions alternately; per version the median walls and the median paired ratio."""
+    args.reps = args.cold
+    runs = _alternate(args, cmd)
+    print(f"{args.family} family, fresh `gripdesign solve` x {args.cold} per version and mode, alternating; "
+          f"base = {args.base}, load {os.getloadavg()[0]:.2f}")
+    for which in ("base", "this"):
+        with_, without = (statistics.median(r[k][0] for r in runs[which]) for k in ("with", "without"))
+        paired = statistics.median(r["paired"] for r in runs[which])
+        print(f"  {which:4s}: with the checks {with_:.2f} s, without {without:.2f} s: +{100 * (with_ / without - 1):.0f} % "
+              f"(paired +{100 * (paired - 1):.0f} %)")
+    return 0
 
 
 def _compare_calls(args, cmd) -> int:
