@@ -9,9 +9,10 @@
        boxes lo, hi (T,3) and mesh box box_lo, box_hi (3,), or -inf when not proven apart.
        Each triangle is shown apart by its box distance, by a piece face plane with the
        triangle's three vertices beyond it, by its own plane with every piece vertex on one
-       side, or else by FW_PROOF Frank-Wolfe steps (gap_bound's, below); the piece is then wholly inside or wholly outside the part, and a piece
-       vertex outside the mesh box, or the first vertex's winding number (Van Oosterom and
-       Strackee, IEEE Trans. Biomed. Eng. 30, 1983) below 1/2, puts it outside.
+       side, or else by FW_PROOF Frank-Wolfe steps (gap_bound's, below); the piece is then
+       wholly inside or wholly outside the part, and a piece vertex outside the mesh box, or
+       the first vertex's winding number (Van Oosterom and Strackee, IEEE Trans. Biomed. Eng.
+       30, 1983) below 1/2, puts it outside.
 
    gap_bound(pverts, tris, lo, hi, need, iterations) -> float
        collide.gap_bound: a lower bound of the distance from the convex hull of pverts (V,3)
@@ -27,11 +28,12 @@
        and the whole call returns -inf as soon as one triangle ends below it (not shown: the
        caller then measures). need = -inf: the full bound.
 
-   Every test is collide.py's, in the same order, on the same thresholds; the dot products
-   are summed x, y, z left to right (numpy's matrix products may sum them in another order
-   or fused), so a bound may differ from numpy's in its last bits and a decision only where
-   a bound lies within rounding of a threshold. tests/test_collide_prefilter.py compares the
-   two on random, adversarial and near-touching cases, and both against the booleans.
+   Every test is that of the numpy code it replaced (tests/proofs_twin.py), in the same order,
+   on the same thresholds; the dot products are summed x, y, z left to right (numpy's matrix
+   products may sum them in another order or fused), so a bound may differ from numpy's in
+   its last bits and a decision only where a bound lies within rounding of a threshold.
+   tests/test_proofs.py compares the two on random, adversarial and near-touching cases;
+   tests/test_collide_prefilter.py checks the proofs against manifold3d's booleans.
    Arrays C-contiguous float64, mm. Built with -ffp-contract=off, no fast-math.
 */
 #define PY_SSIZE_T_CLEAN

@@ -6,6 +6,9 @@ part reaches in that slab is reached on the part's surface: were the highest poi
 part ∩ slab inside the part, the slab, which is unbounded in +x, would carry it further
 in +x inside the part. So it is the largest x over the part's triangles clipped to the
 slab, each clipped triangle a convex polygon whose largest x is at one of its vertices.
+How deep a part reaches into the pad-thickness probe (a prism along a pad's normal) is the
+same with the height along the normal for x, once the part is known to stay below the
+probe's far end (halfspace_reach, probe_depth).
 
 The clipping is Sutherland and Hodgman's (Comm. ACM 17(1), 1974), one half-space at a
 time, on all triangles at once: polygons as (T, K, 3) float64 vertex arrays in cyclic
@@ -88,8 +91,8 @@ def halfspace_reach(tris: np.ndarray, planes: np.ndarray, u: np.ndarray) -> floa
     """The largest u . x (mm) over the triangles (T,3,3) inside every half-space n . x <= d of
     planes (P,4) rows (n, d), P <= 64; -inf when none meets them all (engine/_clip.c: the
     same clipping, any plane)."""
-    return _halfspace_reach(np.ascontiguousarray(tris, dtype=np.float64),
-                                 np.ascontiguousarray(planes, dtype=np.float64), tuple(map(float, u)))
+    return _halfspace_reach(np.ascontiguousarray(tris, dtype=np.float64), np.ascontiguousarray(planes, dtype=np.float64),
+                            tuple(map(float, u)))
 
 
 def probe_depth(tris: np.ndarray, centre: np.ndarray, normal: np.ndarray, radius: float, length: float,

@@ -182,7 +182,7 @@ def mesh_separation(piece: Convex, mesh: Triangles) -> float:
     vertex with winding number below 1/2, puts it outside. Compiled (engine/_proofs.c; its
     numpy twin is tests/proofs_twin.py)."""
     return _mesh_separation(_f8(piece.verts), _f8(piece.normals), _f8(piece.offsets), _f8(mesh.tris),
-                                   _f8(mesh.lo), _f8(mesh.hi), _f8(mesh.box_lo), _f8(mesh.box_hi), SEPARATED)
+                            _f8(mesh.lo), _f8(mesh.hi), _f8(mesh.box_lo), _f8(mesh.box_hi), SEPARATED)
 
 
 def separation(piece: Convex, verts: np.ndarray) -> float:
@@ -348,8 +348,7 @@ def gap_bound(piece, mesh: Triangles, need: float = -math.inf) -> float:
     Frank-Wolfe steps per triangle do not show `need` (engine/_proofs.c: each step's
     direction bounds the distance, so the bound is valid however tight; need -inf: the full
     bound). For a piece outside the part it bounds the piece's distance to the part."""
-    return _gap_bound(_f8(piece.verts), _f8(mesh.tris), _f8(mesh.lo), _f8(mesh.hi), float(need),
-                             GAP_ITERATIONS)
+    return _gap_bound(_f8(piece.verts), _f8(mesh.tris), _f8(mesh.lo), _f8(mesh.hi), float(need), GAP_ITERATIONS)
 
 
 def closing_sweep(finger: Finger, travel: float):

@@ -19,8 +19,8 @@ its pad centre (each finger has its own linear actuator, a "slide").
 R_out is the smallest x at which the riser clears every posed part by the
 clearance (exactly, from the parts' triangles clipped to the riser's corridor:
 engine.clipping) and the neck stays behind the pad's back face: the beam is routed
-outward, behind the pad, around every part. The convex pieces are kept: collision checks sweep them
-(engine.collide). Optionally the pads are carved by the posed parts so they
+outward, behind the pad, around every part. The convex pieces are kept: collision
+checks sweep them (engine.collide). Optionally the pads are carved by the posed parts so they
 conform. Palm templates also get the fixed bodies of the slides (boxes on the
 palm top); the palm plate spanning the flange and the slides is engine/palm.py. Lengths mm,
 angles rad, arrays float64.
