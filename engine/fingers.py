@@ -28,6 +28,7 @@ angles rad, arrays float64.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -214,9 +215,16 @@ def single_thread_pool() -> None:
 def cylinder(height: float, radius: float, segments: int, radius_top: float | None = None):
     """manifold3d's cylinder (base disc on the origin, axis +z; mm) with ``segments`` chords around.
 
-    The segment count goes in by position: manifold3d 3 calls it ``circular_segments``, 4 ``quality``."""
+    The segment count goes in by position: manifold3d 3 calls it ``circular_segments``, 4 ``quality``.
+    Kept per size (_cylinder): a Manifold never changes, and the checks make the same pads and
+    bolt holes design after design."""
     top = radius if radius_top is None else radius_top
-    return manifold_module().Manifold.cylinder(float(height), float(radius), float(top), int(segments))
+    return _cylinder(float(height), float(radius), float(top), int(segments))
+
+
+@functools.lru_cache(maxsize=256)
+def _cylinder(height: float, radius: float, top: float, segments: int):
+    return manifold_module().Manifold.cylinder(height, radius, top, segments)
 
 
 def sphere(radius: float, segments: int):

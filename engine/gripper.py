@@ -427,11 +427,20 @@ def _pad_thickness(spec, centres: np.ndarray, normals: np.ndarray, radii: np.nda
 def _probe_depth(centre: np.ndarray, normal: np.ndarray, reach: float, part, seen: tuple | None) -> float:
     """mm: how deep the part (its Manifold, and its hull vertices and collide.Triangles as the
     finger sees it, or None) reaches into the probe disc pad_disc(centre, normal, reach,
-    PAD_PROBE): engine.clipping.probe_depth on its triangles where its hull stays below the
-    probe's far end, else collide.depth_into's boolean."""
-    if seen is not None and float(((seen[0] - centre) @ normal).max(initial=-math.inf)) < PAD_PROBE:
-        return probe_depth(seen[1].tris, centre, normal, reach, PAD_PROBE, SEGMENTS)
-    return collide.depth_into(pad_disc(centre, normal, reach, PAD_PROBE), part, centre, normal)
+    PAD_PROBE), what collide.depth_into's boolean measures (its fallback when seen is None):
+    engine.clipping.probe_depth on its triangles. That is exact where the part stays below
+    the probe's far end; where its hull reaches past it, the far end's disc either meets the
+    part's surface (then the clipped triangles reach the far end too), or lies wholly inside
+    the part (its centre's winding number 1: the depth is the probe's length) or wholly
+    outside it (the deepest point is on the surface again)."""
+    if seen is None:
+        return collide.depth_into(pad_disc(centre, normal, reach, PAD_PROBE), part, centre, normal)
+    hull, mesh = seen
+    top = probe_depth(mesh.tris, centre, normal, reach, PAD_PROBE, SEGMENTS)
+    if float(((hull - centre) @ normal).max(initial=-math.inf)) < PAD_PROBE:
+        return top
+    far = np.asarray(centre, dtype=np.float64) + PAD_PROBE * np.asarray(normal, dtype=np.float64)
+    return PAD_PROBE if abs(collide.winding(far, mesh.tris)) >= 0.5 else top
 
 
 def _bound_needs_no_more(spec, bound: float) -> bool:

@@ -257,3 +257,38 @@ def test_probe_depth_equals_the_probe_boolean(solids):
             assert got == pytest.approx(want, abs=REACH_TOL), name
             met += want > 0.0
     assert met >= 20
+
+
+def test_probe_depth_past_the_probe_end_equals_the_boolean(solids):
+    """engine.gripper._probe_depth for parts whose hull reaches past the probe's far end (short
+    probes into the parts, and probes whose far end lies inside a part) against
+    collide.depth_into's boolean on the probe disc."""
+    from gripdesign.engine import collide
+    from gripdesign.engine.gripper import PAD_PROBE, _probe_depth
+
+    rng = np.random.default_rng(67)
+    far_inside = far_outside = 0
+    for name in ("sphere", "concave", "cylinder", "banana", "bottle"):
+        solid = solids[name]
+        tris = _triangles(solid)
+        verts = tris.reshape(-1, 3)
+        centroid = verts.mean(axis=0)
+        for i in range(8):
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            # start the probe PAD_PROBE before a point inside (its far end inside the part) or
+            # just outside a surface point pointing in (its far end through the part or past it)
+            if i % 2 == 0:
+                centre = centroid + rng.normal(0.0, 1.0, 3) - PAD_PROBE * n
+            else:
+                centre = verts[rng.integers(len(verts))] - rng.uniform(0.0, 2.0) * n
+            radius = rng.uniform(1.0, 4.0)
+            if ((verts - centre) @ n).max() < PAD_PROBE:
+                continue
+            want = collide.depth_into(fingers.pad_disc(centre, n, radius, PAD_PROBE), solid, centre, n)
+            got = _probe_depth(centre, n, radius, solid, (verts, collide.Triangles(tris)))
+            assert got == pytest.approx(want, abs=REACH_TOL), name
+            inside = abs(collide.winding(centre + PAD_PROBE * n, tris)) >= 0.5
+            far_inside += inside
+            far_outside += not inside
+    assert far_inside >= 5 and far_outside >= 5, (far_inside, far_outside)  # both ways past the end

@@ -23,7 +23,7 @@ from small_family import CONTACTS, write_family
 from store_checks import project_with
 from gripdesign.engine import collide, fingers, palm
 from gripdesign.engine.buildable import judge
-from gripdesign.engine.gripper import build_gripper
+from gripdesign.engine.gripper import PAD_PROBE, build_gripper
 from gripdesign.store.catalog import Project
 from gripdesign.store.designs import load_design
 from gripdesign.workflows.solve import SolveRequest, solve
@@ -182,13 +182,31 @@ def family_designs(tmp_path_factory):
     return out, settings
 
 
+def _corridor_by_booleans(spec, tris_local: list, tau: float, z_top: float) -> float:
+    """engine.fingers._corridor_reach as it was: each part (its triangles welded back into a
+    Manifold) intersected with the corridor's box, the largest x of the result."""
+    from test_clipping import _boolean_reach
+
+    half, reach = spec.beam_width / 2 + spec.clearance, -math.inf
+    for t in tris_local:
+        verts, inverse = np.unique(t.reshape(-1, 3), axis=0, return_inverse=True)
+        solid = fingers.to_manifold(verts, inverse.reshape(-1, 3).astype(np.int64))
+        reach = max(reach, _boolean_reach(solid, tau - half, tau + half, z_top + spec.clearance))
+    return reach
+
+
 @pytest.fixture
 def slow_collide(monkeypatch):
-    """A switch that turns every prefilter off: each overlap is then decided by its boolean."""
+    """A switch that turns every prefilter off: each overlap is then decided by its boolean, each
+    gap by min_gap, each pad depth and riser corridor by its boolean."""
     def off():
         monkeypatch.setattr(collide, "pieces_apart", lambda pieces, verts, tris=None: -math.inf)
         monkeypatch.setattr(collide, "convex_apart", lambda a, b: False)
+        monkeypatch.setattr(collide, "gap_bound", lambda piece, mesh, need=-math.inf: -math.inf)
         monkeypatch.setattr(collide, "depth_bound", lambda *a: math.inf)  # every pad depth by its boolean
+        monkeypatch.setattr("gripdesign.engine.gripper._probe_depth", lambda centre, normal, reach, part, seen:
+                            collide.depth_into(fingers.pad_disc(centre, normal, reach, PAD_PROBE), part, centre, normal))
+        monkeypatch.setattr(fingers, "_corridor_reach", _corridor_by_booleans)
         monkeypatch.setattr("gripdesign.engine.gripper.palm_hull",
                             lambda spec, openings=None, slides=None, flange_phase=math.pi / 4:
                             palm.palm_plate(spec, openings, slides, flange_phase).hull())
