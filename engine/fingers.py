@@ -28,7 +28,6 @@ angles rad, arrays float64.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 import os
 from dataclasses import dataclass
@@ -216,15 +215,11 @@ def cylinder(height: float, radius: float, segments: int, radius_top: float | No
     """manifold3d's cylinder (base disc on the origin, axis +z; mm) with ``segments`` chords around.
 
     The segment count goes in by position: manifold3d 3 calls it ``circular_segments``, 4 ``quality``.
-    Kept per size (_cylinder): a Manifold never changes, and the checks make the same pads and
-    bolt holes design after design."""
+    Made anew each time: a cylinder kept and reused carries manifold3d's same mesh id into every
+    boolean, which orders the result's triangles differently, so an export's STL bytes would
+    depend on what the process built before (tests/test_export.py, determinism)."""
     top = radius if radius_top is None else radius_top
-    return _cylinder(float(height), float(radius), float(top), int(segments))
-
-
-@functools.lru_cache(maxsize=256)
-def _cylinder(height: float, radius: float, top: float, segments: int):
-    return manifold_module().Manifold.cylinder(height, radius, top, segments)
+    return manifold_module().Manifold.cylinder(float(height), float(radius), float(top), int(segments))
 
 
 def sphere(radius: float, segments: int):
