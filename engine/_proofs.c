@@ -49,7 +49,7 @@ typedef struct {
     int held;
 } Buf;
 
-/* A C-contiguous float64 buffer of ndim dims whose last `tail` dims are 3 (0: any). */
+/* A C-contiguous float64 buffer of ndim dims, every dim after the first of length 3. */
 static int take(PyObject *o, Buf *out, int ndim, const char *name)
 {
     out->held = 0;
@@ -73,6 +73,19 @@ static void drop(Buf *bufs, int n)
     for (int i = 0; i < n; i++)
         if (bufs[i].held)
             PyBuffer_Release(&bufs[i].b);
+}
+
+/* take() each of the n objects into b; on failure every buffer is released and -1 returned. */
+static int take_all(PyObject **o, Buf *b, int n, const char *const *names, const int *dims)
+{
+    for (int i = 0; i < n; i++)
+        b[i].held = 0;
+    for (int i = 0; i < n; i++)
+        if (take(o[i], &b[i], dims[i], names[i]) < 0) {
+            drop(b, n);
+            return -1;
+        }
+    return 0;
 }
 
 static double dot(const double *a, const double *b)
@@ -290,16 +303,11 @@ static PyObject *py_gap_bound(PyObject *self, PyObject *args)
     int iterations;
     if (!PyArg_ParseTuple(args, "OOOOdi:gap_bound", &o[0], &o[1], &o[2], &o[3], &need, &iterations))
         return NULL;
-    static const char *names[4] = {"pverts", "tris", "lo", "hi"};
+    static const char *const names[4] = {"pverts", "tris", "lo", "hi"};
     static const int dims[4] = {2, 3, 2, 2};
     Buf b[4];
-    for (int i = 0; i < 4; i++)
-        b[i].held = 0;
-    for (int i = 0; i < 4; i++)
-        if (take(o[i], &b[i], dims[i], names[i]) < 0) {
-            drop(b, 4);
-            return NULL;
-        }
+    if (take_all(o, b, 4, names, dims) < 0)
+        return NULL;
     Py_ssize_t nt = b[1].b.shape[0];
     if (b[2].b.shape[0] != nt || b[3].b.shape[0] != nt) {
         drop(b, 4);
@@ -316,10 +324,14 @@ static PyObject *py_separation(PyObject *self, PyObject *args)
     PyObject *o[3];
     if (!PyArg_ParseTuple(args, "OOO:separation", &o[0], &o[1], &o[2]))
         return NULL;
-    Buf b[3] = {{.held = 0}, {.held = 0}, {.held = 0}};
-    if (take(o[0], &b[0], 2, "verts") < 0 || take(o[1], &b[1], 2, "normals") < 0 || take(o[2], &b[2], 1, "offsets") < 0
-        || (b[2].b.shape[0] != b[1].b.shape[0] && (PyErr_SetString(PyExc_ValueError, "one offset per normal"), 1))) {
+    static const char *const names[3] = {"verts", "normals", "offsets"};
+    static const int dims[3] = {2, 2, 1};
+    Buf b[3];
+    if (take_all(o, b, 3, names, dims) < 0)
+        return NULL;
+    if (b[2].b.shape[0] != b[1].b.shape[0]) {
         drop(b, 3);
+        PyErr_SetString(PyExc_ValueError, "separation: one offset per normal");
         return NULL;
     }
     double out = sep(b[0].b.buf, b[0].b.shape[0], b[1].b.buf, b[2].b.buf, b[1].b.shape[0]);
@@ -334,16 +346,11 @@ static PyObject *py_mesh_separation(PyObject *self, PyObject *args)
     if (!PyArg_ParseTuple(args, "OOOOOOOOd:mesh_separation", &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7],
                           &separated))
         return NULL;
-    static const char *names[8] = {"pverts", "normals", "offsets", "tris", "lo", "hi", "box_lo", "box_hi"};
+    static const char *const names[8] = {"pverts", "normals", "offsets", "tris", "lo", "hi", "box_lo", "box_hi"};
     static const int dims[8] = {2, 2, 1, 3, 2, 2, 1, 1};
     Buf b[8];
-    for (int i = 0; i < 8; i++)
-        b[i].held = 0;
-    for (int i = 0; i < 8; i++)
-        if (take(o[i], &b[i], dims[i], names[i]) < 0) {
-            drop(b, 8);
-            return NULL;
-        }
+    if (take_all(o, b, 8, names, dims) < 0)
+        return NULL;
     Py_ssize_t nt = b[3].b.shape[0];
     if (b[2].b.shape[0] != b[1].b.shape[0] || b[4].b.shape[0] != nt || b[5].b.shape[0] != nt || b[6].b.shape[0] != 3
         || b[7].b.shape[0] != 3) {

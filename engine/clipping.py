@@ -105,20 +105,13 @@ def probe_depth(tris: np.ndarray, centre: np.ndarray, normal: np.ndarray, radius
     engine.collide.depth_into measures with a boolean. Valid when the part stays below
     `length`: the part's highest point in the probe is then on its surface (the module
     docstring's argument, with the height for x)."""
-    return _prism_top(tris, centre, normal, radius, length, segments)
-
-
-def _prism_top(tris, centre, normal, radius, length, sides: int) -> float:
-    """max(0, the largest height over the triangles clipped to the prism whose side planes pass
-    through the polygon's vertices at angles 2 pi i / sides about the disc frame's axis, 0 <=
-    height <= length)."""
     centre, normal = np.asarray(centre, dtype=np.float64), np.asarray(normal, dtype=np.float64)
     frame = disc_frame(normal)
-    step = 2.0 * np.pi / sides
-    ang = np.arange(sides) * step + step / 2  # each side face's outward normal, between two vertices
-    side = np.cos(ang)[:, None] * frame[:, 0] + np.sin(ang)[:, None] * frame[:, 1]  # (sides,3) unit
-    reach = float(radius) * math.cos(step / 2)
+    step = 2.0 * np.pi / segments
+    ang = np.arange(segments) * step + step / 2  # each side face's outward normal, between two vertices
+    side = np.cos(ang)[:, None] * frame[:, 0] + np.sin(ang)[:, None] * frame[:, 1]  # (segments,3) unit
     normals = np.vstack([side, normal, -normal])
-    offsets = normals @ centre + np.concatenate([np.full(sides, reach), [float(length), 0.0]])
+    offsets = normals @ centre + np.concatenate([np.full(segments, float(radius) * math.cos(step / 2)),
+                                                 [float(length), 0.0]])
     top = halfspace_reach(tris, np.column_stack([normals, offsets]), normal)
     return max(0.0, top - float(centre @ normal))

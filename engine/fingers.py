@@ -20,8 +20,8 @@ R_out is the smallest x at which the riser clears every posed part by the
 clearance (exactly, from the parts' triangles clipped to the riser's corridor:
 engine.clipping) and the neck stays behind the pad's back face: the beam is routed
 outward, behind the pad, around every part. The convex pieces are kept: collision
-checks sweep them (engine.collide). Optionally the pads are carved by the posed parts so they
-conform. Palm templates also get the fixed bodies of the slides (boxes on the
+checks sweep them (engine.collide). Optionally the pads are carved by the posed parts
+so they conform. Palm templates also get the fixed bodies of the slides (boxes on the
 palm top); the palm plate spanning the flange and the slides is engine/palm.py. Lengths mm,
 angles rad, arrays float64.
 """
@@ -248,12 +248,6 @@ def to_arrays(solid) -> tuple[np.ndarray, np.ndarray]:
     return verts, np.asarray(mesh.tri_verts, dtype=np.int64).copy()
 
 
-def _triangles(solid) -> np.ndarray:
-    """(T,3,3) mm the triangles of a Manifold."""
-    verts, faces = to_arrays(solid)
-    return verts[faces]
-
-
 def drop_slivers(solid, min_volume: float = 1e-6):
     """The solid without the zero-volume shells a boolean can leave (volume <= min_volume mm^3)."""
     return drop_slivers_counted(solid, min_volume)[0]
@@ -319,15 +313,13 @@ def mount_block(spec: GripperSpec, block_x: float | None = None):
     return plain, m3.Manifold.batch_boolean(holes, m3.OpType.Add)
 
 
-def _corridor_reach(spec: GripperSpec, tris_local: list, tau: float, z_top: float) -> float:
+def _corridor_reach(spec: GripperSpec, tris_local: np.ndarray, tau: float, z_top: float) -> float:
     """Largest x (mm, finger frame) any posed part reaches inside the riser's corridor
     |y - tau| <= beam_width/2 + clearance, z <= z_top + clearance; -inf when none does.
-    tris_local: per part its closed mesh's triangles (T,3,3), finger frame (the reach is on
-    the surface: engine.clipping)."""
+    tris_local: the posed parts' closed meshes' triangles (T,3,3) together, finger frame (the
+    reach is on the surface: engine.clipping)."""
     half = spec.beam_width / 2 + spec.clearance
-    if not tris_local:
-        return -math.inf
-    return slab_reach(np.concatenate(tris_local), tau - half, tau + half, z_top + spec.clearance)
+    return slab_reach(tris_local, tau - half, tau + half, z_top + spec.clearance)
 
 
 def _riser_radius(spec: GripperSpec, q: np.ndarray, m: np.ndarray, reach: float, index: int) -> float:
@@ -385,8 +377,8 @@ def finger_origin(spec: GripperSpec, centre: np.ndarray) -> np.ndarray:
 
 def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.ndarray,
                  normal: np.ndarray, parts: list, pad_radius: float | None = None,
-                 pad_thickness: float | None = None, carve_parts: list | None = None,
-                 part_tris: list | None = None) -> Finger:
+                 pad_thickness: float | None = None, carve_parts: list | None = None, *,
+                 part_tris: list) -> Finger:
     """Finger `index` (0..2) closing along -`opening` (3,) (gripper frame, z = 0).
 
     centre: (3,) nominal fingertip, normal: (3,) unit mean outward normal there (gripper
@@ -395,8 +387,7 @@ def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.
     this finger's pad, mm (default: the template's); carve_parts: [(part name, transform
     (4,4) part frame -> gripper frame)] saying where each of `parts` comes from, named in the
     finger's CAD tree (Finger.csg; default "part 1", ... with unit transforms); part_tris:
-    the same parts' closed meshes as triangles (T,3,3), gripper frame (default: the
-    Manifolds' own), for the riser's corridor.
+    the same parts' closed meshes as triangles (T,3,3), gripper frame, for the riser's corridor.
     """
     m3 = manifold_module()
     spec = dataclasses.replace(spec, pad_radius=spec.pad_radius if pad_radius is None else float(pad_radius),
@@ -405,8 +396,8 @@ def build_finger(spec: GripperSpec, index: int, opening: np.ndarray, centre: np.
     rot = _jaw_rotation(opening)
     origin = finger_origin(spec, centre)
     q, m = rot.T @ (centre - origin), rot.T @ normal
-    tris = part_tris if part_tris is not None else [_triangles(p) for p in parts]
-    tris_local = [(t - origin) @ rot for t in tris]  # rot.T (x - origin), as to_local
+    flat = np.concatenate(part_tris).reshape(-1, 3) if part_tris else np.zeros((0, 3))
+    tris_local = ((flat - origin) @ rot).reshape(-1, 3, 3)  # rot.T (x - origin): the finger frame
     z_top = q[2] + max(spec.beam_thickness / 2, radius)
     r_out = _riser_radius(spec, q, m, _corridor_reach(spec, tris_local, q[1], z_top), index)
     block_x = spec.jaw_radius if spec.synchronized else r_out

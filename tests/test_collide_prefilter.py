@@ -182,17 +182,17 @@ def family_designs(tmp_path_factory):
     return out, settings
 
 
-def _corridor_by_booleans(spec, tris_local: list, tau: float, z_top: float) -> float:
-    """engine.fingers._corridor_reach as it was: each part (its triangles welded back into a
-    Manifold) intersected with the corridor's box, the largest x of the result."""
+def _corridor_by_booleans(spec, tris_local: np.ndarray, tau: float, z_top: float) -> float:
+    """engine.fingers._corridor_reach as it was: the posed parts (their triangles welded back
+    into a Manifold, one piece per part) intersected with the corridor's box, the largest x of
+    the result."""
     from test_clipping import _boolean_reach
 
-    half, reach = spec.beam_width / 2 + spec.clearance, -math.inf
-    for t in tris_local:
-        verts, inverse = np.unique(t.reshape(-1, 3), axis=0, return_inverse=True)
-        solid = fingers.to_manifold(verts, inverse.reshape(-1, 3).astype(np.int64))
-        reach = max(reach, _boolean_reach(solid, tau - half, tau + half, z_top + spec.clearance))
-    return reach
+    half = spec.beam_width / 2 + spec.clearance
+    verts, inverse = np.unique(tris_local.reshape(-1, 3), axis=0, return_inverse=True)
+    solids = fingers.to_manifold(verts, inverse.reshape(-1, 3).astype(np.int64)).decompose()
+    return max((_boolean_reach(p, tau - half, tau + half, z_top + spec.clearance) for p in solids),
+               default=-math.inf)
 
 
 @pytest.fixture
